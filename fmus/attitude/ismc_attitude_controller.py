@@ -1,0 +1,96 @@
+"""IsmcAttitudeController FMU: the integral sliding-mode inner loop of SPEC §6-§8."""
+
+from __future__ import annotations
+
+from ..core.ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
+from ..core.parameters import AxisIsmcGains, QuadrotorParameters
+from ..fmi.slave import DefaultExperiment, SampledBlock
+from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
+
+_P = QuadrotorParameters()
+_G = AxisIsmcGains()
+
+_ROLL = ("phi", "phi_d", "phi_dot", "theta_dot", "psi_dot", "Omega_d")
+_PITCH = ("theta", "theta_d", "theta_dot", "phi_dot", "psi_dot", "Omega_d")
+_YAW = ("psi", "psi_d", "psi_dot", "psi_d_dot", "psi_d_ddot", "phi_dot", "theta_dot")
+
+
+def _axis_gains(axis: str, label: str):
+    return (
+        parameter(f"k1_{axis}", _G.k1, "1/s", f"{label}: sliding-surface gain on the error, s = e' + k1 e + k2 int(e)"),
+        parameter(f"k2_{axis}", _G.k2, "1/s2", f"{label}: sliding-surface gain on the integral of the error"),
+        parameter(f"lambda1_{axis}", _G.lambda1, "rad/s2", f"{label}: reaching-law switching gain, s' = -lambda1 sw(s) - lambda2 s"),
+        parameter(f"lambda2_{axis}", _G.lambda2, "1/s", f"{label}: reaching-law proportional gain"),
+    )
+
+
+class IsmcAttitudeController(SampledBlock):
+    """Integral sliding-mode attitude controller (SPEC §6-§8): attitude errors -> torques u2, u3, u4.
+
+    Discrete-time, sample period Tc: the outputs at a sample follow that sample's inputs at once
+    (direct feedthrough); doStep advances the error integrals and the derivative filter.
+    """
+
+    DEFAULT_EXPERIMENT = DefaultExperiment(0.0, 1.0, 1e-3)  # <= 1000 steps: fmpy keeps the step
+    OUTPUT_NAMES = ("u2", "u3", "u4", "s_phi", "s_theta", "s_psi", "e_phi", "e_theta", "e_psi")
+    VARIABLES = (
+        *_axis_gains("phi", "roll"),
+        *_axis_gains("theta", "pitch"),
+        *_axis_gains("psi", "yaw"),
+        parameter("Ix", _P.Ix, "kg.m2", "nominal moment of inertia about x used by the law"),
+        parameter("Iy", _P.Iy, "kg.m2", "nominal moment of inertia about y used by the law"),
+        parameter("Iz", _P.Iz, "kg.m2", "nominal moment of inertia about z used by the law"),
+        parameter("Jr", _P.Jr, "kg.m2", "nominal rotor inertia used by the law"),
+        integer_parameter("switching", 1, "switching function: 0 sign, 1 sat, 2 quasi s/(|s|+w), 3 tanh(s/w), 4 erf(s/w)", 0, 4),
+        parameter("width", 0.01, "rad/s", "boundary-layer width w of sat, quasi, tanh and erf (ignored by sign)"),
+        integer_parameter("derivative_mode", 1, "desired roll/pitch derivatives: 0 zero, 1 filter (interval mean), 2 backward differences, 3 filter (instantaneous, biased)", 0, 3),
+        parameter("omega_f", 100.0, "rad/s", "natural frequency of the derivative filter"),
+        parameter("zeta_f", 1.0, "1", "damping ratio of the derivative filter"),
+        boolean_parameter("yaw_ff", True, "use the reference's psi_d' and psi_d'' (false: take them as zero)"),
+        integer_parameter("gyro", 0, "sign of the gyroscopic term in u3: 0 = +a4 phi' Omega_d (corrected), 1 = as printed", 0, 1),
+        parameter("Tc", 1e-3, "s", "sample period; the communication step must divide it"),
+        input("phi", 0.0, "rad", "measured roll angle"),
+        input("theta", 0.0, "rad", "measured pitch angle"),
+        input("psi", 0.0, "rad", "measured yaw angle"),
+        input("phi_dot", 0.0, "rad/s", "measured roll Euler-angle rate"),
+        input("theta_dot", 0.0, "rad/s", "measured pitch Euler-angle rate"),
+        input("psi_dot", 0.0, "rad/s", "measured yaw Euler-angle rate"),
+        input("phi_d", 0.1, "rad", "desired roll angle (from the position controller; start: a 0.1 rad step)"),
+        input("theta_d", 0.0, "rad", "desired pitch angle (from the position controller)"),
+        input("psi_d", 0.0, "rad", "desired yaw angle (from the reference)"),
+        input("psi_d_dot", 0.0, "rad/s", "desired yaw rate (from the reference)"),
+        input("psi_d_ddot", 0.0, "rad/s2", "desired yaw acceleration (from the reference)"),
+        input("Omega_d", 0.0, "rad/s", "gyroscopic rotor-speed sum of the last applied command (from the plant)"),
+        output("u2", "N.m", "commanded roll torque", _ROLL, "discrete"),
+        output("u3", "N.m", "commanded pitch torque", _PITCH, "discrete"),
+        output("u4", "N.m", "commanded yaw torque", _YAW, "discrete"),
+        output("s_phi", "rad/s", "roll sliding variable s = e' + k1 e + k2 int(e)", ("phi", "phi_d", "phi_dot"), "discrete"),
+        output("s_theta", "rad/s", "pitch sliding variable", ("theta", "theta_d", "theta_dot"), "discrete"),
+        output("s_psi", "rad/s", "yaw sliding variable", ("psi", "psi_d", "psi_dot", "psi_d_dot"), "discrete"),
+        output("e_phi", "rad", "roll error phi - phi_d", ("phi", "phi_d"), "discrete"),
+        output("e_theta", "rad", "pitch error theta - theta_d", ("theta", "theta_d"), "discrete"),
+        output("e_psi", "rad", "yaw error psi - psi_d, wrapped to (-pi, pi]", ("psi", "psi_d"), "discrete"),
+    )
+
+    def initial_state(self) -> IsmcState:
+        return IsmcState()
+
+    def configure(self) -> IsmcParameters:
+        for name in ("Ix", "Iy", "Iz", "Tc"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0 (got {getattr(self, name)!r})")
+        nominal = QuadrotorParameters(Ix=self.Ix, Iy=self.Iy, Iz=self.Iz, Jr=self.Jr)
+        return ismc_parameters(
+            nominal,
+            AxisIsmcGains(self.k1_phi, self.k2_phi, self.lambda1_phi, self.lambda2_phi),
+            AxisIsmcGains(self.k1_theta, self.k2_theta, self.lambda1_theta, self.lambda2_theta),
+            AxisIsmcGains(self.k1_psi, self.k2_psi, self.lambda1_psi, self.lambda2_psi),
+            switching=self.switching, width=self.width, derivative_mode=self.derivative_mode,
+            omega_f=self.omega_f, zeta=self.zeta_f, yaw_feedforward=self.yaw_ff, Tc=self.Tc, gyro=self.gyro,
+        )
+
+    def sample(self, state: IsmcState):
+        u = IsmcInputs(self.phi, self.theta, self.psi, self.phi_dot, self.theta_dot, self.psi_dot,
+                       self.phi_d, self.theta_d, self.psi_d, self.psi_d_dot, self.psi_d_ddot, self.Omega_d)
+        return ismc_step(state, u, self._config)
+

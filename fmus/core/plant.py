@@ -1,0 +1,169 @@
+"""Quadrotor dynamics: eq. (8) with FIX 1 and FIX 2 ('paper' model) and the rigid-body option (SPEC §3-§4).
+
+State X = (x, y, z, vx, vy, vz, phi, theta, psi, w1, w2, w3) in SI units, z up.
+For model 'paper' (w1, w2, w3) are the Euler-angle rates; for model 'rigid' they are the
+body rates (p, q, r) and the Euler angles follow eq. (7).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .parameters import QuadrotorParameters
+
+State = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
+
+PAPER_MODEL = 0
+RIGID_MODEL = 1
+MODEL_NAMES = {PAPER_MODEL: "paper", RIGID_MODEL: "rigid"}
+
+#: Sign of the gyroscopic term in the pitch equation: -1 is SPEC FIX 2, +1 is the sign the paper prints.
+GYRO_CORRECTED = 0
+GYRO_PAPER = 1
+
+
+class PlantModel(NamedTuple):
+    """Constants of the dynamics, derived once from the physical parameters."""
+
+    m: float
+    Ix: float
+    Iy: float
+    Iz: float
+    Jr: float
+    g: float
+    a1: float  # (Iy - Iz) / Ix
+    a2: float  # Jr / Ix
+    a3: float  # (Iz - Ix) / Iy
+    a4: float  # Jr / Iy, with the sign of the pitch gyroscopic term folded in
+    a5: float  # (Ix - Iy) / Iz
+    model: int  # PAPER_MODEL or RIGID_MODEL
+
+
+def plant_model(p: QuadrotorParameters, model: int = PAPER_MODEL, gyro: int = GYRO_CORRECTED) -> PlantModel:
+    if model not in MODEL_NAMES:
+        raise ValueError(f"unknown plant model {model!r}: use 0 (paper, eq. 8) or 1 (rigid body)")
+    gyro_sign = 1.0 if gyro == GYRO_CORRECTED else -1.0  # a4 enters as -a4 * phi_dot * Omega_d
+    return PlantModel(
+        m=p.m, Ix=p.Ix, Iy=p.Iy, Iz=p.Iz, Jr=p.Jr, g=p.g,
+        a1=(p.Iy - p.Iz) / p.Ix,
+        a2=p.Jr / p.Ix,
+        a3=(p.Iz - p.Ix) / p.Iy,
+        a4=gyro_sign * p.Jr / p.Iy,
+        a5=(p.Ix - p.Iy) / p.Iz,
+        model=model,
+    )
+
+
+class Forcing(NamedTuple):
+    """Everything that is held constant over one integration interval."""
+
+    u1: float  # N, realised thrust
+    u2: float  # N m, realised torques
+    u3: float
+    u4: float
+    Omega_d: float  # rad/s, realised gyroscopic rotor-speed sum
+    Fx: float = 0.0  # N, world-frame disturbance force
+    Fy: float = 0.0
+    Fz: float = 0.0
+    tau_x: float = 0.0  # N m, body-frame disturbance torque
+    tau_y: float = 0.0
+    tau_z: float = 0.0
+
+
+def derivatives(x: State, f: Forcing, c: PlantModel) -> State:
+    """Right-hand side dX/dt of eq. (8) (model 'paper') or of the rigid-body equations."""
+    vx, vy, vz, phi, theta, psi, w1, w2, w3 = x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11]
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    spsi, cpsi = math.sin(psi), math.cos(psi)
+    thrust_per_mass = f.u1 / c.m
+    ax = (cphi * sth * cpsi + sphi * spsi) * thrust_per_mass + f.Fx / c.m
+    ay = (cphi * sth * spsi - sphi * cpsi) * thrust_per_mass + f.Fy / c.m  # FIX 1
+    az = -c.g + cphi * cth * thrust_per_mass + f.Fz / c.m
+    Od = f.Omega_d
+    if c.model == PAPER_MODEL:
+        # w = Euler rates (phi', theta', psi')
+        return (
+            vx, vy, vz, ax, ay, az, w1, w2, w3,
+            c.a1 * w2 * w3 + c.a2 * w2 * Od + (f.u2 + f.tau_x) / c.Ix,
+            c.a3 * w1 * w3 - c.a4 * w1 * Od + (f.u3 + f.tau_y) / c.Iy,  # FIX 2
+            c.a5 * w1 * w2 + (f.u4 + f.tau_z) / c.Iz,
+        )
+    # rigid body: w = body rates (p, q, r); Euler's equations with the rotor momentum -Jr Od e3
+    p, q, r = w1, w2, w3
+    k = q * sphi + r * cphi
+    return (
+        vx, vy, vz, ax, ay, az,
+        p + k * sth / cth,
+        q * cphi - r * sphi,
+        k / cth,
+        c.a1 * q * r + c.a2 * q * Od + (f.u2 + f.tau_x) / c.Ix,
+        c.a3 * p * r - c.a4 * p * Od + (f.u3 + f.tau_y) / c.Iy,
+        c.a5 * p * q + (f.u4 + f.tau_z) / c.Iz,
+    )
+
+
+def rk4_step(x: State, h: float, f: Forcing, c: PlantModel) -> State:
+    """One classical Runge-Kutta step of size h with the forcing held constant."""
+    h2 = 0.5 * h
+    k1 = derivatives(x, f, c)
+    k2 = derivatives(tuple([a + h2 * b for a, b in zip(x, k1)]), f, c)
+    k3 = derivatives(tuple([a + h2 * b for a, b in zip(x, k2)]), f, c)
+    k4 = derivatives(tuple([a + h * b for a, b in zip(x, k3)]), f, c)
+    h6 = h / 6.0
+    return tuple([a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)])
+
+
+def substeps(h: float, h_max: float) -> int:
+    """Number of equal RK4 sub-steps needed so that none exceeds h_max (tolerant to rounding)."""
+    return max(1, math.ceil(h / h_max - 1e-9))
+
+
+def advance(x: State, h: float, f: Forcing, c: PlantModel, h_max: float) -> State:
+    """Integrate over a communication step h with equal RK4 sub-steps no longer than h_max."""
+    n = substeps(h, h_max)
+    hs = h / n
+    for _ in range(n):
+        x = rk4_step(x, hs, f, c)
+    return x
+
+
+def euler_rates(x: State, c: PlantModel) -> tuple[float, float, float]:
+    """(phi', theta', psi') of a state, whichever model it belongs to."""
+    if c.model == PAPER_MODEL:
+        return x[9], x[10], x[11]
+    phi, theta = x[6], x[7]
+    p, q, r = x[9], x[10], x[11]
+    sphi, cphi, cth = math.sin(phi), math.cos(phi), math.cos(theta)
+    k = q * sphi + r * cphi
+    return p + k * math.tan(theta), q * cphi - r * sphi, k / cth
+
+
+def body_rates(x: State, c: PlantModel) -> tuple[float, float, float]:
+    """(p, q, r) of a state: for the 'paper' model the exact inverse of eq. (7) applied to the Euler rates."""
+    if c.model == RIGID_MODEL:
+        return x[9], x[10], x[11]
+    phi, theta = x[6], x[7]
+    dphi, dth, dpsi = x[9], x[10], x[11]
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    return dphi - dpsi * sth, dth * cphi + dpsi * sphi * cth, -dth * sphi + dpsi * cphi * cth
+
+
+def initial_state(
+    x: float = 0.0, y: float = 0.0, z: float = 0.0,
+    vx: float = 0.0, vy: float = 0.0, vz: float = 0.0,
+    phi: float = 0.0, theta: float = 0.0, psi: float = 0.0,
+    phi_dot: float = 0.0, theta_dot: float = 0.0, psi_dot: float = 0.0,
+    model: int = PAPER_MODEL,
+) -> State:
+    """Plant state from initial position, velocity, attitude and Euler-angle rates (either model)."""
+    if model == PAPER_MODEL:
+        return (x, y, z, vx, vy, vz, phi, theta, psi, phi_dot, theta_dot, psi_dot)
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    p = phi_dot - psi_dot * sth
+    q = theta_dot * cphi + psi_dot * sphi * cth
+    r = -theta_dot * sphi + psi_dot * cphi * cth
+    return (x, y, z, vx, vy, vz, phi, theta, psi, p, q, r)

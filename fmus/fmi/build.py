@@ -1,0 +1,288 @@
+"""Reproducible FMU builder on top of pythonfmu's runtime.
+
+pythonfmu 0.7 writes no units, no output dependencies, no InitialUnknowns, a random GUID and
+time-stamped zip entries. This builder keeps pythonfmu's runtime (its binaries and its Python
+package, bundled as pythonfmu's own builder does) and writes:
+
+* a complete modelDescription.xml generated from the block's declared Variables;
+* only the modules the block imports (its import closure inside the `fmus` package), under a
+  package name derived from their content hash, so FMUs of different builds can share one process;
+* a zip with sorted entries and fixed time stamps: the same sources give the same bytes.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import html
+import stat
+import importlib
+import uuid
+import zipfile
+from pathlib import Path
+
+from lxml import etree
+
+import pythonfmu
+
+from .. import __version__
+from ..blocks import BLOCKS, block_class
+from .variables import UNITS, Variable
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the `fmus` package directory
+PACKAGE_NAME = "fmus"
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_GUID_NAMESPACE = uuid.UUID("5b2f1d0e-8c7a-4a53-9a0e-7f3c2b6d9e11")
+_LOG_CATEGORIES = {
+    "logStatusWarning": "Log messages with fmi2Warning status.",
+    "logStatusDiscard": "Log messages with fmi2Discard status.",
+    "logStatusError": "Log messages with fmi2Error status.",
+    "logStatusFatal": "Log messages with fmi2Fatal status.",
+    "logAll": "Log all messages.",
+}
+
+
+# ---- import closure ------------------------------------------------------------------------------
+def _module_path(module: str) -> Path:
+    rel = Path(*module.split(".")[1:])
+    package_init = PACKAGE_ROOT / rel / "__init__.py"
+    return package_init if package_init.exists() else (PACKAGE_ROOT / rel).with_suffix(".py")
+
+
+def _resolve(module: str, node: ast.ImportFrom) -> list[str]:
+    """Modules of the `fmus` package that one `from ... import ...` statement needs."""
+    if node.level == 0:
+        if not (node.module or "").split(".")[0] == PACKAGE_NAME:
+            return []
+        base = node.module
+    else:
+        parts = module.split(".")
+        is_package = _module_path(module).name == "__init__.py"
+        anchor = parts if is_package else parts[:-1]
+        anchor = anchor[: len(anchor) - (node.level - 1)]
+        base = ".".join(anchor + ([node.module] if node.module else []))
+    found = []
+    for alias in node.names:
+        candidate = f"{base}.{alias.name}"
+        if _module_path(candidate).exists():
+            found.append(candidate)  # `from . import mixer`: a submodule
+        elif _module_path(base).exists():
+            found.append(base)  # `from .mixer import realise`: a name in a module
+    return found
+
+
+def import_closure(module: str) -> list[str]:
+    """All modules of the `fmus` package that `module` imports, directly or not (sorted, itself included)."""
+    seen: set[str] = set()
+    todo = [module]
+    while todo:
+        current = todo.pop()
+        if current in seen:
+            continue
+        seen.add(current)
+        tree = ast.parse(_module_path(current).read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                todo.extend(_resolve(current, node))
+            elif isinstance(node, ast.Import) and any(a.name.split(".")[0] == PACKAGE_NAME for a in node.names):
+                raise ValueError(f"{current}: use relative imports inside the fmus package (the FMU renames it)")
+    return sorted(seen)
+
+
+# ---- model description ---------------------------------------------------------------------------
+def _fmt(value: float | int | bool, kind: str) -> str:
+    if kind == "Boolean":
+        return "true" if value else "false"
+    if kind == "Integer":
+        return str(int(value))
+    return repr(float(value))
+
+
+def model_description(cls: type, guid: str) -> bytes:
+    """The complete modelDescription.xml of a block class."""
+    variables: tuple[Variable, ...] = cls.VARIABLES
+    index = {v.name: i + 1 for i, v in enumerate(variables)}  # FMI indices are 1-based
+    root = etree.Element("fmiModelDescription", {
+        "fmiVersion": "2.0",
+        "modelName": cls.__name__,
+        "guid": guid,
+        "description": (cls.__doc__ or "").strip().splitlines()[0],
+        "author": "quadcosim",
+        "version": __version__,
+        "license": "MIT",
+        "generationTool": f"quadcosim {__version__} (pythonfmu {pythonfmu.__version__} runtime)",
+        "variableNamingConvention": "structured",
+        "numberOfEventIndicators": "0",
+    })
+    etree.SubElement(root, "CoSimulation", {
+        "modelIdentifier": cls.__name__,
+        "needsExecutionTool": "true",  # a Python interpreter must be present in the host process
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0",
+        "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "false",
+        "canSerializeFMUstate": "false",
+        "providesDirectionalDerivative": "false",
+    })
+    units = etree.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in variables if v.type == "Real"}):
+        unit = etree.SubElement(units, "Unit", {"name": name})
+        etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    categories = etree.SubElement(root, "LogCategories")
+    for name, text in _LOG_CATEGORIES.items():
+        etree.SubElement(categories, "Category", {"name": name, "description": text})
+    ex = cls.DEFAULT_EXPERIMENT
+    etree.SubElement(root, "DefaultExperiment", {
+        "startTime": repr(ex.start_time), "stopTime": repr(ex.stop_time), "stepSize": repr(ex.step_size)})
+
+    model_variables = etree.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(variables):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality, "variability": v.fmi_variability}
+        if v.causality == "parameter":
+            attrs["initial"] = "exact"
+        elif v.causality == "output":
+            attrs["initial"] = "calculated"
+        sv = etree.SubElement(model_variables, "ScalarVariable", attrs)
+        type_attrs = {}
+        if v.type == "Real":
+            type_attrs["unit"] = v.unit
+        if v.causality != "output":
+            type_attrs["start"] = _fmt(v.start, v.type)
+        if v.min is not None:
+            type_attrs["min"] = _fmt(v.min, v.type)
+        if v.max is not None:
+            type_attrs["max"] = _fmt(v.max, v.type)
+        etree.SubElement(sv, v.type, type_attrs)
+
+    structure = etree.SubElement(root, "ModelStructure")
+    outputs = [v for v in variables if v.causality == "output"]
+    parameters = [index[v.name] for v in variables if v.causality == "parameter"]
+    if outputs:
+        out_el = etree.SubElement(structure, "Outputs")
+        for v in outputs:
+            deps = sorted(index[name] for name in v.depends_on)
+            etree.SubElement(out_el, "Unknown", {"index": str(index[v.name]), "dependencies": " ".join(map(str, deps))})
+        init_el = etree.SubElement(structure, "InitialUnknowns")
+        for v in outputs:  # during initialization the outputs also depend on the parameters
+            deps = sorted(set(index[name] for name in v.depends_on) | set(parameters))
+            etree.SubElement(init_el, "Unknown", {"index": str(index[v.name]), "dependencies": " ".join(map(str, deps))})
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def check_declarations(cls: type) -> None:
+    """Refuse inconsistent declarations early (unknown dependency names, duplicate names)."""
+    names = [v.name for v in cls.VARIABLES]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        raise ValueError(f"{cls.__name__}: duplicate variable names {sorted(duplicates)}")
+    inputs = {v.name for v in cls.VARIABLES if v.causality == "input"}
+    for v in cls.VARIABLES:
+        unknown = set(v.depends_on) - inputs
+        if unknown:
+            raise ValueError(f"{cls.__name__}.{v.name}: depends on {sorted(unknown)}, which are not inputs")
+
+
+# ---- documentation -------------------------------------------------------------------------------
+def interface_rows(cls: type) -> list[tuple[str, str, str, str, str, str]]:
+    """(name, causality, type, unit, start, description) of every variable, value-reference order."""
+    rows = []
+    for v in cls.VARIABLES:
+        start = "" if v.causality == "output" else _fmt(v.start, v.type)
+        unit = v.unit if v.type == "Real" else "-"
+        rows.append((v.name, v.causality, v.type, unit, start, v.description))
+    return rows
+
+
+def documentation_html(cls: type) -> bytes:
+    rows = "\n".join(
+        "<tr>" + "".join(f"<td>{html.escape(cell)}</td>" for cell in row) + "</tr>" for row in interface_rows(cls))
+    doc = html.escape((cls.__doc__ or "").strip())
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{cls.__name__}</title></head><body>\n"
+            f"<h1>{cls.__name__}</h1>\n<pre>{doc}</pre>\n"
+            "<table border=\"1\"><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>"
+            f"<th>description</th></tr>\n{rows}\n</table>\n"
+            "<p>Runtime: pythonfmu; the host process must provide a Python 3 interpreter.</p>\n"
+            "</body></html>\n").encode("utf-8")
+
+
+# ---- packaging -----------------------------------------------------------------------------------
+def _pythonfmu_runtime() -> dict[str, bytes]:
+    """pythonfmu's Python package (bundled as pythonfmu's own builder does) and its binaries."""
+    here = Path(pythonfmu.__file__).parent
+    files = {f"resources/pythonfmu/{f.name}": f.read_bytes() for f in sorted(here.glob("*.py"))}
+    binaries = here / "resources" / "binaries"
+    for lib in sorted(binaries.rglob("*")):
+        if lib.suffix in (".so", ".dll", ".dylib"):
+            files[f"binaries/{lib.parent.name}/{{model}}{lib.suffix}"] = lib.read_bytes()
+    return files
+
+
+def fmu_contents(name: str) -> dict[str, bytes]:
+    """Archive name -> bytes of the FMU of block `name`."""
+    cls = block_class(name)
+    check_declarations(cls)
+    modules = import_closure(BLOCKS[name])
+    sources = {m: _module_path(m).read_bytes() for m in modules}
+    packages = set()
+    for m in modules:  # every enclosing package needs an __init__.py
+        parts = m.split(".")
+        for i in range(1, len(parts)):
+            packages.add(".".join(parts[:i]))
+    digest = hashlib.sha256()
+    for m in sorted(sources):
+        digest.update(m.encode() + b"\0" + sources[m] + b"\0")
+    tag = digest.hexdigest()[:12]
+    bundle = f"qcfmu_{tag}"  # content-addressed package name: no clash with other builds in one process
+
+    def arcname(module: str, is_package: bool) -> str:
+        rel = "/".join([bundle] + module.split(".")[1:])
+        return f"resources/{rel}/__init__.py" if is_package else f"resources/{rel}.py"
+
+    files: dict[str, bytes] = {}
+    for pkg in packages:
+        files[arcname(pkg, True)] = b"# bundled by quadcosim build\n"
+    for m, src in sources.items():
+        files[arcname(m, _module_path(m).name == "__init__.py")] = src
+    entry = f"quadcosim_{name}_{tag}"
+    module_rel = ".".join([bundle] + BLOCKS[name].split(".")[1:])
+    files[f"resources/{entry}.py"] = f"# entry module for pythonfmu\nfrom {module_rel} import {name}  # noqa: F401\n".encode()
+    files["resources/slavemodule.txt"] = entry.encode()
+    for arc, data in _pythonfmu_runtime().items():
+        files[arc.replace("{model}", name)] = data
+    files["documentation/index.html"] = documentation_html(cls)
+
+    content_hash = hashlib.sha256()
+    for arc in sorted(files):
+        content_hash.update(arc.encode() + b"\0" + files[arc] + b"\0")
+    guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, content_hash.hexdigest())) + "}"
+    files["modelDescription.xml"] = model_description(cls, guid)
+    return files
+
+
+def write_zip(path: Path, files: dict[str, bytes]) -> Path:
+    """Write a zip with sorted entries and fixed time stamps (byte-reproducible)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".part")
+    with zipfile.ZipFile(tmp, "w") as zf:
+        for arc in sorted(files):
+            info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (stat.S_IFREG | 0o644) << 16
+            info.create_system = 3  # unix, so the permissions above are read the same everywhere
+            zf.writestr(info, files[arc], compresslevel=9)
+    tmp.replace(path)
+    return path
+
+
+def build_fmu(name: str, out_dir: Path) -> Path:
+    """Build block `name` into out_dir/<name>.fmu and return the path."""
+    return write_zip(Path(out_dir) / f"{name}.fmu", fmu_contents(name))
+
+
+def build_all(out_dir: Path, names: list[str] | None = None) -> list[Path]:
+    importlib.invalidate_caches()
+    return [build_fmu(name, out_dir) for name in (names or list(BLOCKS))]

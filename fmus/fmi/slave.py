@@ -1,0 +1,228 @@
+"""Thin pythonfmu base classes shared by the blocks.
+
+`Block` registers the declared Variables with pythonfmu and serves getReal/setReal from plain
+attributes. Outputs are recomputed lazily: a get after a set returns the fresh output (direct
+feedthrough) and several gets cost one evaluation.
+
+`SampledBlock` is a discrete-time system y_k = g(x_k, u_k), x_k+1 = f(x_k, u_k) with sample period
+Tc: at a sample instant its outputs follow the inputs at once; doStep commits x_k+1 and the outputs
+are held until the next sample. A communication step that would skip a sample is refused.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, NamedTuple
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+from .variables import Variable
+
+_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input, "output": Fmi2Causality.output}
+_VARIABILITY = {name: getattr(Fmi2Variability, name) for name in ("fixed", "tunable", "discrete", "continuous")}
+_KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_CAST = {"Real": float, "Integer": int, "Boolean": bool}
+
+
+class BlockError(Exception):
+    """A refusal the block reports to the importer as a logged error with a discard status."""
+
+
+class DefaultExperiment(NamedTuple):
+    start_time: float
+    stop_time: float
+    step_size: float
+
+
+class Block(Fmi2Slave):
+    """Base of every quadcosim FMU: declarative variables, lazy outputs, clean error reporting."""
+
+    VARIABLES: ClassVar[tuple[Variable, ...]] = ()
+    DEFAULT_EXPERIMENT: ClassVar[DefaultExperiment] = DefaultExperiment(0.0, 10.0, 1e-3)
+    #: False when no output depends directly on an input (setting inputs leaves outputs valid)
+    FEEDTHROUGH: ClassVar[bool] = True
+    author = "quadcosim"
+    license = "MIT"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.modelName = type(self).__name__
+        self.description = (type(self).__doc__ or "").strip().splitlines()[0]
+        by_type: dict[str, dict[int, str]] = {"Real": {}, "Integer": {}, "Boolean": {}}
+        parameter_vrs = set()
+        for v in self.VARIABLES:
+            setattr(self, v.name, _CAST[v.type](v.start))
+            fmi_var = _KIND[v.type](
+                v.name,
+                causality=_CAUSALITY[v.causality],
+                variability=_VARIABILITY[v.fmi_variability],
+                description=v.description,
+                start=v.start if v.causality != "output" else None,
+            )
+            self.register_variable(fmi_var)
+            by_type[v.type][fmi_var.value_reference] = v.name
+            if v.causality == "parameter":
+                parameter_vrs.add(fmi_var.value_reference)
+        self._real_names = by_type["Real"]
+        self._integer_names = by_type["Integer"]
+        self._boolean_names = by_type["Boolean"]
+        self._parameter_vrs = frozenset(parameter_vrs)
+        self._initialized = False  # True after exitInitializationMode: parameters are then frozen
+        self._config: Any = None  # derived from the parameters by configure(), None = to be derived
+        self._outputs_valid = False
+        self.start_time = 0.0
+
+    # ---- hooks for the blocks -------------------------------------------------------------------
+    def configure(self) -> Any:
+        """Validate the parameters and derive constants (raise ValueError with a clear message)."""
+        return None
+
+    def compute_outputs(self) -> None:
+        """Write the output attributes from the current inputs, state and time."""
+
+    def advance(self, current_time: float, step_size: float) -> None:
+        """Advance the state over [current_time, current_time + step_size]; raise BlockError to refuse."""
+
+    # ---- pythonfmu entry points -----------------------------------------------------------------
+    def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None) -> None:
+        self.start_time = start_time
+        self._outputs_valid = False
+
+    def enter_initialization_mode(self) -> None:
+        self._configured()
+
+    def exit_initialization_mode(self) -> None:
+        self._configured()
+        self._initialized = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            if step_size <= 0.0:
+                raise BlockError(f"communication step size must be > 0 (got {step_size!r} s at t = {current_time!r} s)")
+            if not self._outputs_valid:
+                self._refresh()
+            self.advance(current_time, step_size)
+        except BlockError as error:
+            self.log(f"{self.instance_name}: {error}", Fmi2Status.error)
+            return False
+        self._outputs_valid = False
+        return True
+
+    def _configured(self) -> Any:
+        if self._config is None:
+            try:
+                self._config = self.configure()
+            except ValueError as error:
+                self.log(f"{self.instance_name}: invalid parameters: {error}", Fmi2Status.error)
+                raise
+            self._outputs_valid = False
+        return self._config
+
+    def _refresh(self) -> None:
+        self._configured()
+        self.compute_outputs()
+        self._outputs_valid = True
+
+    def _get(self, names: dict[int, str], vrs: list[int], kind: str) -> list:
+        if not self._outputs_valid:
+            self._refresh()
+        d = self.__dict__
+        try:
+            return [d[names[vr]] for vr in vrs]
+        except KeyError as missing:
+            raise TypeError(f"{self.modelName}: value reference {missing} is not a {kind} variable") from None
+
+    def _set(self, names: dict[int, str], vrs: list[int], values: list, cast: type, kind: str) -> None:
+        d = self.__dict__
+        try:
+            for vr, value in zip(vrs, values):
+                d[names[vr]] = cast(value)
+        except KeyError as missing:
+            raise TypeError(f"{self.modelName}: value reference {missing} is not a {kind} variable") from None
+        if not self._parameter_vrs.isdisjoint(vrs):
+            if self._initialized:
+                fixed = sorted(names[vr] for vr in vrs if vr in self._parameter_vrs)
+                raise ValueError(f"{self.modelName}: parameter(s) {', '.join(fixed)} are fixed after initialization")
+            self._config = None
+        if self.FEEDTHROUGH or self._config is None:
+            self._outputs_valid = False
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._get(self._real_names, vrs, "Real")
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._get(self._integer_names, vrs, "Integer")
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._get(self._boolean_names, vrs, "Boolean")
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._set(self._real_names, vrs, values, float, "Real")
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set(self._integer_names, vrs, values, int, "Integer")
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._set(self._boolean_names, vrs, values, bool, "Boolean")
+
+    def write(self, names: tuple[str, ...], values: tuple) -> None:
+        """Copy a tuple of output values to the output attributes `names` (same order)."""
+        d = self.__dict__
+        for name, value in zip(names, values):
+            d[name] = value
+
+
+class SampledBlock(Block):
+    """A discrete-time controller with sample period `Tc` (a parameter of the block).
+
+    Subclasses implement `initial_state()` and `sample(state) -> (outputs, next_state)` and
+    declare which attributes the output tuple is written to (`OUTPUT_NAMES`).
+    """
+
+    OUTPUT_NAMES: ClassVar[tuple[str, ...]] = ()
+    Tc: float
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._state: Any = self.initial_state()
+        self._next_state: Any = None
+
+    def initial_state(self) -> Any:
+        return None
+
+    def sample(self, state: Any) -> tuple[tuple, Any]:
+        raise NotImplementedError
+
+    def _sample_index(self, t: float) -> tuple[int, bool]:
+        """(index of the latest sample at or before t, whether t is itself a sample instant)."""
+        Tc = self.Tc
+        n = round((t - self.start_time) / Tc)
+        on_sample = abs(t - self.start_time - n * Tc) <= 1e-6 * Tc
+        if not on_sample and self.start_time + n * Tc > t:
+            n -= 1
+        return n, on_sample
+
+    def compute_outputs(self) -> None:
+        if self._sample_index(self._time())[1]:
+            outputs, self._next_state = self.sample(self._state)
+            self.write(self.OUTPUT_NAMES, outputs)
+        # between samples the outputs are held (zero-order hold)
+
+    def _time(self) -> float:
+        return getattr(self, "_t", self.start_time)
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None) -> None:
+        super().setup_experiment(start_time, stop_time, tolerance)
+        self._t = start_time
+
+    def advance(self, current_time: float, step_size: float) -> None:
+        n, on_sample = self._sample_index(current_time)
+        next_sample = self.start_time + (n + 1) * self.Tc
+        if current_time + step_size > next_sample + 1e-6 * self.Tc:
+            raise BlockError(
+                f"the communication step {step_size:g} s from t = {current_time:.6g} s skips the sample at "
+                f"t = {next_sample:.6g} s (sample period Tc = {self.Tc:g} s): use a communication step that "
+                f"divides Tc, or set Tc to the step")
+        if on_sample:
+            self._state = self._next_state
+        self._t = current_time + step_size

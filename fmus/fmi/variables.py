@@ -1,0 +1,88 @@
+"""Declarative description of a block's FMI interface: one Variable per input, output and parameter.
+
+The same declarations drive the pythonfmu registration at run time, the generated
+modelDescription.xml (units, ModelStructure with output dependencies) and the docs tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Union
+
+Causality = Literal["parameter", "input", "output"]
+Value = Union[float, int, bool]
+
+#: SI base-unit exponents (kg, m, s, rad) of every unit the blocks use.
+UNITS: dict[str, dict[str, int]] = {
+    "1": {},
+    "s": {"s": 1},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
+    "1/s3": {"s": -3},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "m.s": {"m": 1, "s": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "rad.s": {"rad": 1, "s": 1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.s2": {"kg": 1, "m": 1},
+    "N.m.s2": {"kg": 1, "m": 2},
+}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI scalar variable of a block."""
+
+    name: str
+    causality: Causality
+    start: Value
+    unit: str
+    description: str
+    type: Literal["Real", "Integer", "Boolean"] = "Real"
+    #: outputs only: the inputs this output feeds through to (direct feedthrough); () = none
+    depends_on: tuple[str, ...] = ()
+    #: outputs only: 'continuous' or 'discrete' (piecewise constant between samples)
+    variability: str = ""
+    min: float | None = None
+    max: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.unit not in UNITS:
+            raise ValueError(f"variable {self.name}: unit {self.unit!r} is not in fmus.fmi.variables.UNITS")
+        if self.depends_on and self.causality != "output":
+            raise ValueError(f"variable {self.name}: only outputs declare dependencies")
+
+    @property
+    def fmi_variability(self) -> str:
+        if self.causality == "parameter":
+            return "fixed"
+        if self.variability:
+            return self.variability
+        return "continuous" if self.type == "Real" else "discrete"
+
+
+def parameter(name: str, start: Value, unit: str, description: str, **kw) -> Variable:
+    return Variable(name, "parameter", start, unit, description, **kw)
+
+
+def integer_parameter(name: str, start: int, description: str, min: int, max: int) -> Variable:
+    return Variable(name, "parameter", start, "1", description, type="Integer", min=min, max=max)
+
+
+def boolean_parameter(name: str, start: bool, description: str) -> Variable:
+    return Variable(name, "parameter", start, "1", description, type="Boolean")
+
+
+def input(name: str, start: float, unit: str, description: str) -> Variable:  # noqa: A001 - FMI term
+    return Variable(name, "input", start, unit, description)
+
+
+def output(name: str, unit: str, description: str, depends_on: tuple[str, ...] = (), variability: str = "continuous") -> Variable:
+    return Variable(name, "output", 0.0, unit, description, depends_on=depends_on, variability=variability)

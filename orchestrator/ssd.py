@@ -1,0 +1,427 @@
+"""Typed object model of an SSP 1.0 system structure, read with lxml and checked against the SSP XSDs.
+
+Supported subset (what libcosim and fmpy's SSP runner also read): one System of FMU Components
+with typed Connectors, component- or system-level ParameterBindings (.ssv files or inline
+ParameterValues), Connections between component connectors (optionally with a
+LinearTransformation), Units, and a DefaultExperiment whose step size is given by the
+OSP annotation <osp:FixedStepAlgorithm baseStepSize="..."/>, the one libcosim reads.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Union
+
+from lxml import etree
+
+from .errors import ProblemList, QuadcosimError, SspError
+from .safety import parse_xml, safe_extract
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+OSP_ANNOTATION = "com.opensimulationplatform"
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+ParameterValue = Union[float, int, bool, str]
+
+
+def _schema_dir() -> Path:
+    import fmpy.ssp
+
+    return Path(fmpy.ssp.__file__).parent / "schema"
+
+
+_SCHEMAS: dict[str, etree.XMLSchema] = {}
+
+
+def schema(name: str) -> etree.XMLSchema:
+    """The SSP 1.0 XSD `name` (shipped with fmpy), loaded once."""
+    if name not in _SCHEMAS:
+        parser = etree.XMLParser(resolve_entities=False, no_network=True)
+        doc = etree.parse(str(_schema_dir() / name), parser)
+        _SCHEMAS[name] = etree.XMLSchema(doc)
+    return _SCHEMAS[name]
+
+
+def xsd_problems(tree: etree._ElementTree, xsd: str, file: str) -> list[str]:
+    """Every XSD violation of a parsed document, with its line."""
+    s = schema(xsd)
+    if s.validate(tree):
+        return []
+    return [f"{file}:{e.line}: XSD {xsd}: {e.message}" for e in s.error_log]
+
+
+@dataclass(frozen=True)
+class Unit:
+    name: str
+    exponents: tuple[int, ...]  # in the order of BASE_UNITS
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Connector:
+    name: str
+    kind: str  # input, output, parameter, calculatedParameter, inout
+    type: str | None  # Real, Integer, Boolean, String, ... or None when not given
+    unit: str | None
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One value of a parameter set, applied as a start value of the component's variable `name`."""
+
+    name: str
+    type: str
+    value: ParameterValue
+    unit: str | None
+    file: str
+    line: int | None
+
+
+@dataclass
+class Component:
+    name: str
+    source: str  # as written in the .ssd
+    fmu_path: Path  # resolved
+    connectors: dict[str, Connector] = field(default_factory=dict)
+    parameters: list[Parameter] = field(default_factory=list)
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class Connection:
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+    factor: float = 1.0
+    offset: float = 0.0
+    line: int | None = None
+
+    @property
+    def start(self) -> str:
+        return f"{self.start_element}.{self.start_connector}"
+
+    @property
+    def end(self) -> str:
+        return f"{self.end_element}.{self.end_connector}"
+
+
+@dataclass
+class SystemStructure:
+    name: str
+    file: Path  # the .ssd read
+    origin: Path  # what the user gave: .ssd or .ssp
+    system_name: str
+    components: dict[str, Component]
+    connections: list[Connection]
+    units: dict[str, Unit]
+    start_time: float = 0.0
+    stop_time: float | None = None
+    step_size: float | None = None
+
+    def component(self, name: str) -> Component:
+        from .errors import did_you_mean
+
+        if name not in self.components:
+            raise SspError(f"no component named {name!r}{did_you_mean(name, self.components)}", file=self.origin)
+        return self.components[name]
+
+
+# ---- parsing helpers ---------------------------------------------------------------------------
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _float(text: str | None, what: str, file: str, line: int | None) -> float:
+    try:
+        value = float(text)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SspError(f"{what} must be a number (got {text!r})", file=file, line=line) from None
+    if not math.isfinite(value):
+        raise SspError(f"{what} must be finite (got {text!r})", file=file, line=line)
+    return value
+
+
+def parse_value(type_: str, text: str | None, what: str, file: str, line: int | None) -> ParameterValue:
+    """A typed parameter value from its XML literal."""
+    if text is None:
+        raise SspError(f"{what} has no value", file=file, line=line)
+    if type_ == "Real":
+        return _float(text, what, file, line)
+    if type_ in ("Integer", "Enumeration"):
+        try:
+            return int(text)
+        except ValueError:
+            raise SspError(f"{what} must be an integer (got {text!r})", file=file, line=line) from None
+    if type_ == "Boolean":
+        if text in ("true", "1"):
+            return True
+        if text in ("false", "0"):
+            return False
+        raise SspError(f"{what} must be true or false (got {text!r})", file=file, line=line)
+    return text
+
+
+def _typed_child(element: etree._Element, prefix: str) -> tuple[str | None, etree._Element | None]:
+    for t in TYPES:
+        child = element.find(_q(prefix, t))
+        if child is not None:
+            return t, child
+    return None, None
+
+
+def read_ssv(source: Path | bytes, label: str, problems: ProblemList) -> list[Parameter]:
+    """The parameters of an .ssv file (or of an inline ssv:ParameterSet given as bytes)."""
+    try:
+        tree = parse_xml(source, name=label)
+    except QuadcosimError as error:
+        problems.add(error)
+        return []
+    for p in xsd_problems(tree, "SystemStructureParameterValues.xsd", label):
+        problems.add(p)
+    return _parameter_set(tree.getroot(), label, problems)
+
+
+def _parameter_set(root: etree._Element, label: str, problems: ProblemList) -> list[Parameter]:
+    params = []
+    for p in root.iterfind(f"{_q('ssv', 'Parameters')}/{_q('ssv', 'Parameter')}"):
+        name = p.get("name")
+        type_, child = _typed_child(p, "ssv")
+        if name is None or type_ is None:
+            problems.add(SspError("parameter without a name or a typed value", file=label, line=p.sourceline))
+            continue
+        try:
+            value = parse_value(type_, child.get("value"), f"parameter {name!r}", label, child.sourceline)
+        except SspError as error:
+            problems.add(error)
+            continue
+        params.append(Parameter(name, type_, value, child.get("unit"), label, child.sourceline))
+    return params
+
+
+# ---- the reader --------------------------------------------------------------------------------
+class SsdReader:
+    """Reads an .ssd (or the SystemStructure.ssd of an .ssp) into a SystemStructure, collecting problems."""
+
+    def __init__(self, origin: Path, work_dir: Path | None = None) -> None:
+        self.origin = Path(origin)
+        self.work_dir = work_dir
+        self.problems = ProblemList()
+
+    def _resolve_ssd(self) -> Path:
+        origin = self.origin
+        if not origin.exists():
+            raise SspError("file not found", file=origin)
+        if origin.is_dir():
+            candidate = origin / "SystemStructure.ssd"
+            if not candidate.exists():
+                raise SspError("folder has no SystemStructure.ssd", file=origin)
+            return candidate
+        if origin.suffix.lower() == ".ssp":
+            if self.work_dir is None:
+                self.work_dir = Path(tempfile.mkdtemp(prefix="quadcosim-ssp-"))
+            extracted = safe_extract(origin, self.work_dir / "ssp")
+            ssd = extracted / "SystemStructure.ssd"
+            if not ssd.exists():
+                raise SspError("archive has no SystemStructure.ssd at its root", file=origin)
+            return ssd
+        return origin
+
+    def read(self) -> SystemStructure | None:
+        """The system, or None when the file cannot be read at all (see `problems`)."""
+        try:
+            ssd_path = self._resolve_ssd()
+            tree = parse_xml(ssd_path, name=self._label(ssd_path))
+        except QuadcosimError as error:
+            self.problems.add(error)
+            return None
+        label = self._label(ssd_path)
+        for p in xsd_problems(tree, "SystemStructureDescription.xsd", label):
+            self.problems.add(p)
+        root = tree.getroot()
+        if root.tag != _q("ssd", "SystemStructureDescription"):
+            self.problems.add(SspError(f"root element is {root.tag!r}, not ssd:SystemStructureDescription",
+                                       file=label, line=root.sourceline))
+            return None
+        system = root.find(_q("ssd", "System"))
+        if system is None:
+            self.problems.add(SspError("no ssd:System element", file=label))
+            return None
+        base = ssd_path.parent
+        units = self._units(root, label)
+        components = self._components(system, base, label)
+        for binding in self._bindings(system, base, label):
+            self._assign_system_parameter(binding, components, label)
+        connections = list(self._connections(system, components, label))
+        start, stop, step = self._experiment(root, label)
+        return SystemStructure(
+            name=root.get("name", ""), file=ssd_path, origin=self.origin, system_name=system.get("name", ""),
+            components=components, connections=connections, units=units,
+            start_time=start, stop_time=stop, step_size=step)
+
+    def _label(self, path: Path) -> str:
+        if self.origin.suffix.lower() == ".ssp" and self.work_dir is not None:
+            try:
+                return f"{self.origin}!/{path.relative_to(self.work_dir / 'ssp').as_posix()}"
+            except ValueError:
+                pass
+        return str(path)
+
+    def _units(self, root: etree._Element, label: str) -> dict[str, Unit]:
+        units = {}
+        for u in root.iterfind(f"{_q('ssd', 'Units')}/{_q('ssc', 'Unit')}"):
+            base = u.find(_q("ssc", "BaseUnit"))
+            attrs = base.attrib if base is not None else {}
+            try:
+                exps = tuple(int(attrs.get(k, "0")) for k in BASE_UNITS)
+                factor = float(attrs.get("factor", "1"))
+                offset = float(attrs.get("offset", "0"))
+            except ValueError:
+                self.problems.add(SspError(f"unit {u.get('name')!r} has a non-numeric BaseUnit", file=label, line=u.sourceline))
+                continue
+            units[u.get("name")] = Unit(u.get("name"), exps, factor, offset)
+        return units
+
+    def _components(self, system: etree._Element, base: Path, label: str) -> dict[str, Component]:
+        components: dict[str, Component] = {}
+        elements = system.find(_q("ssd", "Elements"))
+        if elements is None:
+            self.problems.add(SspError("the system has no ssd:Elements", file=label, line=system.sourceline))
+            return components
+        for el in elements:
+            if not isinstance(el.tag, str):
+                continue  # comments
+            if el.tag != _q("ssd", "Component"):
+                local = etree.QName(el).localname
+                self.problems.add(SspError(f"element ssd:{local} is not supported (only FMU components in one system)",
+                                           file=label, line=el.sourceline))
+                continue
+            name = el.get("name")
+            if name in components:
+                self.problems.add(SspError(f"duplicate component name {name!r}", file=label, line=el.sourceline))
+                continue
+            kind = el.get("type", "application/x-fmu-sharedlibrary")
+            if kind != "application/x-fmu-sharedlibrary":
+                self.problems.add(SspError(f"component {name!r}: type {kind!r} is not supported (FMUs only)",
+                                           file=label, line=el.sourceline))
+            source = el.get("source", "")
+            comp = Component(name=name, source=source, fmu_path=(base / source), line=el.sourceline)
+            for c in el.iterfind(f"{_q('ssd', 'Connectors')}/{_q('ssd', 'Connector')}"):
+                type_, child = _typed_child(c, "ssc")
+                cname = c.get("name")
+                if cname in comp.connectors:
+                    self.problems.add(SspError(f"component {name!r}: duplicate connector {cname!r}",
+                                               file=label, line=c.sourceline))
+                comp.connectors[cname] = Connector(cname, c.get("kind"), type_,
+                                                   child.get("unit") if child is not None else None, c.sourceline)
+            for binding in self._bindings(el, base, label):
+                comp.parameters.extend(binding)
+            components[name] = comp
+        return components
+
+    def _bindings(self, element: etree._Element, base: Path, label: str) -> Iterator[list[Parameter]]:
+        for b in element.iterfind(f"{_q('ssd', 'ParameterBindings')}/{_q('ssd', 'ParameterBinding')}"):
+            if b.find(_q("ssd", "ParameterMapping")) is not None:
+                self.problems.add(SspError("ParameterMapping is not supported", file=label, line=b.sourceline))
+            prefix = b.get("prefix", "")
+            source = b.get("source")
+            if source is not None:
+                path = base / source
+                params = read_ssv(path, self._label(path), self.problems) if path.exists() else []
+                if not path.exists():
+                    self.problems.add(SspError(f"parameter file {source!r} not found", file=label, line=b.sourceline))
+            else:
+                inline = b.find(f"{_q('ssd', 'ParameterValues')}/{_q('ssv', 'ParameterSet')}")
+                params = _parameter_set(inline, label, self.problems) if inline is not None else []
+            if prefix:
+                params = [Parameter(p.name[len(prefix):] if p.name.startswith(prefix) else p.name, p.type, p.value,
+                                    p.unit, p.file, p.line) for p in params]
+            yield params
+
+    def _assign_system_parameter(self, params: list[Parameter], components: dict[str, Component], label: str) -> None:
+        """System-level bindings name variables 'Component.variable'."""
+        for p in params:
+            comp_name, _, var = p.name.partition(".")
+            if comp_name not in components or not var:
+                self.problems.add(SspError(f"system parameter {p.name!r} does not name a component variable "
+                                           "('Component.variable')", file=p.file, line=p.line))
+                continue
+            components[comp_name].parameters.append(Parameter(var, p.type, p.value, p.unit, p.file, p.line))
+
+    def _connections(self, system: etree._Element, components: dict[str, Component], label: str) -> Iterator[Connection]:
+        from .errors import did_you_mean
+
+        for c in system.iterfind(f"{_q('ssd', 'Connections')}/{_q('ssd', 'Connection')}"):
+            se, sc, ee, ec = (c.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector"))
+            where = f"connection {se}.{sc} -> {ee}.{ec}"
+            if se is None or ee is None:
+                self.problems.add(SspError(f"{where}: connections to system connectors are not supported",
+                                           file=label, line=c.sourceline))
+                continue
+            bad = False
+            for elem, conn in ((se, sc), (ee, ec)):
+                if elem not in components:
+                    self.problems.add(SspError(f"{where}: no component named {elem!r}{did_you_mean(elem, components)}",
+                                               file=label, line=c.sourceline))
+                    bad = True
+                elif conn not in components[elem].connectors:
+                    self.problems.add(SspError(
+                        f"{where}: component {elem!r} has no connector {conn!r}"
+                        f"{did_you_mean(conn, components[elem].connectors)}", file=label, line=c.sourceline))
+                    bad = True
+            if bad:
+                continue
+            factor, offset = 1.0, 0.0
+            lt = c.find(_q("ssc", "LinearTransformation"))
+            if lt is not None:
+                try:
+                    factor = _float(lt.get("factor", "1"), "factor", label, lt.sourceline)
+                    offset = _float(lt.get("offset", "0"), "offset", label, lt.sourceline)
+                except SspError as error:
+                    self.problems.add(error)
+            yield Connection(se, sc, ee, ec, factor, offset, c.sourceline)
+
+    def _experiment(self, root: etree._Element, label: str) -> tuple[float, float | None, float | None]:
+        ex = root.find(_q("ssd", "DefaultExperiment"))
+        if ex is None:
+            return 0.0, None, None
+        try:
+            start = _float(ex.get("startTime", "0"), "startTime", label, ex.sourceline)
+            stop = _float(ex.get("stopTime"), "stopTime", label, ex.sourceline) if ex.get("stopTime") else None
+        except SspError as error:
+            self.problems.add(error)
+            return 0.0, None, None
+        step = None
+        for a in ex.iterfind(f"{_q('ssd', 'Annotations')}/{_q('ssc', 'Annotation')}"):
+            if a.get("type") == OSP_ANNOTATION:
+                fixed = a.find(f"{_q('osp', 'Algorithm')}/{_q('osp', 'FixedStepAlgorithm')}")
+                if fixed is not None:
+                    try:
+                        step = _float(fixed.get("baseStepSize"), "baseStepSize", label, fixed.sourceline)
+                    except SspError as error:
+                        self.problems.add(error)
+        return start, stop, step
+
+
+def read_system(path: Path, work_dir: Path | None = None) -> SystemStructure:
+    """Read and check the structure of an .ssd/.ssp; raise SspError listing every problem found."""
+    reader = SsdReader(Path(path), work_dir)
+    system = reader.read()
+    if reader.problems:
+        problems = list(reader.problems)
+        detail = problems[0] if len(problems) == 1 else f"{len(problems)} problems:\n  " + "\n  ".join(problems)
+        raise SspError(detail)
+    assert system is not None
+    return system
