@@ -7,6 +7,7 @@ import importlib
 BLOCKS: dict[str, str] = {
     "QuadrotorPlant": "fmus.plant.quadrotor_plant",
     "IsmcAttitudeController": "fmus.attitude.ismc_attitude_controller",
+    "PidAttitudeController": "fmus.attitude.pid_attitude_controller",
     "PdPositionController": "fmus.position.pd_position_controller",
     "ReferenceTrajectory": "fmus.reference.reference_trajectory",
 }

@@ -169,8 +169,9 @@ def project_files() -> dict[str, bytes]:
     """ssp/ path -> content of the default system, its parameter sets and its variants."""
     from fmus.blocks import block_class
 
-    plant, ismc, pd, ref = (block_class(n) for n in
-                            ("QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory"))
+    plant, ismc, pd, ref, pid = (block_class(n) for n in ("QuadrotorPlant", "IsmcAttitudeController",
+                                                          "PdPositionController", "ReferenceTrajectory",
+                                                          "PidAttitudeController"))
     files = {
         "parameters/Plant.ssv": parameter_set("Plant", plant.VARIABLES, description="Table 1 (SPEC §2)"),
         "parameters/AttitudeController.ssv": parameter_set("AttitudeController", ismc.VARIABLES,
@@ -178,6 +179,8 @@ def project_files() -> dict[str, bytes]:
         "parameters/PositionController.ssv": parameter_set("PositionController", pd.VARIABLES,
                                                            description="Table 3 (SPEC §2, §8)"),
         "parameters/Reference.ssv": parameter_set("Reference", ref.VARIABLES, description="SPEC §10 helix"),
+        "parameters/PidAttitudeController.ssv": parameter_set(
+            "AttitudeController", pid.VARIABLES, description="computed-torque PID, swapped in for the ISMC"),
     }
 
     def spec(name, block, fmu, ssv, connections):
@@ -194,6 +197,10 @@ def project_files() -> dict[str, bytes]:
     files["SystemStructure.ssd"] = system_structure(
         "QuadrotorIsmcLoop", "Fig. 3: reference, PD position loop with inversion, ISMC attitude loop, quadrotor",
         fig3(ismc, "IsmcAttitudeController", "AttitudeController"), FIG3_CONNECTIONS, 30.0, 1e-3)
+    no_omega = tuple(c for c in FIG3_CONNECTIONS if c[3] != "Omega_d")  # the PID has no gyroscopic input
+    files["PidAttitude.ssd"] = system_structure(
+        "QuadrotorPidLoop", "Fig. 3 with the ISMC swapped for a computed-torque PID attitude controller",
+        fig3(pid, "PidAttitudeController", "PidAttitudeController", no_omega), no_omega, 30.0, 1e-3)
     return files
 
 

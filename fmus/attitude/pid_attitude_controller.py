@@ -1,0 +1,76 @@
+"""PidAttitudeController FMU: a conventional computed-torque PID that swaps in for the ISMC."""
+
+from __future__ import annotations
+
+from ..core.parameters import QuadrotorParameters
+from ..core.pid_attitude import AxisPidGains, PidInputs, PidParameters, PidState, pid_parameters, pid_step
+from ..fmi.slave import DefaultExperiment, SampledBlock
+from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
+
+_P = QuadrotorParameters()
+_G = AxisPidGains()
+
+
+def _gains(axis: str, label: str):
+    return (
+        parameter(f"kP_{axis}", _G.kP, "1/s2", f"{label}: proportional gain, u = I (a_d'' - kP e - kD e' - kI int(e))"),
+        parameter(f"kD_{axis}", _G.kD, "1/s", f"{label}: derivative gain"),
+        parameter(f"kI_{axis}", _G.kI, "1/s3", f"{label}: integral gain"),
+    )
+
+
+class PidAttitudeController(SampledBlock):
+    """Computed-torque PID attitude controller: the same interface as the ISMC minus Omega_d and s.
+
+    Discrete-time, sample period Tc, direct feedthrough; doStep advances the integrals and filters.
+    """
+
+    DEFAULT_EXPERIMENT = DefaultExperiment(0.0, 1.0, 1e-3)
+    OUTPUT_NAMES = ("u2", "u3", "u4", "e_phi", "e_theta", "e_psi")
+    VARIABLES = (
+        *_gains("phi", "roll"),
+        *_gains("theta", "pitch"),
+        *_gains("psi", "yaw"),
+        parameter("Ix", _P.Ix, "kg.m2", "nominal moment of inertia about x"),
+        parameter("Iy", _P.Iy, "kg.m2", "nominal moment of inertia about y"),
+        parameter("Iz", _P.Iz, "kg.m2", "nominal moment of inertia about z"),
+        integer_parameter("derivative_mode", 1, "desired roll/pitch derivatives: 0 zero, 1 filter (interval mean), 2 backward differences, 3 filter (instantaneous)", 0, 3),
+        parameter("omega_f", 100.0, "rad/s", "natural frequency of the derivative filter"),
+        parameter("zeta_f", 1.0, "1", "damping ratio of the derivative filter"),
+        boolean_parameter("yaw_ff", True, "use the reference's psi_d' and psi_d''"),
+        parameter("Tc", 1e-3, "s", "sample period; the communication step must divide it"),
+        input("phi", 0.0, "rad", "measured roll angle"),
+        input("theta", 0.0, "rad", "measured pitch angle"),
+        input("psi", 0.0, "rad", "measured yaw angle"),
+        input("phi_dot", 0.0, "rad/s", "measured roll Euler-angle rate"),
+        input("theta_dot", 0.0, "rad/s", "measured pitch Euler-angle rate"),
+        input("psi_dot", 0.0, "rad/s", "measured yaw Euler-angle rate"),
+        input("phi_d", 0.1, "rad", "desired roll angle (start: a 0.1 rad step)"),
+        input("theta_d", 0.0, "rad", "desired pitch angle"),
+        input("psi_d", 0.0, "rad", "desired yaw angle"),
+        input("psi_d_dot", 0.0, "rad/s", "desired yaw rate"),
+        input("psi_d_ddot", 0.0, "rad/s2", "desired yaw acceleration"),
+        output("u2", "N.m", "commanded roll torque", ("phi", "phi_d", "phi_dot"), "discrete"),
+        output("u3", "N.m", "commanded pitch torque", ("theta", "theta_d", "theta_dot"), "discrete"),
+        output("u4", "N.m", "commanded yaw torque", ("psi", "psi_d", "psi_dot", "psi_d_dot", "psi_d_ddot"), "discrete"),
+        output("e_phi", "rad", "roll error phi - phi_d", ("phi", "phi_d"), "discrete"),
+        output("e_theta", "rad", "pitch error theta - theta_d", ("theta", "theta_d"), "discrete"),
+        output("e_psi", "rad", "yaw error, wrapped to (-pi, pi]", ("psi", "psi_d"), "discrete"),
+    )
+
+    def initial_state(self) -> PidState:
+        return PidState()
+
+    def configure(self) -> PidParameters:
+        return pid_parameters(
+            self.Ix, self.Iy, self.Iz,
+            AxisPidGains(self.kP_phi, self.kD_phi, self.kI_phi),
+            AxisPidGains(self.kP_theta, self.kD_theta, self.kI_theta),
+            AxisPidGains(self.kP_psi, self.kD_psi, self.kI_psi),
+            derivative_mode=self.derivative_mode, omega_f=self.omega_f, zeta=self.zeta_f,
+            yaw_feedforward=self.yaw_ff, Tc=self.Tc)
+
+    def sample(self, state: PidState):
+        u = PidInputs(self.phi, self.theta, self.psi, self.phi_dot, self.theta_dot, self.psi_dot,
+                      self.phi_d, self.theta_d, self.psi_d, self.psi_d_dot, self.psi_d_ddot)
+        return pid_step(state, u, self._config)
