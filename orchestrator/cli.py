@@ -7,6 +7,7 @@ Every verb reports bad input as one message naming the file, element and time, w
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -23,6 +24,10 @@ EPILOG = """examples:
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
   quadcosim validate build/quadrotor.ssp
 """
+
+
+#: modules that add verbs to the command line (`add_parser(subparsers)` in each)
+VERB_MODULES: tuple[str, ...] = ()
 
 
 def project_root() -> Path:
@@ -252,6 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", help="output file, .svg or .png (default: <name>.svg)")
     p.set_defaults(func=cmd_diagram)
 
+    for module in VERB_MODULES:  # study verbs live in their own modules: each has add_parser(subparsers)
+        importlib.import_module(module).add_parser(sub)
     return parser
 
 

@@ -125,7 +125,7 @@ class FmuInstance:
         try:
             self.fmu = FMU2Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
                                  modelIdentifier=model.identifier, instanceName=instance_name)
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)  # error messages need it (cppfmu)
         except Exception as error:
             raise SimulationError(f"cannot instantiate {model.path.name}: {error}{self.last_messages()}",
                                   component=instance_name) from None

@@ -24,6 +24,20 @@ _KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool}
 
 
+_PINNED: list[dict] = []
+
+
+def pin_module_dict(namespace: dict) -> None:
+    """Keep one more reference to an FMU entry module's dict.
+
+    pythonfmu 0.7's findClass re-executes the entry module in its own dict and then calls
+    Py_DECREF on that borrowed dict, so each instantiation would drop one reference too many and
+    the second instantiation in a process would read a freed dict. One reference per execution
+    balances it (a few bytes per instantiation).
+    """
+    _PINNED.append(namespace)
+
+
 class BlockError(Exception):
     """A refusal the block reports to the importer as a logged error with a discard status."""
 

@@ -1,0 +1,61 @@
+"""Helpers shared by the tests: run a system in-process, and edit copies of the project's .ssd files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from lxml import etree
+
+from orchestrator.master import CoSimulation, RunSettings
+from orchestrator.ssd import NS
+from orchestrator.system import load
+
+from .conftest import REPO
+
+SSD = f"{{{NS['ssd']}}}"
+
+
+def simulate(path: Path, **settings) -> dict[str, np.ndarray]:
+    """Run a system and return {column: array}, including 'time'."""
+    rows: list[list[float]] = []
+    times: list[float] = []
+    with load(path) as bound:
+        sim = CoSimulation(bound, RunSettings(**settings))
+        try:
+            sim.instantiate()
+            sim.run(None, on_row=lambda t, row: (times.append(t), rows.append(list(row))))
+        finally:
+            sim.close()
+        columns = list(sim.recorded)
+    data = np.array(rows)
+    result = {"time": np.array(times)}
+    result.update({name: data[:, i] for i, name in enumerate(columns)})
+    return result
+
+
+def edited_copy(tmp_path: Path, edit: Callable[[etree._Element], None], source: str = "SystemStructure.ssd",
+                name: str = "edited.ssd") -> Path:
+    """A copy of ssp/<source> in tmp_path, with absolute references, after `edit(root)`."""
+    src = REPO / "ssp" / source
+    tree = etree.parse(str(src))
+    root = tree.getroot()
+    for comp in root.iter(f"{SSD}Component"):
+        comp.set("source", str((src.parent / comp.get("source")).resolve()))
+    for b in root.iter(f"{SSD}ParameterBinding"):
+        if b.get("source"):
+            b.set("source", str((src.parent / b.get("source")).resolve()))
+    edit(root)
+    out = tmp_path / name
+    tree.write(str(out), xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    return out
+
+
+def connection(root: etree._Element, start: str, end: str) -> etree._Element:
+    se, sc = start.split(".")
+    ee, ec = end.split(".")
+    for c in root.iter(f"{SSD}Connection"):
+        if (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector")) == (se, sc, ee, ec):
+            return c
+    raise KeyError(f"{start} -> {end}")

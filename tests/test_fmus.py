@@ -1,0 +1,164 @@
+"""The built FMUs: valid, complete model descriptions, reproducible, and the expected numbers when run alone."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmus.blocks import BLOCKS, block_class
+from fmus.core import mixer
+from fmus.core.parameters import QuadrotorParameters
+from fmus.core.reference import helix
+from fmus.fmi.build import build_fmu, import_closure
+
+from .conftest import FMU_NAMES
+
+P = QuadrotorParameters()
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_fmpy_validate_finds_no_problems(fmu_paths, name):
+    assert validate_fmu(str(fmu_paths[name])) == []
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_every_variable_has_a_description_and_every_real_an_si_unit(fmu_paths, name):
+    md = read_model_description(fmu_paths[name])
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit in units, v.name
+    assert md.defaultExperiment is not None and md.defaultExperiment.stopTime and md.defaultExperiment.stepSize
+    steps = (float(md.defaultExperiment.stopTime) - float(md.defaultExperiment.startTime or 0)) / float(md.defaultExperiment.stepSize)
+    assert steps <= 1000  # fmpy keeps the default step (it doubles it above 1000 steps)
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_declared_output_dependencies_match_the_block(fmu_paths, name):
+    md = read_model_description(fmu_paths[name])
+    declared = {v.name: set(v.depends_on) for v in block_class(name).VARIABLES if v.causality == "output"}
+    outputs = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+    assert outputs == declared
+    assert {u.variable.name for u in md.initialUnknowns} == set(declared)
+    if name in ("QuadrotorPlant", "ReferenceTrajectory"):
+        assert all(not deps for deps in outputs.values())  # no direct feedthrough
+
+
+def test_builds_are_byte_reproducible(tmp_path, fmu_paths):
+    for name in FMU_NAMES:
+        again = build_fmu(name, tmp_path)
+        assert hashlib.sha256(again.read_bytes()).digest() == hashlib.sha256(fmu_paths[name].read_bytes()).digest()
+
+
+def test_an_fmu_bundles_exactly_the_modules_it_imports(fmu_paths):
+    with zipfile.ZipFile(fmu_paths["QuadrotorPlant"]) as zf:
+        bundled = {n.split("/", 2)[2] for n in zf.namelist() if n.startswith("resources/qcfmu_") and not n.endswith("__init__.py")}
+    assert bundled == {"core/mixer.py", "core/parameters.py", "core/plant.py", "fmi/slave.py", "fmi/variables.py",
+                       "plant/quadrotor_plant.py"}
+    assert "fmus.core.ismc" not in import_closure(BLOCKS["QuadrotorPlant"])
+
+
+def test_plant_alone_hovers_at_its_default_inputs(fmu_paths):
+    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"z0": 2.0})
+    assert r["time"][-1] == pytest.approx(10.0)
+    assert np.max(np.abs(r["z"] - 2.0)) < 1e-9
+    assert np.allclose(r["Omega1"], P.hover_rotor_speed_rad_s)
+
+
+def test_plant_alone_falls_freely_without_thrust(fmu_paths):
+    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"u1": 0.0}, stop_time=2.0, output_interval=0.01)
+    assert np.allclose(r["z"], -P.g * r["time"] ** 2 / 2, rtol=1e-12, atol=1e-12)
+    assert np.all(r["Omega1"][1:] == 0.0)
+
+
+def test_plant_alone_turns_under_a_pure_torque(fmu_paths):
+    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"u2": 1e-3}, stop_time=0.5, output_interval=0.01)
+    assert np.allclose(r["phi"], 0.5 * (1e-3 / P.Ix) * r["time"] ** 2, rtol=1e-9, atol=1e-14)
+
+
+def test_rigid_model_option_runs(fmu_paths):
+    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"model": 1, "u4": 1e-4}, stop_time=1.0,
+                     output_interval=0.01)
+    assert np.allclose(r["psi"], 0.5 * (1e-4 / P.Iz) * r["time"] ** 2, rtol=1e-9)
+
+
+def test_reference_alone_is_the_spec_helix(fmu_paths):
+    r = simulate_fmu(fmu_paths["ReferenceTrajectory"])
+    assert r["time"][-1] == pytest.approx(30.0)
+    for k in range(0, len(r), 25):
+        expected = helix(float(r["time"][k]))
+        assert r["x_d"][k] == pytest.approx(expected.x, abs=1e-12)
+        assert r["z_d"][k] == pytest.approx(expected.z, abs=1e-12)
+        assert r["psi_d_ddot"][k] == pytest.approx(expected.psi_ddot, abs=1e-12)
+
+
+def test_position_controller_alone_answers_its_default_1_m_step(fmu_paths):
+    r = simulate_fmu(fmu_paths["PdPositionController"])
+    assert r["time"][-1] == pytest.approx(1.0)
+    # e_x = -1 m, so v_x = kP = 2 m/s^2: theta_d = atan2(2, g), u1 = m sqrt(4 + g^2)
+    assert np.allclose(r["theta_d"], math.atan2(2.0, P.g), rtol=1e-14)
+    assert np.allclose(r["u1"], P.m * math.sqrt(4.0 + P.g**2), rtol=1e-14)
+    assert np.allclose(r["phi_d"], 0.0)
+
+
+def test_attitude_controller_alone_answers_its_default_roll_step(fmu_paths):
+    r = simulate_fmu(fmu_paths["IsmcAttitudeController"])
+    t = r["time"]
+    # e = -0.1 rad, I = -0.1 t: s = k1 e + k2 I; u2 = Ix (-k2 e - lambda1 sat(s/w) - lambda2 s)
+    s = 5 * -0.1 + 2 * (-0.1 * t)
+    assert np.allclose(r["s_phi"], s, atol=1e-10)
+    assert np.allclose(r["u2"], P.Ix * (0.2 + 1.0 - 5.0 * s), atol=1e-12)
+    assert np.allclose(r["u3"], 0.0) and np.allclose(r["u4"], 0.0)
+
+
+def test_controller_outputs_feed_through_before_any_step(fmu_paths, tmp_path):
+    from orchestrator.fmu import FmuInstance, FmuModel
+
+    model = FmuModel.load(fmu_paths["PdPositionController"], tmp_path / "pd")
+    inst = FmuInstance(model, "pd")
+    try:
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode(0.0)
+        inst.exit_initialization_mode(0.0)
+        x_d = model.variables["x_d"]
+        theta_d = model.variables["theta_d"]
+        before = inst.get_value(theta_d)
+        inst.set_value(x_d, -1.0)
+        assert inst.get_value(theta_d) == pytest.approx(-before)  # same instant, no doStep: direct feedthrough
+        assert inst.do_step_fn(inst.c, 0.0, 1e-3, 1) == 0
+        assert inst.get_value(theta_d) == pytest.approx(-before)
+    finally:
+        inst.terminate()
+        inst.free()
+
+
+def test_a_step_that_skips_a_sample_is_refused_with_a_message(fmu_paths, tmp_path):
+    from orchestrator.fmu import FmuInstance, FmuModel
+
+    model = FmuModel.load(fmu_paths["IsmcAttitudeController"], tmp_path / "ismc")
+    inst = FmuInstance(model, "ismc")
+    try:
+        inst.setup_experiment(0.0, 1.0)
+        inst.enter_initialization_mode(0.0)
+        inst.exit_initialization_mode(0.0)
+        assert inst.do_step_fn(inst.c, 0.0, 1e-4, 1) == 0  # a step shorter than Tc is fine (outputs held)
+        status = inst.do_step_fn(inst.c, 1e-4, 2e-3, 1)
+        assert status == 2  # discard
+        assert "skips the sample" in inst.messages[-1][1] and "Tc = 0.001" in inst.messages[-1][1]
+    finally:
+        inst.terminate()
+        inst.free()
+
+
+def test_rotor_outputs_report_the_realised_command(fmu_paths):
+    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"u1": 30.0}, stop_time=0.1, output_interval=0.01)
+    assert r["u1_realised"][-1] == pytest.approx(4 * P.b * P.Omega_max**2)  # clamped at Omega_max
+    expected = mixer.realise(30.0, 0, 0, 0, P.b, P.d, P.l, P.Omega_max)
+    assert r["Omega3"][-1] == pytest.approx(expected.Omega3)

@@ -1,0 +1,129 @@
+"""The master: exact agreement with the FMI-free loop, the Jacobi delay, tracking, swapping, loops and names."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fmus.core.closed_loop import LoopConfig, run
+from fmus.core.position import PositionInputs, PositionState, position_parameters, position_step
+from orchestrator.cli import main
+from orchestrator.errors import AlgebraicLoopError, InputError
+from orchestrator.master import CoSimulation, RunSettings
+from orchestrator.system import load, schedule
+
+from .conftest import REPO
+from .helpers import connection, edited_copy, simulate
+
+DEFAULT = REPO / "ssp" / "SystemStructure.ssd"
+STATE = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")
+
+
+@pytest.fixture(scope="module")
+def ordered(built):
+    return simulate(DEFAULT, stop_time=10.0)
+
+
+@pytest.fixture(scope="module")
+def direct():
+    return list(run(LoopConfig(), 10.0))
+
+
+def test_cosimulation_equals_the_direct_loop_over_the_same_functions(ordered, direct):
+    """No error and no delay from the master: every state and control agrees to 1e-9."""
+    assert len(ordered["time"]) == len(direct) == 10001
+    states = np.array([s.state[:9] for s in direct])
+    for i, name in enumerate(STATE):
+        assert np.max(np.abs(ordered[f"Plant.{name}"] - states[:, i])) <= 1e-9, name
+    for name, values in (("PositionController.u1", [s.outer.u1 for s in direct]),
+                         ("AttitudeController.u2", [s.inner.u2 for s in direct]),
+                         ("AttitudeController.s_theta", [s.inner.s_theta for s in direct]),
+                         ("Plant.Omega_d", [0.0] + [s.rotor.Omega_d for s in direct[:-1]])):
+        assert np.max(np.abs(ordered[name] - np.array(values))) <= 1e-9, name
+
+
+def test_default_loop_tracks_the_helix(ordered):
+    err = np.sqrt(sum((ordered[f"Plant.{a}"] - ordered[f"Reference.{a}_d"]) ** 2 for a in "xyz"))
+    assert np.sqrt(np.mean(err**2)) < 2e-3  # a few mm with sat (SPEC §13)
+    assert np.max(np.abs(np.degrees(ordered["Plant.phi"] - ordered["PositionController.phi_d"]))) < 0.05
+
+
+def _pd(rows: dict, k: int) -> float:
+    """PositionController.u1 recomputed from the plant and reference values of row k (kI = 0: static law)."""
+    g = lambda n: float(rows[n][k])  # noqa: E731
+    u = PositionInputs(*(g(f"Plant.{a}") for a in ("x", "y", "z", "vx", "vy", "vz")),
+                       *(g(f"Reference.{a}_d") for a in ("x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "psi")))
+    return position_step(PositionState(), u, position_parameters())[0].u1
+
+
+def test_jacobi_adds_exactly_one_step_of_delay(built, ordered):
+    jacobi = simulate(DEFAULT, stop_time=10.0, algorithm="jacobi")
+    for k in (1, 500, 5000, 9999):
+        assert ordered["PositionController.u1"][k] == pytest.approx(_pd(ordered, k), abs=1e-12)
+        assert jacobi["PositionController.u1"][k] == pytest.approx(_pd(jacobi, k - 1), abs=1e-12)
+    diff = np.max(np.abs(jacobi["Plant.x"] - ordered["Plant.x"]))
+    # each FMU acts one 1 ms step late (two in the outer loop Plant -> PD -> ISMC -> Plant): at ~1 m/s the
+    # flight lags by millimetres, never by the centimetres of a broken loop
+    assert 1e-6 < diff < 1e-2
+
+
+def test_multirate_communication_reproduces_the_single_rate_run(built, ordered):
+    fine = simulate(DEFAULT, stop_time=1.0, step=1e-4)
+    picked = fine["time"][::10]
+    assert np.allclose(picked, ordered["time"][:1001])
+    for name in ("Plant.x", "Plant.phi", "AttitudeController.u2"):
+        assert np.max(np.abs(fine[name][::10] - ordered[name][:1001])) < 1e-12, name
+
+
+def test_swapped_attitude_controller_runs_from_the_ssp_file_alone(built):
+    pid = simulate(REPO / "ssp" / "PidAttitude.ssd", stop_time=10.0)
+    assert "AttitudeController.s_phi" not in pid  # the PID has no sliding variables
+    err = np.sqrt(sum((pid[f"Plant.{a}"] - pid[f"Reference.{a}_d"]) ** 2 for a in "xyz"))
+    assert np.sqrt(np.mean(err**2)) < 5e-3
+
+
+def test_execution_order_follows_the_declared_feedthrough(built):
+    with load(DEFAULT) as bound:
+        order = [(s.component, bool(s.inputs), bool(s.outputs)) for s in schedule(bound, {})]
+    assert order == [("Reference", False, True), ("Plant", False, True), ("PositionController", True, True),
+                     ("AttitudeController", True, True), ("Plant", True, False)]
+
+
+def test_an_algebraic_loop_is_reported_with_its_variables(built, tmp_path):
+    def loop(root):  # AttitudeController.e_phi -> PositionController.psi_d closes phi_d -> e_phi -> psi_d -> phi_d
+        c = connection(root, "Reference.psi_d", "PositionController.psi_d")
+        c.set("startElement", "AttitudeController")
+        c.set("startConnector", "e_phi")
+
+    path = edited_copy(tmp_path, loop)
+    with load(path) as bound:
+        with pytest.raises(AlgebraicLoopError) as info:
+            CoSimulation(bound, RunSettings())
+    message = str(info.value)
+    for name in ("AttitudeController.e_phi", "PositionController.psi_d", "PositionController.phi_d",
+                 "AttitudeController.phi_d"):
+        assert name in message
+    assert main(["validate", str(path)]) == 2
+
+
+def test_set_with_a_typo_is_rejected_with_a_suggestion(built, capsys, tmp_path):
+    code = main(["run", "--set", "Plant.Omega_mx=300", "--stop-time", "0.01", "--out", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and 'did you mean "Omega_max"' in err and "Traceback" not in err
+    code = main(["run", "--set", "Plnt.m=1", "--stop-time", "0.01", "--out", str(tmp_path), "--quiet"])
+    assert code == 2 and 'did you mean "Plant"' in capsys.readouterr().err
+
+
+def test_set_changes_a_parameter_and_checks_its_type(built):
+    with load(DEFAULT) as bound:
+        with pytest.raises(InputError, match="is not an integer"):
+            CoSimulation(bound, RunSettings(overrides={"AttitudeController.switching": "1.5"}))
+    heavy = simulate(DEFAULT, stop_time=0.5, overrides={"Plant.m": 0.78})  # the controllers still think 0.65 kg
+    assert heavy["Plant.z"][-1] < -1e-3  # too little thrust: it sinks
+
+
+def test_a_step_that_does_not_divide_the_sample_period_is_refused(built, capsys, tmp_path):
+    code = main(["run", "--step", "0.002", "--stop-time", "0.1", "--out", str(tmp_path), "--quiet", "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "PositionController" in err and "skips the sample" in err and "t = 0 s" in err
