@@ -23,9 +23,11 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Callable, Iterable
 
+import numpy as np
+
 from .errors import InputError, QuadcosimError, SimulationError, did_you_mean
 from .fmu import FmuInstance, FmuVariable
-from .recorder import CsvRecorder
+from .recorder import BACKGROUND_MIN_ROWS, Clock, CsvRecorder
 from .system import BoundSystem, Stage, schedule
 
 ALGORITHMS = ("ordered", "jacobi")
@@ -70,6 +72,7 @@ class RunResult:
     step: float
     stop_time: float
     stages: list[Stage]
+    data: dict[str, np.ndarray] | None = None  # the recorded rows, with run(keep=True)
 
 
 def parse_value(var: FmuVariable, text: object, what: str) -> object:
@@ -215,22 +218,25 @@ class CoSimulation:
                 if real:
                     vrs = (ctypes.c_uint * len(real))(*[self.bound.variable(c.end_element, c.end_connector).vr for c in real])
                     buf = (ctypes.c_double * len(real))()
-                    copies = []
-                    for i, c in enumerate(real):
-                        conv = self.bound.conversions[c]
-                        copies.append((i, self.slot[c.start], None if conv.identity else (conv.factor, conv.offset)))
-                    plain = tuple((i, j) for i, j, cv in copies if cv is None)
-                    scaled = tuple((i, j, cv[0], cv[1]) for i, j, cv in copies if cv is not None)
-                    self.plan.append((0, inst, inst.set_real_fn, vrs, len(real), buf, plain, scaled, stage))
+                    sources = np.array([self.slot[c.start] for c in real], dtype=np.intp)
+                    convs = [self.bound.conversions[c] for c in real]
+                    scaled = None
+                    if not all(cv.identity for cv in convs):  # unit conversion or LinearTransformation
+                        scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
+                    buf_np = np.frombuffer(buf, dtype=np.float64)
+                    self.plan.append((0, inst, inst.set_real_fn, vrs, len(real), buf, buf_np, sources, scaled, stage))
                 for c in other:  # Integer/Boolean connections: rare, take the slow path
-                    self.plan.append((2, inst, c, None, 0, None, (), (), stage))
+                    self.plan.append((2, inst, c, None, 0, None, None, None, None, stage))
             count = sum(1 for o in stage.outputs if is_real(stage.component, o))
             if count:
                 # views into the shared buffers: getReal writes straight into the row of values
                 vr_view = (ctypes.c_uint * count).from_buffer(self.value_refs, pos * size_u)
                 value_view = (ctypes.c_double * count).from_buffer(self.values, pos * size_d)
-                self.plan.append((1, inst, inst.get_real_fn, vr_view, count, value_view, (), (), stage))
+                self.plan.append((1, inst, inst.get_real_fn, vr_view, count, value_view, None, None, None, stage))
                 pos += count
+        self.values_np = np.frombuffer(self.values, dtype=np.float64)
+        self._gets = [p for p in self.plan if p[0] == 1]
+        self._sets = [p for p in self.plan if p[0] != 1]
         self.record_index = [self.slot[name] for name in self.recorded]
         self.limit_checks = [(self.slot[name], lo, hi, name) for name, lo, hi in self.limits]
         self._plan_ready = True
@@ -269,19 +275,19 @@ class CoSimulation:
         self.close()
 
     # ---- hot path ----------------------------------------------------------------------------
-    def propagate(self, t: float) -> None:
+    def propagate(self, t: float, plan: list[tuple] | None = None) -> None:
         """Execute every stage: set inputs from the outputs read so far, then read the stage's outputs."""
-        values = self.values
-        for kind, inst, fn, vrs, n, buf, plain, scaled, stage in self.plan:
+        values = self.values_np
+        for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in (self.plan if plan is None else plan):
             if kind == 1:
                 status = fn(inst.c, vrs, n, buf)
                 if status > 1:
                     raise inst.fail("fmi2GetReal", status, t)
             elif kind == 0:
-                for i, j in plain:
-                    buf[i] = values[j]
-                for i, j, f, o in scaled:
-                    buf[i] = f * values[j] + o
+                if scaled is None:
+                    buf_np[:] = values[sources]
+                else:
+                    buf_np[:] = scaled[0] * values[sources] + scaled[1]
                 status = fn(inst.c, vrs, n, buf)
                 if status > 1:
                     raise inst.fail("fmi2SetReal", status, t)
@@ -293,80 +299,131 @@ class CoSimulation:
 
     def _exchange(self, t: float) -> None:
         """Jacobi exchange: read every output first, then set every input from those values."""
-        gets = [p for p in self.plan if p[0] == 1]
-        sets = [p for p in self.plan if p[0] != 1]
-        for kind, inst, fn, vrs, n, buf, *_ in gets:
-            status = fn(inst.c, vrs, n, buf)
-            if status > 1:
-                raise inst.fail("fmi2GetReal", status, t)
-        saved = self.plan
-        try:
-            self.plan = sets
-            self.propagate(t)
-        finally:
-            self.plan = saved
+        self.propagate(t, self._gets)
+        self.propagate(t, self._sets)
 
-    def _check(self, row: list[float], t: float) -> None:
-        for i, lo, hi, name in self.limit_checks:
-            v = self.values[i]
-            if not lo <= v <= hi:
-                comp, var = name.split(".", 1)
-                if math.isfinite(v):
-                    raise SimulationError(f"left its limits [{lo:g}, {hi:g}] with {v:.6g} (diverging flight; "
-                                          "see --limit)", component=comp, variable=var, time=t)
-                raise SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
-        if not math.isfinite(sum(row)):
-            for name, v in zip(self.recorded, row):
-                if not math.isfinite(v):
-                    comp, var = name.split(".", 1)
-                    raise SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
+    # ---- results: blocks of rows, checked and handed to the sinks in one go ----------------------
+    def _block_checker(self):
+        """(first_fault(rows) -> (row index, SimulationError) or None) over a block of full rows."""
+        slot = {name: 1 + i for i, name in enumerate(self.layout)}  # column 0 is time
+        rec_cols = np.array([slot[n] for n in self.recorded], dtype=np.intp)
+        limits = [(slot[name], lo, hi, name) for _, lo, hi, name in self.limit_checks]
+
+        def first_fault(rows: np.ndarray):
+            faults = []
+            if len(rec_cols):
+                bad = ~np.isfinite(rows[:, rec_cols])
+                if bad.any():
+                    r, c = np.argwhere(bad)[0]
+                    faults.append((int(r), self.recorded[int(c)], None))
+            for col, lo, hi, name in limits:
+                v = rows[:, col]
+                out = ~((v >= lo) & (v <= hi))
+                if out.any():
+                    faults.append((int(np.argmax(out)), name, (lo, hi)))
+            if not faults:
+                return None
+            r, name, bounds = min(faults, key=lambda f: f[0])
+            v = float(rows[r, slot[name]])
+            comp, var = name.split(".", 1)
+            t = float(rows[r, 0])
+            if bounds is None or not math.isfinite(v):
+                return r, SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
+            return r, SimulationError(f"left its limits [{bounds[0]:g}, {bounds[1]:g}] with {v:.6g} "
+                                      "(diverging flight; see --limit)", component=comp, variable=var, time=t)
+
+        return first_fault, rec_cols
 
     def run(self, csv_path: Path | None = None, *, on_row: Callable[[float, list[float]], None] | None = None,
-            progress: Callable[[float], None] | None = None) -> RunResult:
-        """Initialise and run to the stop time; rows go to csv_path as they are computed."""
+            progress: Callable[[float], None] | None = None, keep: bool = False,
+            block_rows: int = 256, flush_seconds: float = 0.5) -> RunResult:
+        """Initialise and run to the stop time.
+
+        Rows go to `csv_path` as they are computed (a block at least every `flush_seconds`), to
+        `on_row(t, values)`, and with `keep` into RunResult.data. A fault (an FMU status, a
+        non-finite output, a flight out of its limits) raises SimulationError after every row up to
+        and including the faulty one has been written.
+        """
         self.instantiate()
         wall0 = time.perf_counter()
-        recorder = CsvRecorder(csv_path, self.recorded) if csv_path is not None else None
         t0, h, stop = self.start_time, self.step, self.stop_time
         n_full = int(math.floor((stop - t0) / h + 1e-9))
         last = stop - (t0 + n_full * h)
         tail = last if last > 1e-9 * h else 0.0  # a shorter final step reaches the stop time exactly
+        total = n_full + (1 if tail else 0)
+        recorder = None
+        if csv_path is not None:
+            recorder = CsvRecorder(csv_path, self.recorded, background=total >= BACKGROUND_MIN_ROWS)
+        first_fault, rec_cols = self._block_checker()
+        kept: list[np.ndarray] = []
+        block = np.empty((block_rows, 1 + len(self.layout)))
+        values = np.frombuffer(self.values, dtype=np.float64, count=len(self.layout))
+        clock = Clock(flush_seconds)
+        state = {"rows": 0}
+
+        def drain(n: int) -> None:
+            """Check, write and hand over the first n rows of the block; raise at the first fault."""
+            if n == 0:
+                return
+            pending[0] = 0  # these rows are handled once, even if handling them raises
+            rows = block[:n]
+            fault = first_fault(rows)
+            if fault is not None:
+                rows = rows[:fault[0] + 1]
+            out = rows[:, np.r_[0, rec_cols]]
+            if recorder is not None:
+                recorder.write_block(out)
+            if keep:
+                kept.append(out.copy())
+            if on_row is not None:
+                for r in out.tolist():
+                    on_row(r[0], r[1:])
+            state["rows"] += len(out)
+            if fault is not None:
+                raise fault[1]
+
         jacobi = self.settings.algorithm == "jacobi"
-        instances = list(self.instances.values())
-        pick = self.record_index
-        values = self.values
+        step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
+        exchange = self._exchange if jacobi else self.propagate
         t = t0
         k = 0
+        pending = [0]  # rows filled in the block and not yet drained
         try:
-            self.initialize()
-            total = n_full + (1 if tail else 0)
-            while True:
-                row = [values[i] for i in pick]
-                self._check(row, t)
-                if recorder is not None:
-                    recorder.write(t, row)
-                if on_row is not None:
-                    on_row(t, row)
-                if k >= total:
-                    break
-                dt = h if k < n_full else tail
-                for inst in instances:
-                    status = inst.do_step_fn(inst.c, t, dt, 1)
-                    if status > 1:
-                        raise inst.fail("fmi2DoStep", status, t)
-                k += 1
-                t = t0 + k * h if k <= n_full else stop
-                if jacobi:
-                    self._exchange(t)
-                else:
-                    self.propagate(t)
-                if progress is not None and (k & 511) == 0:
-                    progress(t)
+            try:
+                self.initialize()
+                while True:
+                    i = pending[0]
+                    block[i, 0] = t
+                    block[i, 1:] = values
+                    pending[0] = i = i + 1
+                    if i == block_rows or ((k & 63) == 0 and clock.due()):
+                        drain(i)
+                    if k >= total:
+                        break
+                    dt = h if k < n_full else tail
+                    for fn, c, inst in step_fns:
+                        status = fn(c, t, dt, 1)
+                        if status > 1:
+                            raise inst.fail("fmi2DoStep", status, t)
+                    k += 1
+                    t = t0 + k * h if k <= n_full else stop
+                    exchange(t)
+                    if progress is not None and (k & 511) == 0:
+                        progress(t)
+                drain(pending[0])
+            except BaseException:
+                drain(pending[0])  # rows before an FMU failure or Ctrl-C; an earlier fault in them comes first
+                raise
         finally:
             if recorder is not None:
                 recorder.close()
-        return RunResult(csv_path, list(self.recorded), k + 1, t, time.perf_counter() - wall0,
-                         self.settings.algorithm, h, stop, self.stages)
+        data = None
+        if keep:
+            rows = np.concatenate(kept) if kept else np.empty((0, 1 + len(self.recorded)))
+            data = {"time": rows[:, 0]}
+            data.update({name: rows[:, 1 + j] for j, name in enumerate(self.recorded)})
+        return RunResult(csv_path, list(self.recorded), state["rows"], t, time.perf_counter() - wall0,
+                         self.settings.algorithm, h, stop, self.stages, data)
 
 
 class Progress:

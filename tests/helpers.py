@@ -19,20 +19,13 @@ SSD = f"{{{NS['ssd']}}}"
 
 def simulate(path: Path, **settings) -> dict[str, np.ndarray]:
     """Run a system and return {column: array}, including 'time'."""
-    rows: list[list[float]] = []
-    times: list[float] = []
     with load(path) as bound:
         sim = CoSimulation(bound, RunSettings(**settings))
         try:
             sim.instantiate()
-            sim.run(None, on_row=lambda t, row: (times.append(t), rows.append(list(row))))
+            return sim.run(None, keep=True).data
         finally:
             sim.close()
-        columns = list(sim.recorded)
-    data = np.array(rows)
-    result = {"time": np.array(times)}
-    result.update({name: data[:, i] for i, name in enumerate(columns)})
-    return result
 
 
 def edited_copy(tmp_path: Path, edit: Callable[[etree._Element], None], source: str = "SystemStructure.ssd",

@@ -145,3 +145,15 @@ def test_a_step_that_is_not_a_multiple_of_the_internal_step_is_split_evenly():
     x = advance(x0, 0.00125, f, C, 1e-3)  # two sub-steps of 0.625 ms
     y = rk4_step(rk4_step(x0, 0.000625, f, C), 0.000625, f, C)
     assert x == y
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_unrolled_rk4_hot_path_is_bit_identical_to_rk4_over_derivatives(seed):
+    rng = np.random.default_rng(seed)
+    x0 = tuple(float(v) for v in rng.normal(0, 0.5, 12))
+    f = Forcing(*(float(v) for v in rng.normal([6.4, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0], [1, 1e-3, 1e-3, 1e-3, 2, .1, .1, .1, 1e-4, 1e-4, 1e-4])))
+    n, h = int(rng.integers(1, 12)), float(rng.uniform(1e-5, 1e-3))
+    slow = x0
+    for _ in range(n):
+        slow = rk4_step(slow, h, f, C)
+    assert advance(x0, n * h, f, C, h * (1 + 1e-12)) == slow

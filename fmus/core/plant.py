@@ -124,9 +124,83 @@ def advance(x: State, h: float, f: Forcing, c: PlantModel, h_max: float) -> Stat
     """Integrate over a communication step h with equal RK4 sub-steps no longer than h_max."""
     n = substeps(h, h_max)
     hs = h / n
+    if c.model == PAPER_MODEL:
+        return _advance_paper(x, n, hs, f, c)
     for _ in range(n):
         x = rk4_step(x, hs, f, c)
     return x
+
+
+def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> State:
+    """n steps of `rk4_step` for eq. (8), unrolled into scalar locals: the hot path of every run.
+
+    Same operations in the same order as `rk4_step(derivatives)`, so the result is bit-identical
+    (tested); it skips the tuples and attribute lookups, and the positions, which no derivative reads.
+    """
+    sin, cos = math.sin, math.cos
+    px, py, pz, vx, vy, vz, phi, th, psi, p, q, r = x
+    m, g, Od = c.m, c.g, f.Omega_d
+    T = f.u1 / m
+    fx, fy, fz = f.Fx / m, f.Fy / m, f.Fz / m
+    a1, a2, a3, a4, a5 = c.a1, c.a2, c.a3, c.a4, c.a5
+    bx, by, bz = (f.u2 + f.tau_x) / c.Ix, (f.u3 + f.tau_y) / c.Iy, (f.u4 + f.tau_z) / c.Iz
+    h2, h6 = 0.5 * h, h / 6.0
+    for _ in range(n):
+        # k1 at the current state
+        sf, cf, st, ct, ss, cs = sin(phi), cos(phi), sin(th), cos(th), sin(psi), cos(psi)
+        ax1 = (cf * st * cs + sf * ss) * T + fx
+        ay1 = (cf * st * ss - sf * cs) * T + fy
+        az1 = -g + cf * ct * T + fz
+        dp1 = a1 * q * r + a2 * q * Od + bx
+        dq1 = a3 * p * r - a4 * p * Od + by
+        dr1 = a5 * p * q + bz
+        # k2 at x + h/2 k1
+        vx2, vy2, vz2 = vx + h2 * ax1, vy + h2 * ay1, vz + h2 * az1
+        phi2, th2, psi2 = phi + h2 * p, th + h2 * q, psi + h2 * r
+        p2, q2, r2 = p + h2 * dp1, q + h2 * dq1, r + h2 * dr1
+        sf, cf, st, ct, ss, cs = sin(phi2), cos(phi2), sin(th2), cos(th2), sin(psi2), cos(psi2)
+        ax2 = (cf * st * cs + sf * ss) * T + fx
+        ay2 = (cf * st * ss - sf * cs) * T + fy
+        az2 = -g + cf * ct * T + fz
+        dp2 = a1 * q2 * r2 + a2 * q2 * Od + bx
+        dq2 = a3 * p2 * r2 - a4 * p2 * Od + by
+        dr2 = a5 * p2 * q2 + bz
+        # k3 at x + h/2 k2
+        vx3, vy3, vz3 = vx + h2 * ax2, vy + h2 * ay2, vz + h2 * az2
+        phi3, th3, psi3 = phi + h2 * p2, th + h2 * q2, psi + h2 * r2
+        p3, q3, r3 = p + h2 * dp2, q + h2 * dq2, r + h2 * dr2
+        sf, cf, st, ct, ss, cs = sin(phi3), cos(phi3), sin(th3), cos(th3), sin(psi3), cos(psi3)
+        ax3 = (cf * st * cs + sf * ss) * T + fx
+        ay3 = (cf * st * ss - sf * cs) * T + fy
+        az3 = -g + cf * ct * T + fz
+        dp3 = a1 * q3 * r3 + a2 * q3 * Od + bx
+        dq3 = a3 * p3 * r3 - a4 * p3 * Od + by
+        dr3 = a5 * p3 * q3 + bz
+        # k4 at x + h k3
+        vx4, vy4, vz4 = vx + h * ax3, vy + h * ay3, vz + h * az3
+        phi4, th4, psi4 = phi + h * p3, th + h * q3, psi + h * r3
+        p4, q4, r4 = p + h * dp3, q + h * dq3, r + h * dr3
+        sf, cf, st, ct, ss, cs = sin(phi4), cos(phi4), sin(th4), cos(th4), sin(psi4), cos(psi4)
+        ax4 = (cf * st * cs + sf * ss) * T + fx
+        ay4 = (cf * st * ss - sf * cs) * T + fy
+        az4 = -g + cf * ct * T + fz
+        dp4 = a1 * q4 * r4 + a2 * q4 * Od + bx
+        dq4 = a3 * p4 * r4 - a4 * p4 * Od + by
+        dr4 = a5 * p4 * q4 + bz
+        # x + h/6 (k1 + 2 k2 + 2 k3 + k4)
+        px = px + h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4)
+        py = py + h6 * (vy + 2.0 * vy2 + 2.0 * vy3 + vy4)
+        pz = pz + h6 * (vz + 2.0 * vz2 + 2.0 * vz3 + vz4)
+        vx = vx + h6 * (ax1 + 2.0 * ax2 + 2.0 * ax3 + ax4)
+        vy = vy + h6 * (ay1 + 2.0 * ay2 + 2.0 * ay3 + ay4)
+        vz = vz + h6 * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
+        phi = phi + h6 * (p + 2.0 * p2 + 2.0 * p3 + p4)
+        th = th + h6 * (q + 2.0 * q2 + 2.0 * q3 + q4)
+        psi = psi + h6 * (r + 2.0 * r2 + 2.0 * r3 + r4)
+        p = p + h6 * (dp1 + 2.0 * dp2 + 2.0 * dp3 + dp4)
+        q = q + h6 * (dq1 + 2.0 * dq2 + 2.0 * dq3 + dq4)
+        r = r + h6 * (dr1 + 2.0 * dr2 + 2.0 * dr3 + dr4)
+    return (px, py, pz, vx, vy, vz, phi, th, psi, p, q, r)
 
 
 def euler_rates(x: State, c: PlantModel) -> tuple[float, float, float]:

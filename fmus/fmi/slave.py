@@ -78,6 +78,7 @@ class Block(Fmi2Slave):
             if v.causality == "parameter":
                 parameter_vrs.add(fmi_var.value_reference)
         self._real_names = by_type["Real"]
+        self._real_input_names = {vr: n for vr, n in self._real_names.items() if vr not in parameter_vrs}
         self._integer_names = by_type["Integer"]
         self._boolean_names = by_type["Boolean"]
         self._parameter_vrs = frozenset(parameter_vrs)
@@ -161,8 +162,14 @@ class Block(Fmi2Slave):
         if self.FEEDTHROUGH or self._config is None:
             self._outputs_valid = False
 
-    def get_real(self, vrs: list[int]) -> list[float]:
-        return self._get(self._real_names, vrs, "Real")
+    def get_real(self, vrs: list[int]) -> list[float]:  # the hot path: inlined _get
+        if not self._outputs_valid:
+            self._refresh()
+        d, names = self.__dict__, self._real_names
+        try:
+            return [d[names[vr]] for vr in vrs]
+        except KeyError:
+            return self._get(names, vrs, "Real")
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         return self._get(self._integer_names, vrs, "Integer")
@@ -171,7 +178,15 @@ class Block(Fmi2Slave):
         return self._get(self._boolean_names, vrs, "Boolean")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        self._set(self._real_names, vrs, values, float, "Real")
+        d, names = self.__dict__, self._real_input_names  # the hot path: Real inputs, already floats
+        try:
+            for vr, value in zip(vrs, values):
+                d[names[vr]] = value
+        except KeyError:  # a parameter or a wrong reference: the careful path
+            self._set(self._real_names, vrs, values, float, "Real")
+            return
+        if self.FEEDTHROUGH:
+            self._outputs_valid = False
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
         self._set(self._integer_names, vrs, values, int, "Integer")
@@ -181,9 +196,7 @@ class Block(Fmi2Slave):
 
     def write(self, names: tuple[str, ...], values: tuple) -> None:
         """Copy a tuple of output values to the output attributes `names` (same order)."""
-        d = self.__dict__
-        for name, value in zip(names, values):
-            d[name] = value
+        self.__dict__.update(zip(names, values))
 
 
 class SampledBlock(Block):
@@ -200,6 +213,9 @@ class SampledBlock(Block):
         super().__init__(**kwargs)
         self._state: Any = self.initial_state()
         self._next_state: Any = None
+        self._t = 0.0
+        self._sample = 0  # index of the latest sample instant at or before _t
+        self._on_sample = True  # _t is a sample instant
 
     def initial_state(self) -> Any:
         return None
@@ -207,36 +223,31 @@ class SampledBlock(Block):
     def sample(self, state: Any) -> tuple[tuple, Any]:
         raise NotImplementedError
 
-    def _sample_index(self, t: float) -> tuple[int, bool]:
-        """(index of the latest sample at or before t, whether t is itself a sample instant)."""
-        Tc = self.Tc
-        n = round((t - self.start_time) / Tc)
-        on_sample = abs(t - self.start_time - n * Tc) <= 1e-6 * Tc
-        if not on_sample and self.start_time + n * Tc > t:
-            n -= 1
-        return n, on_sample
-
     def compute_outputs(self) -> None:
-        if self._sample_index(self._time())[1]:
+        if self._on_sample:
             outputs, self._next_state = self.sample(self._state)
             self.write(self.OUTPUT_NAMES, outputs)
         # between samples the outputs are held (zero-order hold)
 
-    def _time(self) -> float:
-        return getattr(self, "_t", self.start_time)
-
     def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None) -> None:
         super().setup_experiment(start_time, stop_time, tolerance)
         self._t = start_time
+        self._sample = 0  # index of the latest sample instant at or before _t
+        self._on_sample = True  # _t is a sample instant
 
     def advance(self, current_time: float, step_size: float) -> None:
-        n, on_sample = self._sample_index(current_time)
-        next_sample = self.start_time + (n + 1) * self.Tc
-        if current_time + step_size > next_sample + 1e-6 * self.Tc:
+        Tc = self.Tc
+        next_sample = self.start_time + (self._sample + 1) * Tc
+        end = current_time + step_size  # the importer's time: no drift from summing steps
+        tolerance = 1e-6 * Tc
+        if end > next_sample + tolerance:
             raise BlockError(
                 f"the communication step {step_size:g} s from t = {current_time:.6g} s skips the sample at "
-                f"t = {next_sample:.6g} s (sample period Tc = {self.Tc:g} s): use a communication step that "
+                f"t = {next_sample:.6g} s (sample period Tc = {Tc:g} s): use a communication step that "
                 f"divides Tc, or set Tc to the step")
-        if on_sample:
+        if self._on_sample:
             self._state = self._next_state
-        self._t = current_time + step_size
+        self._on_sample = end >= next_sample - tolerance
+        if self._on_sample:
+            self._sample += 1
+        self._t = end
