@@ -127,3 +127,43 @@ def test_a_step_that_does_not_divide_the_sample_period_is_refused(built, capsys,
     err = capsys.readouterr().err
     assert code == 1
     assert "PositionController" in err and "skips the sample" in err and "t = 0 s" in err
+
+
+def test_run_writes_results_metrics_and_figures(built, tmp_path, capsys):
+    import json
+
+    from fmpy.util import read_csv
+
+    assert main(["run", "--stop-time", "3", "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "position RMSE" in out and "attitude RMSE" in out and "chattering u2" in out
+    traj = read_csv(tmp_path / "results.csv")
+    assert traj.dtype.names[0] == "time" and "Plant.x" in traj.dtype.names and "AttitudeController.s_phi" in traj.dtype.names
+    assert len(traj) == 3001 and traj["time"][-1] == pytest.approx(3.0)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["rmse_x_m"] < 2e-3 and metrics["u2_tv_rate"] > 0
+    for name in ("tracking_3d", "tracking_xy", "attitude", "sliding_variables", "controls"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000, name
+
+
+def test_record_selects_the_columns(built, tmp_path):
+    assert main(["run", "--stop-time", "0.5", "--out", str(tmp_path), "--quiet", "--no-plots",
+                 "--record", "Plant.*", "--record", "AttitudeController.u2"]) == 0
+    header = (tmp_path / "results.csv").read_text().splitlines()[0].replace('"', "").split(",")
+    assert header[0] == "time" and header[-1] == "AttitudeController.u2"
+    assert all(h.startswith("Plant.") for h in header[1:-1]) and len(header) == 1 + 24 + 1
+
+
+def test_diagram_draws_every_component_and_bundled_connection(built, tmp_path):
+    svg = tmp_path / "fig3.svg"
+    assert main(["diagram", str(DEFAULT), "--out", str(svg)]) == 0
+    text = svg.read_text()
+    for label in ("Reference", "PositionController", "AttitudeController", "Plant", "IsmcAttitudeController.fmu",
+                  "u2, u3, u4", "phi_d, theta_d", "x, y, z, vx, vy, vz"):
+        assert label in text, label
+    pid = tmp_path / "pid.png"
+    assert main(["diagram", str(REPO / "ssp" / "PidAttitude.ssd"), "--out", str(pid)]) == 0
+    assert pid.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    pid_svg = tmp_path / "pid.svg"
+    main(["diagram", str(REPO / "ssp" / "PidAttitude.ssd"), "--out", str(pid_svg)])
+    assert "PidAttitudeController.fmu" in pid_svg.read_text() and "Omega_d" not in pid_svg.read_text()

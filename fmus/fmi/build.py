@@ -106,7 +106,8 @@ def model_description(cls: type, guid: str) -> bytes:
         "fmiVersion": "2.0",
         "modelName": cls.__name__,
         "guid": guid,
-        "description": (cls.__doc__ or "").strip().splitlines()[0],
+        "description": (cls.__doc__ or "").strip().splitlines()[0]
+        + " Runs Python in the host process (pythonfmu): the importer needs a Python 3 interpreter.",
         "author": "quadcosim",
         "version": __version__,
         "license": "MIT",

@@ -1,0 +1,223 @@
+"""Speed and memory of the co-simulation, measured in one run and printed as ratios.
+
+    .venv/bin/python benchmarks/benchmark_cosim.py            # the default loop: 30 s, 1 ms step
+    .venv/bin/python benchmarks/benchmark_cosim.py --quick    # 5 s and a shorter memory series
+
+Measures, on the default closed loop (ssp/SystemStructure.ssd, needs `quadcosim build`):
+  * the plant's RK4 kernel: generic (rk4_step over derivatives) vs the unrolled hot path;
+  * our master vs a direct loop over the same plain functions without FMI (the cost of co-simulation);
+  * our master vs libcosim and vs fmpy's SSP runner on the same .ssp and step;
+  * a per-step breakdown in microseconds: our orchestration, each FMU's get/set and doStep, recording,
+    and the floor of one pythonfmu FMI call;
+  * peak memory (RSS) and wall time for 10, 30 and 120 s of simulated time, each in a fresh process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from fmus.core.closed_loop import LoopConfig, run  # noqa: E402
+from fmus.core.parameters import QuadrotorParameters  # noqa: E402
+from fmus.core.plant import Forcing, _advance_paper, initial_state, plant_model, rk4_step  # noqa: E402
+from orchestrator.master import CoSimulation, RunSettings  # noqa: E402
+from orchestrator.system import load  # noqa: E402
+
+SSD = REPO / "ssp" / "SystemStructure.ssd"
+SSP = REPO / "build" / "quadrotor.ssp"
+
+
+def timed(fn, repeat: int = 1) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def kernel() -> tuple[float, float]:
+    """Microseconds per 1 ms plant step (10 RK4 sub-steps of 0.1 ms), generic and unrolled."""
+    c = plant_model(QuadrotorParameters())
+    f = Forcing(6.6, 2e-4, -1e-4, 3e-4, 1.5)
+    x0 = initial_state(phi=0.1, theta=0.05, psi=0.2, phi_dot=0.3, psi_dot=-0.4, vx=1.0)
+    n = 3000
+
+    def generic():
+        for _ in range(n):
+            x = x0
+            for _ in range(10):
+                x = rk4_step(x, 1e-4, f, c)
+
+    def unrolled():
+        for _ in range(n):
+            _advance_paper(x0, 10, 1e-4, f, c)
+
+    return timed(generic, 3) / n * 1e6, timed(unrolled, 3) / n * 1e6
+
+
+def direct(stop: float) -> float:
+    return timed(lambda: sum(1 for _ in run(LoopConfig(), stop)))
+
+
+def ours(stop: float, csv: Path | None, algorithm: str = "ordered") -> float:
+    with load(SSD) as bound:
+        sim = CoSimulation(bound, RunSettings(stop_time=stop, algorithm=algorithm))
+        sim.instantiate()
+        try:
+            return timed(lambda: sim.run(csv))
+        finally:
+            sim.close()
+
+
+def engine(name: str, stop: float, csv: Path) -> float:
+    from orchestrator.interop import run_engine
+
+    return timed(lambda: run_engine(name, SSP, csv, stop_time=stop, step=1e-3))
+
+
+def breakdown(stop: float) -> dict[str, float]:
+    """Microseconds per communication step, from one instrumented run of the real plan."""
+    clock = time.perf_counter_ns
+    with load(SSD) as bound:
+        sim = CoSimulation(bound, RunSettings(stop_time=stop))
+        sim.instantiate()
+        sim.initialize()
+        fmi = {f"{e[9].component} {'get' if e[0] == 1 else 'set'}": 0 for e in sim.plan}
+        steps = {name: 0 for name in sim.instances}
+        values = sim.values_np
+        block = np.empty((256, 1 + len(sim.layout)))
+        n_steps = int(round(stop / 1e-3))
+        record = loop_total = 0
+        t = 0.0
+        for k in range(n_steps):
+            start = clock()
+            for name, inst in sim.instances.items():
+                c0 = clock()
+                inst.do_step_fn(inst.c, t, 1e-3, 1)
+                steps[name] += clock() - c0
+            t = (k + 1) * 1e-3
+            for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in sim.plan:
+                c0 = clock()
+                if kind == 0:
+                    buf_np[:] = values[sources]
+                fn(inst.c, vrs, n, buf)
+                fmi[f"{stage.component} {'get' if kind == 1 else 'set'}"] += clock() - c0
+            c0 = clock()
+            block[k % 256, 0] = t
+            block[k % 256, 1:] = values
+            record += clock() - c0
+            loop_total += clock() - start
+        # the floor: a getReal of one variable of the reference (outputs already valid)
+        inst = sim.instances["Reference"]
+        import ctypes
+
+        vr, out = (ctypes.c_uint * 1)(0), (ctypes.c_double * 1)()
+        inst.get_real_fn(inst.c, vr, 1, out)
+        c0 = clock()
+        for _ in range(20000):
+            inst.get_real_fn(inst.c, vr, 1, out)
+        floor = (clock() - c0) / 20000 / 1e3
+        sim.close()
+    per = 1e3 * n_steps
+    result = {f"{k} (FMI call, incl. the FMU's work)": v / per for k, v in fmi.items()}
+    result.update({f"{k} doStep": v / per for k, v in steps.items()})
+    result["recording (row into block)"] = record / per
+    inside = sum(fmi.values()) + sum(steps.values()) + record
+    result["orchestration (loop minus FMI calls and recording)"] = (loop_total - inside) / per
+    result["pythonfmu floor: one getReal of 1 variable"] = floor
+    result["total per step"] = loop_total / per
+    return result
+
+
+def memory_series(durations: list[float]) -> list[dict]:
+    """Peak RSS and wall time of `quadcosim run --no-plots` in a fresh process per duration."""
+    rows = []
+    for stop in durations:
+        out = Path(tempfile.mkdtemp(prefix="qc-bench-"))
+        code = (
+            "import resource, sys, time\n"
+            "from orchestrator.cli import main\n"
+            "t0 = time.perf_counter()\n"
+            f"rc = main(['run', '--stop-time', '{stop}', '--out', '{out}', '--no-plots', '--quiet'])\n"
+            "wall = time.perf_counter() - t0\n"
+            "print('BENCH', rc, wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+        done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+        line = [ln for ln in done.stdout.splitlines() if ln.startswith("BENCH")]
+        if not line:
+            raise SystemExit(f"memory run failed: {done.stderr[-1000:]}")
+        _, rc, wall, rss_kb = line[0].split()
+        rows.append({"stop_time_s": stop, "wall_s": float(wall), "peak_rss_MB": int(rss_kb) / 1024,
+                     "csv_MB": (out / "results.csv").stat().st_size / 2**20})
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--stop-time", type=float, default=30.0)
+    parser.add_argument("--quick", action="store_true", help="5 s runs and a 10/30 s memory series")
+    parser.add_argument("--json", metavar="FILE", help="also write the figures to FILE")
+    args = parser.parse_args()
+    stop = 5.0 if args.quick else args.stop_time
+    if not SSP.exists():
+        raise SystemExit("run `quadcosim build` first")
+    figures: dict[str, object] = {"stop_time_s": stop}
+    tmp = Path(tempfile.mkdtemp(prefix="qc-bench-"))
+
+    generic, unrolled = kernel()
+    print(f"plant kernel, 1 ms step (10 x RK4):  generic {generic:7.1f} us   unrolled {unrolled:7.1f} us   "
+          f"gain {generic / unrolled:4.2f}x")
+    figures["kernel_us"] = {"generic": generic, "unrolled": unrolled}
+
+    t_direct = direct(stop)
+    t_ours = ours(stop, None)
+    t_csv = ours(stop, tmp / "ours.csv")
+    t_jacobi = ours(stop, None, "jacobi")
+    print(f"\n{stop:g} s of the default loop, 1 ms step (wall time):")
+    print(f"  direct loop, same functions, no FMI   {t_direct:7.2f} s")
+    print(f"  quadcosim, ordered, no recording      {t_ours:7.2f} s   {t_ours / t_direct:5.2f}x the direct loop")
+    print(f"  quadcosim, ordered, results.csv       {t_csv:7.2f} s   {t_csv / t_direct:5.2f}x the direct loop")
+    print(f"  quadcosim, jacobi, no recording       {t_jacobi:7.2f} s")
+    figures["wall_s"] = {"direct": t_direct, "ours": t_ours, "ours_csv": t_csv, "ours_jacobi": t_jacobi}
+
+    for name in ("libcosim", "fmpy-ssp"):
+        t = engine(name, stop, tmp / f"{name}.csv")
+        figures["wall_s"][name] = t
+        print(f"  {name:10s} on build/quadrotor.ssp     {t:7.2f} s   quadcosim (with results.csv) is "
+              f"{t / t_csv:5.2f}x faster")
+
+    print("\nper communication step (us, one instrumented run):")
+    parts = breakdown(min(stop, 10.0))
+    for k, v in parts.items():
+        print(f"  {k:55s} {v:8.2f}")
+    n_fmus = 4
+    print(f"  orchestration per FMU-step: {parts['orchestration (loop minus FMI calls and recording)'] / n_fmus:.2f} us")
+    figures["breakdown_us"] = parts
+
+    durations = [10.0, 30.0] if args.quick else [10.0, 30.0, 120.0]
+    series = memory_series(durations)
+    print("\nwall time and peak memory of `quadcosim run --no-plots` (fresh process each):")
+    for r in series:
+        print(f"  {r['stop_time_s']:6.0f} s simulated: {r['wall_s']:7.2f} s wall, peak RSS {r['peak_rss_MB']:7.1f} MB, "
+              f"results.csv {r['csv_MB']:7.1f} MB")
+    first, last = series[0], series[-1]
+    print(f"  {last['stop_time_s'] / first['stop_time_s']:.0f}x the simulated time: "
+          f"{last['wall_s'] / first['wall_s']:.2f}x the wall time, {last['peak_rss_MB'] / first['peak_rss_MB']:.2f}x the peak RSS")
+    figures["memory"] = series
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
