@@ -15,7 +15,9 @@ from __future__ import annotations
 import ast
 import hashlib
 import html
+import os
 import stat
+import tempfile
 import importlib
 import uuid
 import zipfile
@@ -272,7 +274,10 @@ def fmu_contents(name: str) -> dict[str, bytes]:
 def write_zip(path: Path, files: dict[str, bytes]) -> Path:
     """Write a zip with sorted entries and fixed time stamps (byte-reproducible)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".part")
+    # a unique temporary name: concurrent builds of the same file each replace it atomically
+    fd, tmp_name = tempfile.mkstemp(prefix=path.name + ".", suffix=".part", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
     with zipfile.ZipFile(tmp, "w") as zf:
         for arc in sorted(files):
             info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
@@ -280,6 +285,7 @@ def write_zip(path: Path, files: dict[str, bytes]) -> Path:
             info.external_attr = (stat.S_IFREG | 0o644) << 16
             info.create_system = 3  # unix, so the permissions above are read the same everywhere
             zf.writestr(info, files[arc], compresslevel=9)
+    tmp.chmod(0o644)
     tmp.replace(path)
     return path
 
