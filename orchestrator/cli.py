@@ -23,6 +23,8 @@ EPILOG = """examples:
   quadcosim run --switching sign --stop-time 5 --out results/sign
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
   quadcosim validate build/quadrotor.ssp
+  quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
+  quadcosim build --container           also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
 """
 
 
@@ -89,7 +91,8 @@ def cmd_build(args: argparse.Namespace) -> int:
     if getattr(args, "container", False):
         from .interop import build_container
 
-        print(f"built {build_container(out_dir / 'quadrotor.ssp', out_dir / 'QuadrotorClosedLoop.fmu')}")
+        print(f"built {build_container(out_dir / 'quadrotor.ssp', out_dir / 'QuadrotorClosedLoop.fmu')} "
+              "(the whole loop as one FMU; its inner FMUs need Python in the host process)")
     return 0
 
 
@@ -130,8 +133,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     if engine != "quadcosim":
         from .interop import run_engine
 
-        result = run_engine(engine, path, csv, stop_time=args.stop_time, step=args.step)
-        print(f"{engine}: {result.rows} rows to {csv}")
+        with load(path) as bound:  # the same options, checked by name and type against the FMUs
+            settings = _settings_from(args, bound)
+        try:
+            result = run_engine(engine, path, csv, stop_time=settings.stop_time, step=settings.step,
+                                overrides=settings.overrides, record=settings.record, limits=settings.limits,
+                                progress_label=None if args.quiet else f"{engine} {path.name}")
+        except (SimulationError, KeyboardInterrupt) as error:
+            rows = max(0, sum(1 for _ in open(csv)) - 1) if csv.exists() else 0
+            where = f"; the {rows} rows computed so far are in {csv}"
+            if isinstance(error, KeyboardInterrupt):
+                print(f"quadcosim: interrupted{where}", file=sys.stderr)
+                return 130
+            raise SimulationError(f"{engine}: {error.message}{where}") from None
+        print(f"{path}: {result.rows} rows, t = {result.final_time:g} s, engine {engine}, "
+              f"step {result.step:g} s, {result.wall_seconds:.2f} s wall")
+        for note in result.notes:
+            print(f"  note: {note}")
     else:
         with load(path) as bound:
             sim = CoSimulation(bound, _settings_from(args, bound))
@@ -240,7 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress report")
     p.add_argument("--engine", default="quadcosim", choices=("quadcosim", "libcosim", "fmpy-ssp"),
-                   help="master that runs the file (results.csv has the same layout for all)")
+                   help="master that runs the file, with the same results.csv layout: quadcosim (ours), libcosim "
+                        "(Open Simulation Platform) or fmpy-ssp (fmpy's SSP runner); the other two always step "
+                        "Jacobi-type, so compare them with --algorithm jacobi (see docs/interop.md)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="list every problem of .ssd/.ssp files (exit 0 only if there are none)")

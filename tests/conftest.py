@@ -22,7 +22,7 @@ def repo() -> Path:
 
 @pytest.fixture(scope="session")
 def built() -> Path:
-    """`quadcosim build` into the repository's build/ (what the .ssd files in ssp/ reference)."""
+    """`quadcosim build --container` into the repository's build/ (what the .ssd files in ssp/ reference)."""
     BUILD.mkdir(exist_ok=True)
     with open(BUILD / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # xdist workers build one at a time; builds are reproducible
@@ -31,7 +31,7 @@ def built() -> Path:
         cwd = os.getcwd()
         os.chdir(REPO)
         try:
-            assert main(["build"]) == 0
+            assert main(["build", "--container"]) == 0
         finally:
             os.chdir(cwd)
     return BUILD
