@@ -183,6 +183,10 @@ def run_engine(engine: str, path: Path, csv: Path, *, stop_time: float | None = 
 
 
 # ---- libcosim ----------------------------------------------------------------------------------------
+class _ObserverGap(Exception):
+    """libcosim's observer does not hold the samples asked for."""
+
+
 def _run_libcosim(plan: _Plan, rows: _Rows) -> tuple[float, list[str]]:
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
@@ -253,8 +257,8 @@ def _run_libcosim(plan: _Plan, rows: _Rows) -> tuple[float, list[str]]:
         for (index, vr), buf in zip(observed, values):
             got = read(observer_ptr, index, vr, first, count, buf, step_numbers, times_ns)
             if got != count or step_numbers[0] != first:
-                raise SimulationError(f"libcosim's observer returned {got} samples from step {step_numbers[0]} "
-                                      f"where {count} from step {first} were expected")
+                raise _ObserverGap(f"libcosim's observer returned {got} samples from step {step_numbers[0]} "
+                                   f"where {count} from step {first} were expected")
         if first == 0 and last >= 1 and times_ns[1] - times_ns[0] != step_ns:
             raise SimulationError(f"libcosim stepped {(times_ns[1] - times_ns[0]) * 1e-9!r} s, not the file's "
                                   f"{plan.step!r} s")
@@ -271,13 +275,17 @@ def _run_libcosim(plan: _Plan, rows: _Rows) -> tuple[float, list[str]]:
     try:
         while done < plan.steps:
             chunk = min(_LIBCOSIM_CHUNK, plan.steps - done)
-            ok = execution.step(chunk)
-            if not ok:
+            if not execution.step(chunk):
+                message = "; ".join(line.strip() for line in get_last_error_message().splitlines() if line.strip())
+                # the steps completed before the failure are in the observer: keep them
                 reached = round((execution.status().current_time * 1e-9 - plan.start) / plan.step)
-                message = get_last_error_message()
-                if reached > written + 1:
-                    final = write_rows(written + 1, reached - 1)
-                raise SimulationError(f"libcosim failed after t = {final:.6g} s: {message}")
+                try:
+                    if reached > written:
+                        final = write_rows(written + 1, reached)
+                except _ObserverGap:
+                    pass  # it failed while initializing: nothing was recorded
+                raise SimulationError(f"an FMU failed in the step from t = {final:.6g} s ({message}; the FMU's "
+                                      "own message is in libcosim's log above)")
             done += chunk
             final = write_rows(written + 1, done)
             written = done
@@ -336,7 +344,8 @@ def _run_fmpy_ssp(plan: _Plan, rows: _Rows) -> tuple[float, list[str]]:
             result = simulate_ssp(str(ssp), start_time=plan.start, stop_time=plan.stop - 0.5 * plan.step,
                                   step_size=plan.step, parameter_set=parameter_set)
         except Exception as error:  # fmpy raises plain Exceptions (FMICallException, ...) with the FMU's status
-            raise SimulationError(f"fmpy's SSP runner failed: {type(error).__name__}: {error}") from None
+            raise SimulationError(f"fmpy's SSP runner stopped: {error} (it shows no FMU log and keeps no rows; "
+                                  "--engine quadcosim shows the FMU's message)") from None
     finally:
         shutil.rmtree(work, ignore_errors=True)
     if len(result) != plan.steps:

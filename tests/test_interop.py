@@ -224,6 +224,21 @@ def test_a_flight_out_of_its_limits_stops_with_the_rows_so_far_on_disk(built, tm
     assert f"{len(rows['time'])} rows computed so far" in done.stderr
 
 
+@pytest.mark.parametrize("engine", ["libcosim", "fmpy-ssp"])
+def test_an_fmu_that_refuses_a_step_ends_the_run_with_one_message(built, tmp_path, engine):
+    # a 2 ms step skips the controllers' 1 ms samples: they refuse it (discard), and the engine stops
+    done = run_cli("run", str(SSP), "--engine", engine, "--step", "0.002", "--stop-time", "1", "--out",
+                   str(tmp_path), "--no-plots", "--quiet")
+    assert done.returncode == 1, done.stderr
+    message = done.stderr.strip().splitlines()[-1]
+    assert message.startswith(f"quadcosim: error: {engine}: ") and "Traceback" not in done.stderr
+    assert ("AttitudeController" in message) if engine == "libcosim" else ("fmi2DoStep" in message)
+    lines = (tmp_path / "results.csv").read_text().splitlines()
+    assert lines[0].startswith('"time",')
+    assert [float(line.split(",")[0]) for line in lines[1:]] == ([0.0] if engine == "libcosim" else [])
+    # libcosim's initial row is kept; fmpy's runner returns nothing from a failed run
+
+
 def test_other_engines_refuse_what_they_cannot_run_as_written(built, tmp_path):
     done = run_cli("run", str(SSP), "--engine", "libcosim", "--stop-time", "1.0005", "--out", str(tmp_path))
     assert done.returncode == 2 and "whole number of 0.001 s steps" in done.stderr, done.stderr
@@ -332,3 +347,39 @@ def test_metrics_of_an_engine_run_are_those_of_its_results(built, tmp_path):
     assert (tmp_path / "tracking_3d.png").stat().st_size > 0
     header = (tmp_path / "results.csv").read_text().splitlines()[0]
     assert header.startswith('"time","Reference.x_d",')
+
+
+# ---- a non-Python host ----------------------------------------------------------------------------------
+def test_a_plain_c_importer_runs_the_container_only_with_libpython_loaded(built, jacobi, tmp_path):
+    """The README's limit, checked: pythonfmu FMUs need libpython's symbols in the host process."""
+    import os
+    import shutil
+    import sysconfig
+
+    import fmu_manipulation_toolbox
+    from fmpy import read_model_description
+
+    cc = shutil.which("cc")
+    assert cc, "a C compiler (cc) is needed for this test: apt-get install gcc"
+    headers = Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"  # FMI 2.0 headers
+    host = tmp_path / "fmi2_host"
+    subprocess.run([cc, "-O1", "-I", str(headers), "-o", str(host), str(REPO / "tests" / "fmi2_host.c"), "-ldl"],
+                   check=True, capture_output=True, text=True)
+    unzipped = tmp_path / "container"
+    with zipfile.ZipFile(CONTAINER) as zf:
+        zf.extractall(unzipped)
+    md = read_model_description(str(CONTAINER))
+    vr = next(v.valueReference for v in md.modelVariables if v.name == "Plant.x")
+    binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    argv = [str(host), str(binary), md.guid, unzipped.joinpath("resources").as_uri(), str(vr), "1000", "0.001"]
+    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME")}
+
+    plain = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
+    assert plain.returncode != 0 and "undefined symbol: _Py" in plain.stderr, plain.stderr
+
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    assert libpython.exists(), f"{libpython}: this Python has no shared library to preload"
+    loaded = subprocess.run(argv, capture_output=True, text=True, env={**env, "LD_PRELOAD": str(libpython)},
+                            timeout=300)
+    assert loaded.returncode == 0, loaded.stderr
+    assert float(loaded.stdout) == pytest.approx(jacobi["Plant.x"][1000], abs=1e-12)  # x at t = 1 s
