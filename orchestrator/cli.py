@@ -24,7 +24,7 @@ EPILOG = """examples:
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
   quadcosim validate build/quadrotor.ssp
   quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
-  quadcosim build --container           also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
+  quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
 """
 
 
@@ -242,7 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp")
     p.add_argument("--out-dir", default="build", metavar="DIR", help="output folder (default: build)")
     p.add_argument("--container", action="store_true",
-                   help="also build build/QuadrotorClosedLoop.fmu, the whole loop as one FMU")
+                   help="also build build/QuadrotorClosedLoop.fmu, the whole loop as one FMU for single-FMU "
+                        "importers (fmu-manipulation-toolbox container; see docs/interop.md)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="co-simulate an .ssd/.ssp (default: ssp/SystemStructure.ssd)",
