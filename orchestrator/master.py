@@ -336,11 +336,13 @@ class CoSimulation:
 
     def run(self, csv_path: Path | None = None, *, on_row: Callable[[float, list[float]], None] | None = None,
             progress: Callable[[float], None] | None = None, keep: bool = False,
-            block_rows: int = 256, flush_seconds: float = 0.5) -> RunResult:
+            block_rows: int = 256, flush_seconds: float = 0.5,
+            after_initialize: Callable[["CoSimulation"], None] | None = None) -> RunResult:
         """Initialise and run to the stop time.
 
         Rows go to `csv_path` as they are computed (a block at least every `flush_seconds`), to
-        `on_row(t, values)`, and with `keep` into RunResult.data. A fault (an FMU status, a
+        `on_row(t, values)` (called as blocks are handed over), and with `keep` into RunResult.data.
+        `after_initialize(sim)` runs once between initialization and the first step. A fault (an FMU status, a
         non-finite output, a flight out of its limits) raises SimulationError after every row up to
         and including the faulty one has been written.
         """
@@ -391,6 +393,8 @@ class CoSimulation:
         try:
             try:
                 self.initialize()
+                if after_initialize is not None:
+                    after_initialize(self)
                 while True:
                     i = pending[0]
                     block[i, 0] = t

@@ -32,30 +32,20 @@ def simulate_zero_start(path: Path, **settings) -> dict[str, np.ndarray]:
     """A Jacobi run of our master that starts like fmpy's SSP runner: every connected input is set to 0.0
     after initialization, so the first step is taken on zero inputs. Returns the rows after that step
     (t = h, 2h, ...), as fmpy's runner records them."""
-    rows: list[list[float]] = []
-    times: list[float] = []
     with load(path) as bound:
         sim = CoSimulation(bound, RunSettings(algorithm="jacobi", **settings))
 
-        def on_row(t: float, row: list[float]) -> None:
-            if not times:  # the start row: after initialization, before the first step
-                for c in bound.structure.connections:
-                    sim.instances[c.end_element].set_value(bound.variable(c.end_element, c.end_connector), 0.0, t)
-                times.append(t)  # the start row itself is not kept
-                return
-            times.append(t)
-            rows.append(list(row))
+        def zero_inputs(sim: CoSimulation) -> None:
+            for c in bound.structure.connections:
+                sim.instances[c.end_element].set_value(bound.variable(c.end_element, c.end_connector), 0.0,
+                                                       sim.start_time)
 
         try:
             sim.instantiate()
-            sim.run(None, on_row=on_row)
+            data = sim.run(None, keep=True, after_initialize=zero_inputs).data
         finally:
             sim.close()
-        columns = list(sim.recorded)
-    data = np.array(rows)
-    result = {"time": np.array(times[1:])}
-    result.update({name: data[:, i] for i, name in enumerate(columns)})
-    return result
+    return {name: values[1:] for name, values in data.items()}  # the start row is not kept
 
 
 def edited_copy(tmp_path: Path, edit: Callable[[etree._Element], None], source: str = "SystemStructure.ssd",
