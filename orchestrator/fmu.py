@@ -139,12 +139,17 @@ class FmuInstance:
         self.set_boolean_fn = f["fmi2SetBoolean"]
         self.do_step_fn = f["fmi2DoStep"]
         self.freed = False
+        #: True after a call returned fmi2Fatal: FMI 2.0 forbids any further call (even fmi2FreeInstance;
+        #: pythonfmu's instances corrupt the interpreter's memory when freed after a fatal error)
+        self.fatal = False
 
     def last_messages(self) -> str:
         text = "; ".join(m for _, m in list(self.messages)[-3:] if m)
         return f" (FMU says: {text})" if text else ""
 
     def fail(self, what: str, status: int, time: float | None, variable: str | None = None) -> SimulationError:
+        if status == 4:
+            self.fatal = True
         return SimulationError(f"{what} returned {STATUS.get(status, status)}{self.last_messages()}",
                                component=self.name, variable=variable, time=time)
 
@@ -201,7 +206,7 @@ class FmuInstance:
         return out[0]
 
     def terminate(self) -> None:
-        if self.freed:
+        if self.freed or self.fatal:
             return
         try:
             self.fmu.terminate()
@@ -212,6 +217,8 @@ class FmuInstance:
         if self.freed:
             return
         self.freed = True
+        if self.fatal:  # left allocated: the only call FMI 2.0 allows after fmi2Fatal is none
+            return
         try:
             self.fmu.fmi2FreeInstance(self.c)
         except Exception:

@@ -162,3 +162,35 @@ def test_rotor_outputs_report_the_realised_command(fmu_paths):
     assert r["u1_realised"][-1] == pytest.approx(4 * P.b * P.Omega_max**2)  # clamped at Omega_max
     expected = mixer.realise(30.0, 0, 0, 0, P.b, P.d, P.l, P.Omega_max)
     assert r["Omega3"][-1] == pytest.approx(expected.Omega3)
+
+
+def test_invalid_parameters_are_an_error_and_a_refused_step_never_fmi2_fatal(fmu_paths, tmp_path):
+    """pythonfmu turns an exception leaving a block into fmi2Fatal and leaves the interpreter's state
+    inconsistent: a host that goes on (a sweep worker) later crashed in the garbage collector. The blocks log
+    the error and refuse the first doStep instead, so the instance can be reset or freed and the process
+    goes on: here it fails and recovers 20 times."""
+    from orchestrator.fmu import FmuInstance, FmuModel
+
+    model = FmuModel.load(fmu_paths["QuadrotorPlant"], tmp_path / "plant")
+    for attempt in range(20):
+        inst = FmuInstance(model, "plant")
+        try:
+            bad = attempt % 2 == 0
+            inst.set_value(model.variables["m"], -1.0 if bad else 0.7)
+            inst.setup_experiment(0.0, 1.0)
+            inst.enter_initialization_mode(0.0)
+            inst.exit_initialization_mode(0.0)
+            status = inst.do_step_fn(inst.c, 0.0, 1e-3, 1)
+            if bad:
+                assert status == 2 and "invalid parameters: m must be > 0 (got -1.0)" in inst.last_messages()
+                inst.reset()  # fmi2Reset after the refusal gives a working instance again
+                inst.set_value(model.variables["m"], 0.7)
+                inst.setup_experiment(0.0, 1.0)
+                inst.enter_initialization_mode(0.0)
+                inst.exit_initialization_mode(0.0)
+                status = inst.do_step_fn(inst.c, 0.0, 1e-3, 1)
+            assert status == 0 and not inst.fatal
+            assert inst.get_value(model.variables["z"]) < 0  # 0.7 kg on the hover thrust of 0.65 kg sinks
+        finally:
+            inst.terminate()
+            inst.free()

@@ -83,6 +83,7 @@ class Block(Fmi2Slave):
         self._parameter_vrs = frozenset(parameter_vrs)
         self._initialized = False  # True after exitInitializationMode: parameters are then frozen
         self._config: Any = None  # derived from the parameters by configure(), None = to be derived
+        self._failure: str | None = None  # why the block cannot go on; reported by the next doStep
         self._outputs_valid = False
         self.start_time = 0.0
 
@@ -109,33 +110,50 @@ class Block(Fmi2Slave):
         self._configured()
         self._initialized = True
 
+    # No exception may leave these entry points: pythonfmu 0.7 turns one into fmi2Fatal and leaves the
+    # interpreter's state inconsistent (its GIL state is not released), which corrupts the heap of a host
+    # that goes on, e.g. a sweep worker running the next case. A failure is logged as an error and
+    # reported by the next doStep returning False (fmi2Discard); the instance can then be reset or freed.
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             if step_size <= 0.0:
                 raise BlockError(f"communication step size must be > 0 (got {step_size!r} s at t = {current_time!r} s)")
             if not self._outputs_valid:
                 self._refresh()
+            if self._failure is not None:
+                return False  # logged when it happened
             self.advance(current_time, step_size)
         except BlockError as error:
             self.log(f"{self.instance_name}: {error}", Fmi2Status.error)
             return False
+        except (ArithmeticError, ValueError) as error:  # e.g. an overflow in a diverging flight
+            self._fail(f"numerical failure in the step from t = {current_time:.6g} s: {type(error).__name__}: {error}")
+            return False
         self._outputs_valid = False
         return True
 
+    def _fail(self, message: str) -> None:
+        self._failure = message
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+
     def _configured(self) -> Any:
-        if self._config is None:
+        if self._config is None and self._failure is None:
             try:
                 self._config = self.configure()
             except ValueError as error:
-                self.log(f"{self.instance_name}: invalid parameters: {error}", Fmi2Status.error)
-                raise
+                self._fail(f"invalid parameters: {error}")
+                return None
             self._outputs_valid = False
         return self._config
 
     def _refresh(self) -> None:
         self._configured()
-        self.compute_outputs()
-        self._outputs_valid = True
+        if self._failure is None:
+            try:
+                self.compute_outputs()
+            except (ArithmeticError, ValueError) as error:
+                self._fail(f"numerical failure computing the outputs: {type(error).__name__}: {error}")
+        self._outputs_valid = True  # after a failure the outputs keep their last values
 
     def _get(self, names: dict[int, str], vrs: list[int], kind: str) -> list:
         if not self._outputs_valid:
@@ -158,6 +176,7 @@ class Block(Fmi2Slave):
                 fixed = sorted(names[vr] for vr in vrs if vr in self._parameter_vrs)
                 raise ValueError(f"{self.modelName}: parameter(s) {', '.join(fixed)} are fixed after initialization")
             self._config = None
+            self._failure = None  # new parameter values: configure again
         if self.FEEDTHROUGH or self._config is None:
             self._outputs_valid = False
 
