@@ -10,6 +10,7 @@ BLOCKS: dict[str, str] = {
     "PidAttitudeController": "fmus.attitude.pid_attitude_controller",
     "PdPositionController": "fmus.position.pd_position_controller",
     "ReferenceTrajectory": "fmus.reference.reference_trajectory",
+    "WindDisturbance": "fmus.disturbance.wind_disturbance",
 }
 
 

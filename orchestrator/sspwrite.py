@@ -160,6 +160,10 @@ FIG3_CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
     *(("AttitudeController", n, "Plant", n) for n in ("u2", "u3", "u4")),
 )
 
+#: the Wind component drives the plant's disturbance inputs (force in the earth frame, torque in the body frame)
+WIND_CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
+    ("Wind", n, "Plant", n) for n in ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z"))
+
 
 def _inputs_of(connections, component: str) -> tuple[str, ...]:
     return tuple(ec for _, _, ee, ec in connections if ee == component)
@@ -169,9 +173,9 @@ def project_files() -> dict[str, bytes]:
     """ssp/ path -> content of the default system, its parameter sets and its variants."""
     from fmus.blocks import block_class
 
-    plant, ismc, pd, ref, pid = (block_class(n) for n in ("QuadrotorPlant", "IsmcAttitudeController",
-                                                          "PdPositionController", "ReferenceTrajectory",
-                                                          "PidAttitudeController"))
+    plant, ismc, pd, ref, pid, wind = (block_class(n) for n in ("QuadrotorPlant", "IsmcAttitudeController",
+                                                                "PdPositionController", "ReferenceTrajectory",
+                                                                "PidAttitudeController", "WindDisturbance"))
     files = {
         "parameters/Plant.ssv": parameter_set("Plant", plant.VARIABLES, description="Table 1 (SPEC §2)"),
         "parameters/AttitudeController.ssv": parameter_set("AttitudeController", ismc.VARIABLES,
@@ -181,6 +185,8 @@ def project_files() -> dict[str, bytes]:
         "parameters/Reference.ssv": parameter_set("Reference", ref.VARIABLES, description="SPEC §10 helix"),
         "parameters/PidAttitudeController.ssv": parameter_set(
             "AttitudeController", pid.VARIABLES, description="computed-torque PID, swapped in for the ISMC"),
+        "parameters/Wind.ssv": parameter_set(
+            "Wind", wind.VARIABLES, description="a moderate gusty wind in +x: 0.5 N mean, 0.25 N RMS gusts in x and y"),
     }
 
     def spec(name, block, fmu, ssv, connections):
@@ -198,6 +204,11 @@ def project_files() -> dict[str, bytes]:
         "QuadrotorIsmcLoop", "Fig. 3: reference, PD position loop with inversion, ISMC attitude loop, quadrotor",
         fig3(ismc, "IsmcAttitudeController", "AttitudeController"), FIG3_CONNECTIONS, 30.0, 1e-3)
     no_omega = tuple(c for c in FIG3_CONNECTIONS if c[3] != "Omega_d")  # the PID has no gyroscopic input
+    with_wind = FIG3_CONNECTIONS + WIND_CONNECTIONS
+    files["Wind.ssd"] = system_structure(
+        "QuadrotorIsmcLoopInWind", "Fig. 3 with a wind/disturbance block driving the plant's disturbance inputs",
+        [*fig3(ismc, "IsmcAttitudeController", "AttitudeController", with_wind),
+         spec("Wind", wind, "WindDisturbance", "Wind", with_wind)], with_wind, 30.0, 1e-3)
     files["PidAttitude.ssd"] = system_structure(
         "QuadrotorPidLoop", "Fig. 3 with the ISMC swapped for a computed-torque PID attitude controller",
         fig3(pid, "PidAttitudeController", "PidAttitudeController", no_omega), no_omega, 30.0, 1e-3)

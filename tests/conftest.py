@@ -12,7 +12,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 BUILD = REPO / "build"
 FMU_NAMES = ("QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
-             "PidAttitudeController")
+             "PidAttitudeController", "WindDisturbance")
 
 
 @pytest.fixture(scope="session")
