@@ -157,13 +157,19 @@ class CoSimulation:
                              f"{did_you_mean(var, model.variables)}")
         return comp, model.variables[var]
 
-    def _resolve_overrides(self, overrides: dict[str, object]) -> dict[str, list[tuple[FmuVariable, object]]]:
+    def set_overrides(self, overrides: dict[str, object], what: str = "--set") -> None:
+        """Replace the overrides applied by the next initialize() (e.g. the next case of a sweep, after reset());
+        `what` names their origin in error messages."""
+        self.overrides = self._resolve_overrides(overrides, what)
+
+    def _resolve_overrides(self, overrides: dict[str, object],
+                           what: str = "--set") -> dict[str, list[tuple[FmuVariable, object]]]:
         resolved: dict[str, list[tuple[FmuVariable, object]]] = {}
         for name, raw in overrides.items():
-            comp, var = self._split(name, "--set")
+            comp, var = self._split(name, what)
             if var.causality not in ("parameter", "input"):
-                raise InputError(f"--set: {name} is an {var.causality}; only parameters and inputs take values")
-            resolved.setdefault(comp, []).append((var, parse_value(var, raw, f"--set {name}")))
+                raise InputError(f"{what}: {name} is an {var.causality}; only parameters and inputs take values")
+            resolved.setdefault(comp, []).append((var, parse_value(var, raw, f"{what} {name}")))
         return resolved
 
     def _resolve_record(self, patterns: list[str] | None) -> list[str]:
