@@ -313,10 +313,18 @@ def read_spec(path: Path) -> SweepSpec:
     figures = doc.get("figure", [])
     if not isinstance(figures, list) or not all(isinstance(f, dict) for f in figures):
         raise fail("use [[figure]] tables", "figure")
-    axis_names = [a.name for a in axes]
+    owners: dict[str, str] = {}  # variable -> the axis that sets it (two axes may not set the same one)
+    sources = [(a.name, {k for _, level in a.levels for k in level}) for a in axes]
+    sources.append(("[random]", set(random_spec.distributions) if random_spec else set()))
+    for name, keys in sources:
+        for key in keys:
+            if key in owners:
+                raise fail(f"{key} is set by both {owners[key]} and {name}: one axis per variable", "grid")
+            owners[key] = name
+    levels = {a.name: [label for label, _ in a.levels] for a in axes}
     random_names = list(random_spec.distributions) if random_spec else []
     for i, fig in enumerate(figures, 1):
-        check_figure(fig, axis_names, random_names, metrics, lambda m, i=i: fail(m, f"[[figure]] {i}"))
+        check_figure(fig, levels, random_names, metrics, lambda m, i=i: fail(m, f"[[figure]] {i}"))
 
     spec = SweepSpec(path, str(doc.get("title", path.stem)), str(doc.get("description", "")).strip(), system,
                      number("stop_time"), number("step"), algorithm, metrics, fixed, axes, random_spec, figures,
@@ -330,7 +338,9 @@ def read_spec(path: Path) -> SweepSpec:
 FIGURE_KINDS = ("lines", "heatmap", "scatter")
 
 
-def check_figure(fig: dict, axes: list[str], randoms: list[str], metrics: list[str], fail: Callable) -> None:
+def check_figure(fig: dict, levels: dict[str, list[str]], randoms: list[str], metrics: list[str],
+                 fail: Callable) -> None:
+    axes = list(levels)
     known = ("kind", "metric", "x", "series", "y", "panels", "where", "title", "file", "scale", "unit", "log")
     for key in fig:
         if key not in known:
@@ -355,7 +365,9 @@ def check_figure(fig: dict, axes: list[str], randoms: list[str], metrics: list[s
         raise fail("where must be a table of axis = level")
     for axis, level in where.items():
         if axis not in axes:
-            raise fail(f"where: {axis!r} is not an axis of the sweep")
+            raise fail(f"where: {axis!r} is not an axis of the sweep (choose from {', '.join(axes)})")
+        if _literal(level) not in levels[axis]:
+            raise fail(f"where: {axis} has no level {_literal(level)!r} (its levels: {', '.join(levels[axis])})")
     if "scale" in fig and not isinstance(fig["scale"], (int, float)):
         raise fail("scale must be a number")
 
@@ -721,7 +733,9 @@ def run_sweep(spec_path: Path, out_dir: Path, *, scheduler: str | None = None, w
     _precheck(spec, archive, todo, log)
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(spec.path, out_dir / "sweep.toml")
+    copy = out_dir / "sweep.toml"
+    if not (copy.exists() and copy.samefile(spec.path)):
+        shutil.copyfile(spec.path, copy)  # what was run, next to its results
     by_case = {c["id"]: c for c in cases}
     worker_settings = dict(settings, metrics=spec.metrics, origin=spec.path.name)
     meter = CaseProgress(len(todo)) if progress and todo else None

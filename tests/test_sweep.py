@@ -189,6 +189,13 @@ def test_spec_errors_name_the_file_and_the_key(built, tmp_path, capsys):
     bad_axis = sweep_file(tmp_path, '[grid]\nmass = [0.6]\n', "a.toml")
     assert main(["sweep", str(bad_axis), "--out", str(tmp_path / "o")]) == 2
     assert "Component.variable" in capsys.readouterr().err
+    twice = sweep_file(tmp_path, '[grid]\n"Plant.m" = [0.6]\n[grid.heavy]\nyes = { "Plant.m" = 0.8 }\n', "t.toml")
+    assert main(["sweep", str(twice), "--out", str(tmp_path / "o")]) == 2
+    assert "Plant.m is set by both Plant.m and heavy" in capsys.readouterr().err
+    typo = sweep_file(tmp_path, '[grid]\n"Plant.m" = [0.6, 0.7]\n[[figure]]\nmetric = "rmse_x_m"\nx = "Plant.m"\n'
+                                'where = { "Plant.m" = 0.8 }\n', "w.toml")
+    assert main(["sweep", str(typo), "--out", str(tmp_path / "o")]) == 2
+    assert "[[figure]] 1: where: Plant.m has no level '0.8' (its levels: 0.6, 0.7)" in capsys.readouterr().err
     all_bad = sweep_file(tmp_path, '[grid]\n"Plant.mas" = [0.6, 0.7]\n', "b.toml")
     assert main(["sweep", str(all_bad), "--out", str(tmp_path / "o"), "--serial"]) == 2
     assert "no case can run" in capsys.readouterr().err
