@@ -88,13 +88,14 @@ def test_fmu_instances_are_reused_between_cases_and_reset_restores_the_initial_s
         session.close()
 
 
-def test_a_case_with_an_invalid_parameter_is_recorded_as_failed_and_the_others_complete(built, tmp_path, capsys):
+def test_cases_with_an_invalid_parameter_or_a_diverging_flight_are_recorded_as_failed_and_the_others_complete(built, tmp_path, capsys):
     spec = sweep_file(tmp_path, """
 stop_time = 0.5
 metrics = ["rmse_position_m", "u2_tv_rate"]
 [grid.plant]
 negative = { "Plant.m" = -1.0 }
 misspelt = { "Plant.Ixx" = 9e-3 }
+overturned = { "Wind.tau_x_level" = 5.0 }
 nominal = {}
 heavy = { "Plant.m" = 0.7 }
 """)
@@ -103,7 +104,11 @@ heavy = { "Plant.m" = 0.7 }
     assert code == 0, captured.err
     assert "warning: 1 case will be recorded as failed" in captured.err and 'did you mean "Ix"' in captured.err
     rows = {r["plant"]: r for r in rows_of(tmp_path / "out" / "results.csv").values()}
-    assert [rows[k]["status"] for k in ("negative", "misspelt", "nominal", "heavy")] == ["failed", "failed", "ok", "ok"]
+    assert [rows[k]["status"] for k in ("negative", "misspelt", "overturned", "nominal", "heavy")] == \
+        ["failed", "failed", "failed", "ok", "ok"]
+    # 5 N m of roll torque against at most l b Omega_max^2 = 1.15 N m from the rotors: the flight diverges and
+    # the limit check ends the case
+    assert "Plant.phi: left its limits" in rows["overturned"]["message"] and "diverging flight" in rows["overturned"]["message"]
     assert "Plant" in rows["negative"]["message"] and "m must be > 0" in rows["negative"]["message"]
     assert "Fatal" not in rows["negative"]["message"]  # a refusal the worker survives, not fmi2Fatal
     assert "has no variable 'Ixx'" in rows["misspelt"]["message"] and 'did you mean "Ix"' in rows["misspelt"]["message"]
