@@ -25,11 +25,12 @@ EPILOG = """examples:
   quadcosim validate build/quadrotor.ssp
   quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
   quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
+  quadcosim sweep ssp/sweeps/quick.toml   a parameter sweep on a local Dask cluster, with a report
 """
 
 
 #: modules that add verbs to the command line (`add_parser(subparsers)` in each)
-VERB_MODULES: tuple[str, ...] = ()
+VERB_MODULES: tuple[str, ...] = ("orchestrator.sweep",)
 
 
 def project_root() -> Path:
