@@ -45,6 +45,10 @@ def total_variation_rate(u: np.ndarray, duration: float) -> float:
     return float(np.sum(np.abs(np.diff(u))) / duration) if duration > 0 else 0.0
 
 
+#: a detrended signal below this fraction of the signal's peak is taken as zero (rounding of the fit)
+_ROUNDING = 1e-12
+
+
 def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power per rfft bin of u minus its least-squares line, scaled so that sum = mean square."""
     n = len(u)
@@ -52,6 +56,9 @@ def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     A = np.vstack([t, np.ones(n)]).T
     coef, *_ = np.linalg.lstsq(A, u, rcond=None)
     x = u - A @ coef
+    if n == 0 or np.max(np.abs(x)) <= _ROUNDING * np.max(np.abs(u)):
+        # a line (or a constant): what is left is rounding noise, whose shares would be arbitrary
+        return np.fft.rfftfreq(n, dt), np.zeros(n // 2 + 1)
     X = np.fft.rfft(x)
     p = np.abs(X) ** 2 / n**2
     p[1:] *= 2.0
