@@ -54,6 +54,7 @@ class SimulationError(QuadcosimError):
     def __init__(self, message: str, *, component: str | None = None, variable: str | None = None,
                  time: float | None = None, **kw) -> None:
         self.component, self.variable, self.time = component, variable, time
+        self.reason = message  # without the time and the variable
         where = ".".join(p for p in (component, variable) if p)
         prefix = " ".join(p for p in ((f"t = {time:.6g} s" if time is not None else ""), where) if p)
         super().__init__(f"{prefix}: {message}" if prefix else message, **kw)
