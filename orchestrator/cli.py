@@ -23,11 +23,12 @@ EPILOG = """examples:
   quadcosim run --switching sign --stop-time 5 --out results/sign
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
   quadcosim validate build/quadrotor.ssp
+  quadcosim compare                    the five switching functions side by side: table, figures, conclusion
 """
 
 
 #: modules that add verbs to the command line (`add_parser(subparsers)` in each)
-VERB_MODULES: tuple[str, ...] = ()
+VERB_MODULES: tuple[str, ...] = ("orchestrator.compare",)
 
 
 def project_root() -> Path:

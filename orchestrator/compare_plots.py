@@ -1,0 +1,168 @@
+"""Figures of `quadcosim compare`: tracking, the roll torque of each function, a summary, the sensitivity grid."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no screen needed
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.transforms import blended_transform_factory  # noqa: E402
+
+from .compare import CHATTERING_SIGNAL, FUNCTIONS, SIGN, Case, Outcome, Plan, onset_width  # noqa: E402
+from .metrics import column  # noqa: E402
+from .plots import _save  # noqa: E402
+
+COLOURS = dict(zip(FUNCTIONS, ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple")))
+PERIOD_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+
+Series = Mapping[str, np.ndarray]
+
+
+def _torque(results: Series, name: str) -> np.ndarray | None:
+    u = column(results, f"{name}_realised", ("Plant",))
+    return u if u is not None else column(results, name)
+
+
+def tracking(series: dict[str, Series], path: Path) -> Path | None:
+    """X-Y path of every function against the reference, and the position error norm over time."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11.5, 4.6))
+    drawn = False
+    for f, r in series.items():
+        p = [column(r, q, ("Plant",)) for q in ("x", "y", "z")]
+        d = [column(r, q + "_d", ("Reference",)) for q in ("x", "y", "z")]
+        if any(v is None for v in p + d) or len(r["time"]) < 2:
+            continue
+        if not drawn:
+            a.plot(d[0], d[1], "k--", lw=1.4, label="desired")
+        drawn = True
+        a.plot(p[0], p[1], lw=0.9, color=COLOURS.get(f), label=f)
+        error = np.sqrt(sum((pi - di) ** 2 for pi, di in zip(p, d)))
+        b.plot(r["time"], 1e3 * error, lw=0.8, color=COLOURS.get(f), label=f)
+    if not drawn:
+        plt.close(fig)
+        return None
+    a.set(xlabel="x [m]", ylabel="y [m]", title="X-Y trajectory", aspect="equal")
+    a.legend(fontsize=8)
+    b.set(xlabel="time [s]", ylabel="|e_p| [mm]", title="position error")
+    b.set_ylim(bottom=0.0)
+    b.legend(fontsize=8)
+    b.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def controls(series: dict[str, Series], outcomes: dict[str, Outcome], path: Path,
+             zoom_s: float = 0.05) -> Path | None:
+    """The realised roll torque of each function: the whole run and a zoom of zoom_s in the middle (Figs 10-14)."""
+    rows = [(f, r, _torque(r, CHATTERING_SIGNAL)) for f, r in series.items()]
+    rows = [(f, r, u) for f, r, u in rows if u is not None and len(u) > 1]
+    if not rows:
+        return None
+    fig, axes = plt.subplots(len(rows), 2, figsize=(11.5, 1.9 * len(rows) + 0.6), squeeze=False,
+                             gridspec_kw={"width_ratios": [3, 1]})
+    for (f, r, u), (whole, zoom) in zip(rows, axes):
+        t = r["time"]
+        whole.plot(t, 1e3 * u, lw=0.5, color=COLOURS.get(f))
+        o = outcomes.get(f)
+        tv = f", TV {o.tv_rate():.3g} N m/s" if o is not None and o.ok else ""
+        whole.set_ylabel(f"{f}\n{CHATTERING_SIGNAL} [mN m]")
+        whole.set_title(f"{f}{tv}", fontsize=9, loc="left")
+        mid = t[0] + 0.5 * (t[-1] - t[0])
+        m = (t >= mid) & (t <= mid + zoom_s)
+        zoom.plot(t[m], 1e3 * u[m], lw=0.8, marker=".", ms=2, color=COLOURS.get(f))
+        for ax in (whole, zoom):
+            ax.grid(alpha=0.3)
+    axes[0, 1].set_title(f"zoom, {1e3 * zoom_s:g} ms", fontsize=9)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    return _save(fig, path)
+
+
+def summary(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None:
+    """Bars: 3-D position RMSE and TV rate of the chattering torque (log scale) per function."""
+    done = [(c.function, outcomes[c]) for c in plan.comparison if outcomes[c].ok]
+    if not done:
+        return None
+    names = [f for f, _ in done]
+    colours = [COLOURS.get(f) for f in names]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, values, label, scale in ((a, [1e3 * o.position_rmse_m() for _, o in done], "position RMSE [mm]", "linear"),
+                                     (b, [o.tv_rate() for _, o in done], f"TV rate of {CHATTERING_SIGNAL} [N m/s]", "log")):
+        bars = ax.bar(names, values, color=colours)
+        ax.bar_label(bars, labels=[f"{v:.3g}" for v in values], fontsize=8)
+        ax.set(ylabel=label, yscale=scale)
+        ax.grid(alpha=0.3, axis="y", which="both")
+    a.set_title("tracking")
+    b.set_title("chattering")
+    return _save(fig, path)
+
+
+def sensitivity(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None:
+    """Chattering (top) and tracking (bottom) against the width, one curve per control period (log-log).
+
+    The dotted vertical lines are the onset estimates w = lambda1 Tc / (2 - lambda2 Tc) of each period,
+    the dashed horizontal lines sign at that period; x marks a run that diverged.
+    """
+    smooth = [f for f in plan.functions if f != SIGN]
+    if not plan.grid or not smooth:
+        return None
+    fig, axes = plt.subplots(2, len(smooth), figsize=(max(7.0, 3.9 * len(smooth) + 0.6), 7.0), squeeze=False,
+                             sharex=True, layout="constrained")
+    for j, f in enumerate(smooth):
+        top, bottom = axes[0, j], axes[1, j]
+        for i, p in enumerate(plan.grid_periods):
+            colour = PERIOD_COLOURS[i % len(PERIOD_COLOURS)]
+            cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p),
+                           key=lambda o: o.case.width)
+            ok = [o for o in cells if o.ok]
+            label = f"Tc = {1e3 * p:g} ms"
+            top.plot([o.case.width for o in ok], [o.tv_rate() for o in ok], "o-", ms=4, color=colour, label=label)
+            bottom.plot([o.case.width for o in ok], [1e3 * o.position_rmse_m() for o in ok], "o-", ms=4, color=colour,
+                        label=label)
+            w_onset = onset_width(p, plan.lambda1, plan.lambda2)
+            if math.isfinite(w_onset):
+                for ax in (top, bottom):
+                    ax.axvline(w_onset, color=colour, ls=":", lw=1.2)
+            sign = outcomes.get(Case(SIGN, None, p))
+            if sign is not None and sign.ok:
+                top.axhline(sign.tv_rate(), color=colour, ls="--", lw=0.8)
+                bottom.axhline(1e3 * sign.position_rmse_m(), color=colour, ls="--", lw=0.8)
+            failed = [o.case.width for o in cells if not o.ok]
+            for ax in (top, bottom) if failed else ():  # at the top edge: a diverged run has no value
+                (marks,) = ax.plot(failed, [0.96] * len(failed), "x", ms=8, mew=2, color=colour,
+                                   transform=blended_transform_factory(ax.transData, ax.transAxes))
+                marks.set_in_layout(False)
+        top.set(title=f, xscale="log", yscale="log")
+        bottom.set(xscale="log", yscale="log", xlabel="boundary-layer width w [rad/s]")
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3, which="both")
+    axes[0, 0].set_ylabel(f"TV rate of {CHATTERING_SIGNAL} [N m/s]")
+    axes[1, 0].set_ylabel("position RMSE [mm]")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles += [plt.Line2D([], [], color="k", ls=":"), plt.Line2D([], [], color="k", ls="--"),
+                plt.Line2D([], [], color="k", marker="x", ls="none", mew=2)]
+    labels += ["onset estimate", "sign", "diverged"]
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6), fontsize=8, frameon=False)
+    fig.suptitle("sensitivity to the boundary-layer width and the control period", fontsize=11)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: dict[str, Series],
+                       out_dir: Path) -> dict[str, Path]:
+    """Every figure the runs allow, by name: tracking, controls, summary and (with a grid) sensitivity."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    by_function = {c.function: outcomes[c] for c in plan.comparison}
+    made = {
+        "tracking": tracking(series, out_dir / "tracking.png"),
+        "controls": controls(series, by_function, out_dir / "controls.png"),
+        "summary": summary(plan, outcomes, out_dir / "summary.png"),
+        "sensitivity": sensitivity(plan, outcomes, out_dir / "sensitivity.png"),
+    }
+    return {name: p for name, p in made.items() if p is not None}
