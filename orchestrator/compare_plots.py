@@ -14,18 +14,13 @@ import numpy as np  # noqa: E402
 from matplotlib.transforms import blended_transform_factory  # noqa: E402
 
 from .compare import CHATTERING_SIGNAL, FUNCTIONS, SIGN, Case, Outcome, Plan, onset_width  # noqa: E402
-from .metrics import column  # noqa: E402
+from .metrics import column, realised  # noqa: E402
 from .plots import _save  # noqa: E402
 
 COLOURS = dict(zip(FUNCTIONS, ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple")))
 PERIOD_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 Series = Mapping[str, np.ndarray]
-
-
-def _torque(results: Series, name: str) -> np.ndarray | None:
-    u = column(results, f"{name}_realised", ("Plant",))
-    return u if u is not None else column(results, name)
 
 
 def tracking(series: dict[str, Series], path: Path) -> Path | None:
@@ -58,7 +53,7 @@ def tracking(series: dict[str, Series], path: Path) -> Path | None:
 def controls(series: dict[str, Series], outcomes: dict[str, Outcome], path: Path,
              zoom_s: float = 0.05) -> Path | None:
     """The realised roll torque of each function: the whole run and a zoom of zoom_s in the middle (Figs 10-14)."""
-    rows = [(f, r, _torque(r, CHATTERING_SIGNAL)) for f, r in series.items()]
+    rows = [(f, r, realised(r, CHATTERING_SIGNAL)) for f, r in series.items()]
     rows = [(f, r, u) for f, r, u in rows if u is not None and len(u) > 1]
     if not rows:
         return None

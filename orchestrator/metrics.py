@@ -27,6 +27,12 @@ def column(results: Mapping[str, np.ndarray], variable: str, prefer: tuple[str, 
     return results[sorted(matches)[0]]
 
 
+def realised(results: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
+    """Input `name` (u1..u4) as the rotors realised it, else as commanded when no realised value is recorded."""
+    u = column(results, f"{name}_realised", ("Plant",))
+    return u if u is not None else column(results, name)
+
+
 def wrap(angle: np.ndarray) -> np.ndarray:
     return np.remainder(angle + np.pi, 2 * np.pi) - np.pi
 
@@ -147,9 +153,7 @@ def loop_metrics(results: Mapping[str, np.ndarray]) -> LoopMetrics:
     if len(t) > 2:
         dt = float(np.median(np.diff(t)))
         for name in TORQUES:
-            u = column(results, f"{name}_realised", ("Plant",))
-            if u is None:
-                u = column(results, name)
+            u = realised(results, name)
             if u is not None:
                 chat[name] = chattering(u, dt)
     return LoopMetrics(float(t[-1] - t[0]) if len(t) else 0.0, *rmse_xyz, max_pos, *rmse_att, max_att, chat)

@@ -11,7 +11,7 @@ matplotlib.use("Agg")  # files only; no screen needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .metrics import column, wrap  # noqa: E402
+from .metrics import column, realised, wrap  # noqa: E402
 
 AXES = ("x", "y", "z")
 ANGLES = (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw"))
@@ -109,10 +109,7 @@ def controls(results: Mapping[str, np.ndarray], path: Path, title: str = "contro
     t = results["time"]
     names = ("u1", "u2", "u3", "u4")
     units = ("N", "N m", "N m", "N m")
-    series = []
-    for n in names:
-        s = column(results, f"{n}_realised", ("Plant",))
-        series.append(s if s is not None else column(results, n))
+    series = [realised(results, n) for n in names]
     if all(s is None for s in series):
         return None
     if zoom is None and len(t) > 1:
