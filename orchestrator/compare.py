@@ -168,6 +168,8 @@ def run_case(job: Job) -> Outcome:
     finally:
         sim.close()
     outcome.wall_s = time.perf_counter() - wall0
+    if not csv_path.exists():  # it failed before its first row
+        return outcome
     results = read_results(csv_path)
     outcome.rows = len(results["time"])
     if outcome.ok:
