@@ -27,6 +27,12 @@ def column(results: Mapping[str, np.ndarray], variable: str, prefer: tuple[str, 
     return results[sorted(matches)[0]]
 
 
+def realised(results: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
+    """Input `name` (u1..u4) as the rotors realised it, else as commanded when no realised value is recorded."""
+    u = column(results, f"{name}_realised", ("Plant",))
+    return u if u is not None else column(results, name)
+
+
 def wrap(angle: np.ndarray) -> np.ndarray:
     return np.remainder(angle + np.pi, 2 * np.pi) - np.pi
 
@@ -45,6 +51,10 @@ def total_variation_rate(u: np.ndarray, duration: float) -> float:
     return float(np.sum(np.abs(np.diff(u))) / duration) if duration > 0 else 0.0
 
 
+#: a detrended signal below this fraction of the signal's peak is taken as zero (rounding of the fit)
+_ROUNDING = 1e-12
+
+
 def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power per rfft bin of u minus its least-squares line, scaled so that sum = mean square."""
     n = len(u)
@@ -52,6 +62,9 @@ def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     A = np.vstack([t, np.ones(n)]).T
     coef, *_ = np.linalg.lstsq(A, u, rcond=None)
     x = u - A @ coef
+    if n == 0 or np.max(np.abs(x)) <= _ROUNDING * np.max(np.abs(u)):
+        # a line (or a constant): what is left is rounding noise, whose shares would be arbitrary
+        return np.fft.rfftfreq(n, dt), np.zeros(n // 2 + 1)
     X = np.fft.rfft(x)
     p = np.abs(X) ** 2 / n**2
     p[1:] *= 2.0
@@ -140,9 +153,7 @@ def loop_metrics(results: Mapping[str, np.ndarray]) -> LoopMetrics:
     if len(t) > 2:
         dt = float(np.median(np.diff(t)))
         for name in TORQUES:
-            u = column(results, f"{name}_realised", ("Plant",))
-            if u is None:
-                u = column(results, name)
+            u = realised(results, name)
             if u is not None:
                 chat[name] = chattering(u, dt)
     return LoopMetrics(float(t[-1] - t[0]) if len(t) else 0.0, *rmse_xyz, max_pos, *rmse_att, max_att, chat)
