@@ -42,6 +42,10 @@ class UnsafeArchiveError(InputError):
     """An archive or XML document that tries to escape, explode or pull in external content."""
 
 
+class SchemaError(SspError):
+    """A violation of an SSP XSD. Listed unless a clearer message of the project names the same line."""
+
+
 class AlgebraicLoopError(SspError):
     """Outputs that depend on themselves through direct feedthrough."""
 
@@ -61,23 +65,44 @@ class SimulationError(QuadcosimError):
 
 @dataclass
 class ProblemList:
-    """Collects problems so that `validate` can report all of them at once."""
+    """Collects problems so that `validate` can report all of them at once.
 
-    problems: list[str] = field(default_factory=list)
+    Iterating gives the messages in the order found, without an XSD message for a line that also
+    has one of the project's own messages (which says the same thing more clearly)."""
+
+    items: list[QuadcosimError | str] = field(default_factory=list)
 
     def add(self, error: QuadcosimError | str) -> None:
-        self.problems.append(error.describe() if isinstance(error, QuadcosimError) else str(error))
+        self.items.append(error)
+
+    def extend(self, other: "ProblemList") -> None:
+        self.items.extend(other.items)
+
+    @property
+    def problems(self) -> list[str]:
+        explained = {(e.file, e.line) for e in self.items
+                     if isinstance(e, QuadcosimError) and not isinstance(e, SchemaError) and e.line}
+        return [e.describe() if isinstance(e, QuadcosimError) else str(e) for e in self.items
+                if not (isinstance(e, SchemaError) and (e.file, e.line) in explained)]
 
     def __bool__(self) -> bool:
-        return bool(self.problems)
+        return bool(self.items)
 
     def __iter__(self):
         return iter(self.problems)
 
 
+def a_or_an(word: str | None) -> str:
+    """'an output', 'a parameter': the article for a kind or causality in a message."""
+    word = str(word)
+    return ("an " if word[:1] and word[:1].lower() in "aeiou" else "a ") + word
+
+
 def did_you_mean(name: str, candidates: Iterable[str]) -> str:
     """' (did you mean "x"?)' for the closest candidate, or '' when nothing is close."""
-    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
+    if not isinstance(name, str):
+        return ""
+    close = difflib.get_close_matches(name, [c for c in candidates if isinstance(c, str)], n=3, cutoff=0.6)
     if not close:
         return ""
     return " (did you mean " + " or ".join(f'"{c}"' for c in close) + "?)"

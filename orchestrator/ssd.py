@@ -17,7 +17,7 @@ from typing import Iterator, Union
 
 from lxml import etree
 
-from .errors import ProblemList, QuadcosimError, SspError
+from .errors import ProblemList, QuadcosimError, SchemaError, SspError, did_you_mean
 from .safety import parse_xml, safe_extract
 
 NS = {
@@ -52,12 +52,19 @@ def schema(name: str) -> etree.XMLSchema:
     return _SCHEMAS[name]
 
 
-def xsd_problems(tree: etree._ElementTree, xsd: str, file: str) -> list[str]:
+def _short_names(message: str) -> str:
+    """'{http://ssp-standard.org/SSP1/SystemStructureDescription}Component' -> 'ssd:Component'."""
+    for prefix, uri in NS.items():
+        message = message.replace(f"{{{uri}}}", f"{prefix}:")
+    return message
+
+
+def xsd_problems(tree: etree._ElementTree, xsd: str, file: str) -> list[SchemaError]:
     """Every XSD violation of a parsed document, with its line."""
     s = schema(xsd)
     if s.validate(tree):
         return []
-    return [f"{file}:{e.line}: XSD {xsd}: {e.message}" for e in s.error_log]
+    return [SchemaError(f"XSD {xsd}: {_short_names(e.message)}", file=file, line=e.line) for e in s.error_log]
 
 
 @dataclass(frozen=True)
@@ -291,6 +298,10 @@ class SsdReader:
             except ValueError:
                 self.problems.add(SspError(f"unit {u.get('name')!r} has a non-numeric BaseUnit", file=label, line=u.sourceline))
                 continue
+            if not (math.isfinite(factor) and math.isfinite(offset)) or factor == 0.0:
+                self.problems.add(SspError(f"unit {u.get('name')!r}: the BaseUnit factor must be finite and non-zero "
+                                           "and the offset finite", file=label, line=u.sourceline))
+                continue
             units[u.get("name")] = Unit(u.get("name"), exps, factor, offset)
         return units
 
@@ -309,6 +320,9 @@ class SsdReader:
                                            file=label, line=el.sourceline))
                 continue
             name = el.get("name")
+            if name is None:  # the XSD says so too; a nameless component cannot be connected or reported
+                self.problems.add(SspError("a component without a name", file=label, line=el.sourceline))
+                continue
             if name in components:
                 self.problems.add(SspError(f"duplicate component name {name!r}", file=label, line=el.sourceline))
                 continue
@@ -321,6 +335,10 @@ class SsdReader:
             for c in el.iterfind(f"{_q('ssd', 'Connectors')}/{_q('ssd', 'Connector')}"):
                 type_, child = _typed_child(c, "ssc")
                 cname = c.get("name")
+                if cname is None:
+                    self.problems.add(SspError(f"component {name!r}: a connector without a name",
+                                               file=label, line=c.sourceline))
+                    continue
                 if cname in comp.connectors:
                     self.problems.add(SspError(f"component {name!r}: duplicate connector {cname!r}",
                                                file=label, line=c.sourceline))
@@ -354,9 +372,13 @@ class SsdReader:
         """System-level bindings name variables 'Component.variable'."""
         for p in params:
             comp_name, _, var = p.name.partition(".")
-            if comp_name not in components or not var:
+            if not var:
                 self.problems.add(SspError(f"system parameter {p.name!r} does not name a component variable "
                                            "('Component.variable')", file=p.file, line=p.line))
+                continue
+            if comp_name not in components:
+                self.problems.add(SspError(f"system parameter {p.name!r}: no component named {comp_name!r}"
+                                           f"{did_you_mean(comp_name, components)}", file=p.file, line=p.line))
                 continue
             components[comp_name].parameters.append(Parameter(var, p.type, p.value, p.unit, p.file, p.line))
 
@@ -368,6 +390,10 @@ class SsdReader:
             where = f"connection {se}.{sc} -> {ee}.{ec}"
             if se is None or ee is None:
                 self.problems.add(SspError(f"{where}: connections to system connectors are not supported",
+                                           file=label, line=c.sourceline))
+                continue
+            if sc is None or ec is None:
+                self.problems.add(SspError(f"{where}: a connection needs a startConnector and an endConnector",
                                            file=label, line=c.sourceline))
                 continue
             bad = False

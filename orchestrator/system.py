@@ -8,7 +8,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import AlgebraicLoopError, ProblemList, QuadcosimError, SspError, did_you_mean
+from .errors import AlgebraicLoopError, ProblemList, QuadcosimError, SspError, a_or_an, did_you_mean
 from .fmu import FmuModel, FmuVariable
 from .ssd import BASE_UNITS, Component, Connection, SsdReader, SystemStructure
 
@@ -111,8 +111,11 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> B
                 problems.add(SspError(f"{where}: {model.path.name} has no variable of that name"
                                       f"{did_you_mean(conn.name, model.variables)}", file=label, line=conn.line))
                 continue
-            if var.causality not in _KIND_TO_CAUSALITY.get(conn.kind, ()):
-                problems.add(SspError(f"{where}: kind {conn.kind!r} but the FMU variable is a {var.causality}",
+            if conn.kind not in _KIND_TO_CAUSALITY:
+                problems.add(SspError(f"{where}: kind {conn.kind!r} is not one of {', '.join(_KIND_TO_CAUSALITY)} "
+                                      f"(the FMU variable is {a_or_an(var.causality)})", file=label, line=conn.line))
+            elif var.causality not in _KIND_TO_CAUSALITY[conn.kind]:
+                problems.add(SspError(f"{where}: kind {conn.kind!r} but the FMU variable is {a_or_an(var.causality)}",
                                       file=label, line=conn.line))
             fmu_type = "Integer" if var.type == "Enumeration" else var.type
             if conn.type is not None and conn.type not in (fmu_type, var.type):
@@ -131,7 +134,7 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> B
                                       f"{did_you_mean(p.name, model.variables)}", file=p.file, line=p.line))
                 continue
             if var.causality not in ("parameter", "input"):
-                problems.add(SspError(f"{where}: the FMU variable is an {var.causality}; only parameters and inputs "
+                problems.add(SspError(f"{where}: the FMU variable is {a_or_an(var.causality)}; only parameters and inputs "
                                       "take start values", file=p.file, line=p.line))
             mismatch = _check_value_type(var, p.value, p.type)
             if mismatch:
@@ -145,11 +148,12 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> B
         where = f"connection {c.start} -> {c.end}"
         start = structure.components[c.start_element].connectors[c.start_connector]
         end = structure.components[c.end_element].connectors[c.end_connector]
-        if start.kind not in ("output", "inout", "calculatedParameter", "parameter"):
-            problems.add(SspError(f"{where}: starts at {c.start}, which is an {start.kind}, not an output",
+        # a connector of no valid kind is reported where it is declared
+        if start.kind in _KIND_TO_CAUSALITY and start.kind not in ("output", "inout", "calculatedParameter", "parameter"):
+            problems.add(SspError(f"{where}: starts at {c.start}, which is {a_or_an(start.kind)}, not an output",
                                   file=label, line=c.line))
-        if end.kind not in ("input", "inout", "parameter"):
-            problems.add(SspError(f"{where}: ends at {c.end}, which is an {end.kind}, not an input",
+        if end.kind in _KIND_TO_CAUSALITY and end.kind not in ("input", "inout", "parameter"):
+            problems.add(SspError(f"{where}: ends at {c.end}, which is {a_or_an(end.kind)}, not an input",
                                   file=label, line=c.line))
         if c.end in seen_inputs:
             problems.add(SspError(f"{where}: {c.end} already has a connection (from {seen_inputs[c.end].start})",
@@ -192,8 +196,7 @@ def load(path: Path, work_dir: Path | None = None) -> BoundSystem:
     try:
         reader = SsdReader(Path(path), work)
         structure = reader.read()
-        for p in reader.problems:
-            problems.add(p)
+        problems.extend(reader.problems)
         if structure is None or problems:
             raise SspError(_join(problems))
         bound = bind(structure, work, problems)

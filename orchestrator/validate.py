@@ -19,8 +19,7 @@ def problems_of(path: Path) -> list[str]:
     try:
         reader = SsdReader(Path(path), work)
         structure = reader.read()
-        for p in reader.problems:
-            problems.add(p)
+        problems.extend(reader.problems)
         if structure is None:
             return list(problems)
         bound = bind(structure, work, problems)
