@@ -50,6 +50,8 @@ class FmuModel:
         self.md = md
         self.name = md.modelName
         self.identifier = md.coSimulation.modelIdentifier if md.coSimulation else None
+        #: set when an instance returned fmi2Fatal: FMI 2.0 then forbids every call to any instance of the FMU
+        self.fatal = False
         self.variables: dict[str, FmuVariable] = {}
         self.unit_exponents: dict[str, tuple[int, ...]] = {}
         for v in md.modelVariables:
@@ -98,7 +100,12 @@ class FmuModel:
         """fmpy's full validation (XSD, ModelStructure, start values, units) of the extracted FMU."""
         from fmpy.validation import validate_fmu
 
-        return [f"{self.path}: {p}" for p in validate_fmu(str(self.unzip_dir))]
+        problems = [f"{self.path}: {p}" for p in validate_fmu(str(self.unzip_dir))]
+        binary = self.unzip_dir / "binaries" / fmpy.platform / f"{self.identifier}{fmpy.sharedLibraryExtension}"
+        if self.identifier and not binary.is_file():
+            problems.append(f"{self.path}: no binary for this platform ({fmpy.platform}): "
+                            f"binaries/{fmpy.platform}/{binary.name} is missing, so it cannot run here")
+        return problems
 
     def unit_dimension(self, unit: str | None) -> tuple[int, ...] | None:
         return None if unit is None else self.unit_exponents.get(unit)
@@ -111,6 +118,7 @@ class FmuInstance:
         self.model = model
         self.name = instance_name
         self.messages: deque[tuple[int, str]] = deque(maxlen=max_messages)
+        self.worst_status = 0  # the worst status a call returned: after Error/Fatal FMI 2.0 limits what may follow
 
         def log(env, inst, status, category, message):  # FMI logger callback
             text = message.decode("utf-8", "replace") if message else ""
@@ -141,10 +149,13 @@ class FmuInstance:
         self.freed = False
 
     def last_messages(self) -> str:
-        text = "; ".join(m for _, m in list(self.messages)[-3:] if m)
+        text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())
         return f" (FMU says: {text})" if text else ""
 
     def fail(self, what: str, status: int, time: float | None, variable: str | None = None) -> SimulationError:
+        self.worst_status = max(self.worst_status, status)
+        if status >= 4:
+            self.model.fatal = True
         return SimulationError(f"{what} returned {STATUS.get(status, status)}{self.last_messages()}",
                                component=self.name, variable=variable, time=time)
 
@@ -169,7 +180,11 @@ class FmuInstance:
         self._call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, time)
 
     def reset(self) -> None:
+        if self.model.fatal:
+            raise SimulationError(f"{self.model.path.name} returned Fatal before: it cannot be reset",
+                                  component=self.name)
         self._call("fmi2Reset", self.fmu.reset)
+        self.worst_status = 0  # Reset is the way back from Error
 
     def set_value(self, var: FmuVariable, value, time: float | None = None) -> None:
         vr = (ctypes.c_uint * 1)(var.vr)
@@ -201,7 +216,8 @@ class FmuInstance:
         return out[0]
 
     def terminate(self) -> None:
-        if self.freed:
+        # after Error only fmi2FreeInstance/fmi2Reset may follow, after Fatal nothing (FMI 2.0 §2.1.3)
+        if self.freed or self.worst_status >= 3 or self.model.fatal:
             return
         try:
             self.fmu.terminate()
@@ -212,6 +228,8 @@ class FmuInstance:
         if self.freed:
             return
         self.freed = True
+        if self.model.fatal:  # calling into a fatally failed FMU can crash the process; leave it to the exit
+            return
         try:
             self.fmu.fmi2FreeInstance(self.c)
         except Exception:
