@@ -23,7 +23,7 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Callable, Iterable
 
-from .errors import InputError, QuadcosimError, SimulationError, did_you_mean
+from .errors import InputError, QuadcosimError, SimulationError, a_or_an, did_you_mean
 from .fmu import FmuInstance, FmuVariable
 from .recorder import CsvRecorder
 from .system import BoundSystem, Stage, schedule
@@ -129,6 +129,7 @@ class CoSimulation:
             raise InputError(f"{(self.stop_time - self.start_time) / self.step:.3g} steps is too many: use a larger step")
 
         self.overrides = self._resolve_overrides(settings.overrides)
+        self._check_sample_periods()
         self.recorded = self._resolve_record(settings.record)
         limits = DEFAULT_LIMITS if settings.limits is None else settings.limits
         self.limits = [(name, lo, hi) for name in self._all_outputs() for pattern, (lo, hi) in limits.items()
@@ -162,9 +163,41 @@ class CoSimulation:
         for name, raw in overrides.items():
             comp, var = self._split(name, "--set")
             if var.causality not in ("parameter", "input"):
-                raise InputError(f"--set: {name} is an {var.causality}; only parameters and inputs take values")
+                raise InputError(f"--set: {name} is {a_or_an(var.causality)}; only parameters and inputs take values")
             resolved.setdefault(comp, []).append((var, parse_value(var, raw, f"--set {name}")))
         return resolved
+
+    def _check_sample_periods(self) -> None:
+        """Refuse, before anything runs, a step that would skip a discrete controller's samples.
+
+        A Real parameter `Tc` in seconds is a component's sample period (the convention of the project's
+        sampled blocks); the communication step must be Tc / n for a whole n."""
+        h = self.step
+        source = "--step" if self.settings.step is not None else (
+            f"baseStepSize of {self.bound.structure.origin}" if self.bound.structure.step_size is not None
+            else "default step")
+        for comp, model in self.bound.models.items():
+            var = model.variables.get("Tc")
+            if var is None or var.causality != "parameter" or var.type != "Real" or var.unit != "s":
+                continue
+            value: object = var.start
+            for p in self.bound.components[comp].parameters:
+                if p.name == "Tc":
+                    value = p.value
+            for v, override in self.overrides.get(comp, ()):
+                if v.name == "Tc":
+                    value = override
+            try:
+                Tc = float(value)  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                continue
+            if not (math.isfinite(Tc) and Tc > 0.0):
+                continue  # the FMU refuses it with its own message
+            n = Tc / h
+            if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6 * max(1.0, n):
+                raise InputError(
+                    f"the communication step {h:g} s ({source}) does not fit {comp}.Tc = {Tc:g} s, the sample "
+                    f"period of {comp}: use a step of Tc/n, e.g. {Tc:g} s or {Tc / 2:g} s, or set {comp}.Tc")
 
     def _resolve_record(self, patterns: list[str] | None) -> list[str]:
         outputs = self._all_outputs()
@@ -310,16 +343,23 @@ class CoSimulation:
         for i, lo, hi, name in self.limit_checks:
             v = self.values[i]
             if not lo <= v <= hi:
-                comp, var = name.split(".", 1)
-                if math.isfinite(v):
-                    raise SimulationError(f"left its limits [{lo:g}, {hi:g}] with {v:.6g} (diverging flight; "
-                                          "see --limit)", component=comp, variable=var, time=t)
-                raise SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
-        if not math.isfinite(sum(row)):
-            for name, v in zip(self.recorded, row):
                 if not math.isfinite(v):
-                    comp, var = name.split(".", 1)
-                    raise SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
+                    raise self._non_finite(t)
+                comp, var = name.split(".", 1)
+                unit = self.bound.models[comp].variables[var].unit or ""
+                degrees = f" = {math.degrees(v):.4g} deg" if unit == "rad" else ""
+                raise SimulationError(f"left its limits [{lo:g}, {hi:g}] {unit} with {v:.6g} {unit}{degrees} "
+                                      "(diverging flight; see --limit)", component=comp, variable=var, time=t)
+        if not math.isfinite(sum(row)):
+            raise self._non_finite(t)
+
+    def _non_finite(self, t: float) -> SimulationError:
+        """The first non-finite output in propagation order: the source of a NaN, not what it fed."""
+        for name, v in zip(self.layout, self.values):
+            if not math.isfinite(v):
+                comp, var = name.split(".", 1)
+                return SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
+        return SimulationError("an output is not finite", time=t)
 
     def run(self, csv_path: Path | None = None, *, on_row: Callable[[float, list[float]], None] | None = None,
             progress: Callable[[float], None] | None = None) -> RunResult:

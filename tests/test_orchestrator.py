@@ -125,5 +125,5 @@ def test_set_changes_a_parameter_and_checks_its_type(built):
 def test_a_step_that_does_not_divide_the_sample_period_is_refused(built, capsys, tmp_path):
     code = main(["run", "--step", "0.002", "--stop-time", "0.1", "--out", str(tmp_path), "--quiet", "--no-plots"])
     err = capsys.readouterr().err
-    assert code == 1
-    assert "PositionController" in err and "skips the sample" in err and "t = 0 s" in err
+    assert code == 2  # bad input, found before the run (the FMU would refuse the step at t = 0)
+    assert "does not fit PositionController.Tc = 0.001 s" in err
