@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from .errors import InputError, QuadcosimError, SimulationError
+from .errors import InputError, QuadcosimError, SimulationError, did_you_mean
 
 EPILOG = """examples:
   quadcosim build                      build the FMUs and build/quadrotor.ssp
@@ -52,7 +52,10 @@ def _key_value(text: str, option: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
-def _limits(items: Sequence[str], disabled: bool) -> dict[str, tuple[float, float]] | None:
+def _limits(items: Sequence[str], disabled: bool, outputs: Sequence[str] = ()) -> dict[str, tuple[float, float]] | None:
+    """The flight limits of --limit (on top of the defaults) or none with --no-limits."""
+    from fnmatch import fnmatchcase
+
     from .master import DEFAULT_LIMITS
 
     if disabled:
@@ -63,12 +66,17 @@ def _limits(items: Sequence[str], disabled: bool) -> dict[str, tuple[float, floa
     for item in items:
         name, value = _key_value(item, "--limit")
         lo, sep, hi = value.partition(":")
-        try:
-            limits[name] = (float(lo) if lo else -math.inf, float(hi) if hi else math.inf)
-        except ValueError:
-            raise InputError(f"--limit {item!r}: expected NAME=MIN:MAX with numbers") from None
         if not sep:
             raise InputError(f"--limit {item!r}: expected NAME=MIN:MAX")
+        try:
+            bounds = (float(lo) if lo else -math.inf, float(hi) if hi else math.inf)
+        except ValueError:
+            raise InputError(f"--limit {item!r}: expected NAME=MIN:MAX with numbers") from None
+        if math.isnan(bounds[0]) or math.isnan(bounds[1]) or bounds[0] > bounds[1]:
+            raise InputError(f"--limit {item!r}: MIN must not be above MAX")
+        if outputs and not any(fnmatchcase(o, name) for o in outputs):
+            raise InputError(f"--limit: no output matches {name!r}{did_you_mean(name, outputs)}")
+        limits[name] = bounds
     return limits
 
 
@@ -94,7 +102,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def _settings_from(args: argparse.Namespace, bound) -> "RunSettings":  # noqa: F821
-    from fmus.core.switching import code_of
+    from fmus.core.switching import CODES, code_of
 
     from .master import RunSettings, expand_shortcuts
 
@@ -104,7 +112,7 @@ def _settings_from(args: argparse.Namespace, bound) -> "RunSettings":  # noqa: F
         try:
             shortcuts["switching"] = code_of(args.switching)
         except ValueError as error:
-            raise InputError(f"--switching: {error}") from None
+            raise InputError(f"--switching: {error}{did_you_mean(args.switching, CODES)}") from None
     if args.width is not None:
         shortcuts["width"] = args.width
     overrides.update(expand_shortcuts(bound, shortcuts))
@@ -113,10 +121,20 @@ def _settings_from(args: argparse.Namespace, bound) -> "RunSettings":  # noqa: F
         overrides[name] = value
     return RunSettings(stop_time=args.stop_time, step=args.step, start_time=None, algorithm=args.algorithm,
                        overrides=overrides, record=args.record or None,
-                       limits=_limits(args.limit or (), args.no_limits), progress=not args.quiet)
+                       limits=_limits(args.limit or (), args.no_limits,
+                                      [f"{c}.{v}" for c in bound.components for v in bound.outputs(c)]),
+                       progress=not args.quiet)
+
+
+def _make_out_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"--out {out}: cannot create the folder ({error.strerror or error})") from None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .interrupt import DeferredInterrupt
     from .master import CoSimulation, Progress
     from .metrics import loop_metrics, summary_text
     from .recorder import read_results
@@ -124,28 +142,32 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     path = Path(args.path) if args.path else default_system()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     csv = out / "results.csv"
     engine = getattr(args, "engine", "quadcosim")
     if engine != "quadcosim":
         from .interop import run_engine
 
+        _make_out_dir(out)
         result = run_engine(engine, path, csv, stop_time=args.stop_time, step=args.step)
         print(f"{engine}: {result.rows} rows to {csv}")
     else:
         with load(path) as bound:
-            sim = CoSimulation(bound, _settings_from(args, bound))
+            sim = CoSimulation(bound, _settings_from(args, bound))  # every input checked before anything is written
+            _make_out_dir(out)
             meter = None if args.quiet else Progress(sim.start_time, sim.stop_time, f"run {path.name}")
+            interrupt = DeferredInterrupt()
             try:
-                sim.instantiate()
-                result = sim.run(csv, progress=meter)
+                with interrupt:
+                    sim.instantiate()
+                    result = sim.run(csv, progress=meter, on_row=interrupt.check)
             except (SimulationError, KeyboardInterrupt) as error:
                 if meter:
                     meter.done()
                 rows = max(0, sum(1 for _ in open(csv)) - 1) if csv.exists() else 0
                 where = f"; the {rows} rows computed so far are in {csv}"
                 if isinstance(error, KeyboardInterrupt):
-                    print(f"quadcosim: interrupted{where}", file=sys.stderr)
+                    at = f" at t = {interrupt.time:g} s" if interrupt.time is not None else ""
+                    print(f"quadcosim: interrupted{at}{where}", file=sys.stderr)
                     return 130
                 raise SimulationError(error.message + where) from None
             finally:
@@ -273,6 +295,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("quadcosim: interrupted", file=sys.stderr)
         return 130
+    except OSError as error:  # the machine, not the program: a full disk, a folder one may not write to
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"quadcosim: error: {where}{error.strerror or error}", file=sys.stderr)
+        return 2
     except Exception as error:  # a bug: say so briefly; QUADCOSIM_DEBUG=1 shows the traceback
         if os.environ.get("QUADCOSIM_DEBUG"):
             raise

@@ -36,8 +36,8 @@ class CsvRecorder:
 
     def flush(self) -> None:
         if self._pending:
-            self._file.write("\n".join(self._pending) + "\n")
-            self._pending.clear()
+            pending, self._pending = self._pending, []  # taken first: an interrupt cannot write rows twice
+            self._file.write("\n".join(pending) + "\n")
         self._file.flush()
         self._last_flush = time.perf_counter()
 
