@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -59,3 +63,86 @@ def connection(root: etree._Element, start: str, end: str) -> etree._Element:
         if (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector")) == (se, sc, ee, ec):
             return c
     raise KeyError(f"{start} -> {end}")
+
+
+# ---- running the command line as a user, and checking what it wrote ---------------------------------
+def snapshot(root: Path) -> dict[str, tuple[int, int]]:
+    """relative path -> (size, mtime) of every file under root."""
+    found = {}
+    for p in Path(root).rglob("*"):
+        if p.is_file() or p.is_symlink():
+            st = p.lstat()
+            found[p.relative_to(root).as_posix()] = (st.st_size, st.st_mtime_ns)
+    return found
+
+
+@dataclass
+class Outcome:
+    """What one `quadcosim` command did: exit code, its output, and the files it created or changed."""
+
+    code: int
+    out: str
+    err: str
+    written: list[str]  # relative to the sandbox root
+    leftovers: list[str]  # files left in the sandbox's TMPDIR
+
+    @property
+    def text(self) -> str:
+        return self.out + self.err
+
+    def refused(self, code: int, *fragments: str) -> "Outcome":
+        """Assert a clean refusal: the exit code, every fragment in the output, no traceback, nothing left
+        behind in TMPDIR and nothing written outside the output folder."""
+        assert self.code == code, (self.code, self.text[-3000:])
+        for fragment in fragments:
+            assert fragment in self.text, (fragment, self.text[-3000:])
+        assert "Traceback" not in self.text and "internal error" not in self.text, self.text[-3000:]
+        assert self.leftovers == [], self.leftovers
+        outside = [p for p in self.written if not p.startswith("cwd/out/")]
+        assert outside == [], outside
+        return self
+
+
+class Sandbox:
+    """A user's folders for CLI runs: a working folder (cwd), TMPDIR, and the output folder cwd/out."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.cwd = self.root / "cwd"
+        self.tmp = self.root / "tmp"
+        self.out = self.cwd / "out"
+        self.cwd.mkdir(parents=True, exist_ok=True)
+        self.tmp.mkdir(parents=True, exist_ok=True)
+
+    def env(self, **extra: str) -> dict[str, str]:
+        return dict(os.environ, TMPDIR=str(self.tmp), QUADCOSIM_DEBUG="", **extra)
+
+    def _outcome(self, before: dict, code: int, out: str, err: str) -> Outcome:
+        after = snapshot(self.root)
+        written = sorted(p for p, stamp in after.items() if before.get(p) != stamp)
+        return Outcome(code, out, err, written, sorted(snapshot(self.tmp)))
+
+    def run(self, *args: str, env: dict[str, str] | None = None, timeout: float = 600) -> Outcome:
+        """`quadcosim ARGS` in a separate process, as a user would type it."""
+        before = snapshot(self.root)
+        exe = Path(sys.executable).with_name("quadcosim")
+        done = subprocess.run([str(exe), *args], cwd=self.cwd, env=self.env(**(env or {})), capture_output=True,
+                              text=True, timeout=timeout)
+        return self._outcome(before, done.returncode, done.stdout, done.stderr)
+
+    def main(self, *args: str, capsys, monkeypatch, env: dict[str, str] | None = None) -> Outcome:
+        """The same in this process (faster): cwd and TMPDIR as for `run`."""
+        import tempfile
+
+        from orchestrator.cli import main
+
+        before = snapshot(self.root)
+        monkeypatch.chdir(self.cwd)
+        monkeypatch.setenv("TMPDIR", str(self.tmp))
+        for name, value in (env or {}).items():
+            monkeypatch.setenv(name, value)
+        monkeypatch.setattr(tempfile, "tempdir", str(self.tmp))
+        capsys.readouterr()
+        code = main(list(args))
+        captured = capsys.readouterr()
+        return self._outcome(before, code, captured.out, captured.err)

@@ -1,0 +1,195 @@
+"""Faults during a run: an FMU returning Discard, Error or Fatal from doStep or initialisation, NaN or Inf
+on an output, a diverging flight, a position bound, Ctrl-C. The run stops with a message naming the
+component, variable and simulation time, results.csv keeps every row up to the fault, the exit code is
+not zero, and the master calls nothing FMI 2.0 forbids after the failure (the test FMU aborts if it does).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+from lxml import etree
+
+from .conftest import REPO
+from .faulty_fmu import build_faulty_fmu
+from .helpers import SSD, Sandbox, edited_copy, snapshot
+
+SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+DEFAULT = REPO / "ssp" / "SystemStructure.ssd"
+
+
+@pytest.fixture(scope="module")
+def faulty_system(built, tmp_path_factory) -> Path:
+    """The default loop plus a component `Faulty` (tests/faulty_fmu.py) that fails when told to."""
+    folder = tmp_path_factory.mktemp("faulty")
+    fmu = build_faulty_fmu(folder / "fmu")
+
+    def add(root):
+        elements = root.find(f"{SSD}System/{SSD}Elements")
+        comp = etree.SubElement(elements, f"{SSD}Component", name="Faulty", type="application/x-fmu-sharedlibrary",
+                                source=str(fmu))
+        y = etree.SubElement(etree.SubElement(comp, f"{SSD}Connectors"), f"{SSD}Connector", name="y", kind="output")
+        etree.SubElement(y, f"{SSC}Real", unit="s")
+
+    return edited_copy(folder, add, name="faulty.ssd")
+
+
+def results(box: Sandbox) -> np.ndarray | list:
+    """results.csv as a user's tool (fmpy) reads it, [] when only the header is there; every line must
+    have every column."""
+    csv = box.out / "results.csv"
+    lines = csv.read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[0] == '"time"' and len(header) > 30
+    assert all(len(line.split(",")) == len(header) for line in lines), "a truncated line in results.csv"
+    return read_csv(str(csv)) if len(lines) > 1 else []  # fmpy's reader needs one row
+
+
+FAULTS = {  # Faulty's parameters -> (the message, the time of the last row kept; None = no rows)
+    "doStep Discard": ({"fault": 1, "status": 2}, "t = 0.05 s Faulty: fmi2DoStep returned Discard", 0.05),
+    "doStep Error": ({"fault": 1, "status": 3}, "t = 0.05 s Faulty: fmi2DoStep returned Error", 0.05),
+    "doStep Fatal": ({"fault": 1, "status": 4}, "t = 0.05 s Faulty: fmi2DoStep returned Fatal", 0.05),
+    "enterInitializationMode Error": ({"fault": 2, "status": 3},
+                                      "t = 0 s Faulty: fmi2EnterInitializationMode returned Error", None),
+    "exitInitializationMode Discard": ({"fault": 3, "status": 2},
+                                       "t = 0 s Faulty: fmi2ExitInitializationMode returned Discard", None),
+    "exitInitializationMode Fatal": ({"fault": 3, "status": 4},
+                                     "t = 0 s Faulty: fmi2ExitInitializationMode returned Fatal", None),
+    "NaN output": ({"fault": 4}, "t = 0.05 s Faulty.y: is nan (not finite)", 0.049),
+    "Inf output": ({"fault": 5}, "t = 0.05 s Faulty.y: is inf (not finite)", 0.049),
+}
+
+
+@pytest.mark.parametrize("case", FAULTS, ids=lambda c: c.replace(" ", "-"))
+def test_an_fmu_fault_stops_the_run_and_keeps_the_rows_before_it(faulty_system, tmp_path, case):
+    parameters, message, last_time = FAULTS[case]
+    box = Sandbox(tmp_path)
+    sets = [a for name, value in parameters.items() for a in ("--set", f"Faulty.{name}={value}")]
+    done = box.run("run", str(faulty_system), "--stop-time", "0.1", "--out", "out", "--quiet", "--no-plots", *sets)
+    rows = 0 if last_time is None else round(last_time / 1e-3) + 1
+    done.refused(1, f"quadcosim: error: {message}", f"the {rows} rows computed so far are in out/results.csv")
+    if "Faulty:" in message:  # the FMU's own words reach the user
+        assert f"(FMU says: injected fault in {message.split(': ')[1].split()[0]}" in done.err
+    data = results(box)
+    assert len(data) == rows
+    if rows:
+        assert data["time"][-1] == pytest.approx(last_time, abs=1e-12)
+        assert np.allclose(np.diff(data["time"]), 1e-3)
+        assert np.all(np.isfinite(data["Faulty.y"])) and np.allclose(data["Faulty.y"], data["time"])
+
+
+def test_the_same_system_runs_when_nothing_fails(faulty_system, tmp_path):
+    box = Sandbox(tmp_path)
+    box.run("run", str(faulty_system), "--stop-time", "0.1", "--out", "out", "--quiet", "--no-plots").refused(0)
+    data = results(box)
+    assert len(data) == 101 and data["time"][-1] == pytest.approx(0.1)
+
+
+def test_a_python_exception_in_an_fmu_names_the_component_and_the_cause(built, tmp_path):
+    """pythonfmu turns the block's refusal of a parameter into fmi2Fatal in initialisation."""
+    box = Sandbox(tmp_path)
+    done = box.run("run", str(DEFAULT), "--width", "-1", "--stop-time", "0.1", "--out", "out", "--quiet",
+                   "--no-plots")
+    done.refused(1, "t = 0 s AttitudeController: fmi2EnterInitializationMode returned Fatal",
+                 "the boundary-layer width must be > 0 (got -1.0)", "the 0 rows computed so far")
+    assert done.err.count("\n") == 1  # the FMU's multi-line text is folded into the one message
+
+
+def _fault_time(message: str) -> float:
+    return float(re.search(r"t = ([0-9.e+-]+) s", message).group(1))
+
+
+def test_a_diverging_flight_stops_when_the_tilt_passes_90_degrees(built, tmp_path):
+    box = Sandbox(tmp_path)
+    done = box.run("run", str(DEFAULT), "--set", "AttitudeController.k1_phi=-5", "--stop-time", "6", "--out", "out",
+                   "--quiet", "--no-plots")
+    done.refused(1, "Plant.phi: left its limits [-1.5708, 1.5708] rad with", "(diverging flight; see --limit)")
+    degrees = float(re.search(r"rad = (-?[0-9.]+) deg", done.err).group(1))
+    assert abs(degrees) > 90.0
+    data = results(box)
+    t_fault = _fault_time(done.err)
+    assert 0.5 < t_fault < 6.0
+    assert data["time"][-1] == pytest.approx(t_fault - 1e-3, abs=1e-9)  # every row before the fault, none after
+    assert np.max(np.abs(data["Plant.phi"])) <= math.pi / 2
+    assert np.max(np.abs(data["Plant.phi"])) > math.radians(60)  # it was on its way out
+
+
+def test_a_position_bound_from_the_command_line_stops_the_run(built, tmp_path):
+    box = Sandbox(tmp_path)
+    done = box.run("run", str(DEFAULT), "--limit", "Plant.x=-0.5:0.5", "--stop-time", "5", "--out", "out", "--quiet",
+                   "--no-plots")
+    done.refused(1, "Plant.x: left its limits [-0.5, 0.5] m with 0.5")
+    data = results(box)
+    t_fault = _fault_time(done.err)
+    assert data["time"][-1] == pytest.approx(t_fault - 1e-3, abs=1e-9)
+    assert np.max(np.abs(data["Plant.x"])) <= 0.5 < float(re.search(r"with ([0-9.]+) m", done.err).group(1))
+
+
+def test_ctrl_c_leaves_a_valid_results_csv_complete_so_far(built, tmp_path):
+    box = Sandbox(tmp_path)
+    exe = Path(sys.executable).with_name("quadcosim")
+    csv = box.out / "results.csv"
+    before = snapshot(box.root)
+    process = subprocess.Popen([str(exe), "run", str(DEFAULT), "--stop-time", "30", "--out", "out", "--no-plots"],
+                               cwd=box.cwd, env=box.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (csv.exists() and csv.stat().st_size > 100_000):  # rows are on disk: the loop is running
+            assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and "internal error" not in err
+    stopped = re.search(r"quadcosim: interrupted at t = ([0-9.]+) s; the (\d+) rows computed so far are in "
+                        r"out/results.csv", err)
+    assert stopped, err[-2000:]
+    data = results(box)
+    assert len(data) == int(stopped.group(2)) > 100
+    assert data["time"][-1] == pytest.approx(float(stopped.group(1)), abs=1e-9)
+    assert data["time"][-1] < 30.0
+    assert np.allclose(data["time"], np.arange(len(data)) * 1e-3)  # no gap, no repeated row
+    assert all(np.all(np.isfinite(data[name])) for name in data.dtype.names)
+    written = [p for p, stamp in snapshot(box.root).items() if before.get(p) != stamp]
+    assert [p for p in written if not p.startswith("cwd/out/")] == []
+    assert list(box.tmp.iterdir()) == []  # the run's work folder is removed
+
+
+def test_after_an_error_a_reset_runs_again_and_after_fatal_it_is_refused(faulty_system):
+    """fmi2Reset is the way back from Error (the strict test FMU aborts on anything else); not from Fatal."""
+    from orchestrator.errors import SimulationError
+    from orchestrator.master import CoSimulation, RunSettings
+    from orchestrator.system import load
+
+    for status, name in ((3, "Error"), (4, "Fatal")):
+        with load(faulty_system) as bound:
+            sim = CoSimulation(bound, RunSettings(stop_time=0.1, overrides={"Faulty.fault": 1, "Faulty.status": status}))
+            times: list[float] = []
+            try:
+                sim.instantiate()
+                with pytest.raises(SimulationError, match=f"t = 0.05 s Faulty: fmi2DoStep returned {name}"):
+                    sim.run(None, on_row=lambda t, row: times.append(t))
+                assert times[-1] == pytest.approx(0.05)
+                if status == 3:
+                    sim.reset()
+                    times.clear()
+                    with pytest.raises(SimulationError, match="t = 0.05 s Faulty: fmi2DoStep returned Error"):
+                        sim.run(None, on_row=lambda t, row: times.append(t))
+                    assert len(times) == 51  # the same run again, from the start
+                else:
+                    with pytest.raises(SimulationError, match="Faulty.fmu returned Fatal before: it cannot be reset"):
+                        sim.reset()
+            finally:
+                sim.close()
