@@ -133,6 +133,18 @@ def _make_out_dir(out: Path) -> None:
         raise InputError(f"--out {out}: cannot create the folder ({error.strerror or error})") from None
 
 
+def _rows_so_far(csv: Path) -> tuple[int, float | None]:
+    """The number of rows in results.csv and the time of the last one."""
+    rows, last = 0, None
+    if csv.exists():
+        with open(csv, encoding="ascii") as f:
+            next(f, None)  # the header
+            for line in f:
+                rows += 1
+                last = line
+    return rows, (float(last.split(",", 1)[0]) if last else None)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .interrupt import DeferredInterrupt
     from .master import CoSimulation, Progress
@@ -156,17 +168,23 @@ def cmd_run(args: argparse.Namespace) -> int:
             _make_out_dir(out)
             meter = None if args.quiet else Progress(sim.start_time, sim.stop_time, f"run {path.name}")
             interrupt = DeferredInterrupt()
+
+            def progress(t: float) -> None:  # called every few hundred steps, between steps
+                interrupt.check(t)
+                if meter:
+                    meter(t)
+
             try:
                 with interrupt:
                     sim.instantiate()
-                    result = sim.run(csv, progress=meter, on_row=interrupt.check)
+                    result = sim.run(csv, progress=progress)
             except (SimulationError, KeyboardInterrupt) as error:
                 if meter:
                     meter.done()
-                rows = max(0, sum(1 for _ in open(csv)) - 1) if csv.exists() else 0
+                rows, last = _rows_so_far(csv)
                 where = f"; the {rows} rows computed so far are in {csv}"
                 if isinstance(error, KeyboardInterrupt):
-                    at = f" at t = {interrupt.time:g} s" if interrupt.time is not None else ""
+                    at = f" at t = {last:g} s" if last is not None else ""
                     print(f"quadcosim: interrupted{at}{where}", file=sys.stderr)
                     return 130
                 raise SimulationError(error.message + where) from None

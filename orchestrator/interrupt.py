@@ -1,9 +1,10 @@
 """Ctrl-C during a run: stop at the next communication point with results.csv complete so far.
 
-The first SIGINT only sets a flag, which the run looks at after each row it has recorded (pass
-`check` as `on_row`). So the interrupt never lands inside an FMU (pythonfmu turns a
+The first SIGINT only sets a flag, which the run looks at between two steps (call `check` from the
+run's `progress` callback). So the interrupt never lands inside an FMU (pythonfmu turns a
 KeyboardInterrupt raised in an FMU's Python code into fmi2Fatal, and the FMU is then lost) nor half
-way through a line of results.csv. A second SIGINT interrupts at once, for an FMU that hangs.
+way through a line of results.csv; the rows computed so far are written when the run unwinds. A
+second SIGINT interrupts at once, for an FMU that hangs.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class DeferredInterrupt:
         self.requested = True
 
     def check(self, t: float, row=None) -> None:
-        """Raise KeyboardInterrupt if Ctrl-C was pressed; called after the row of time t is recorded."""
+        """Raise KeyboardInterrupt if Ctrl-C was pressed (called between steps, at time t)."""
         self.time = t
         if self.requested:
             raise KeyboardInterrupt

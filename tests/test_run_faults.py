@@ -54,37 +54,51 @@ def results(box: Sandbox) -> np.ndarray | list:
     return read_csv(str(csv)) if len(lines) > 1 else []  # fmpy's reader needs one row
 
 
-FAULTS = {  # Faulty's parameters -> (the message, the time of the last row kept; None = no rows)
+def assert_every_row_before(data, t_fault: float, faulty) -> None:
+    """Every row before t_fault is there, none after it; a row at t_fault only if it shows the fault
+    (`faulty(last_row)`), which a master may write as the evidence."""
+    times = np.asarray(data["time"]) if len(data) else np.empty(0)
+    before = times[times < t_fault - 1e-9]
+    assert np.allclose(before, np.arange(len(before)) * 1e-3) and len(before) == round(t_fault / 1e-3)
+    extra = times[times >= t_fault - 1e-9]
+    assert len(extra) <= 1 and (len(extra) == 0 or extra[0] == pytest.approx(t_fault, abs=1e-9))
+    if len(extra):
+        assert faulty(data[-1]), data[-1]
+
+
+FAULTS = {  # Faulty's parameters -> (the message, the fault time, what the row at the fault time shows)
     "doStep Discard": ({"fault": 1, "status": 2}, "t = 0.05 s Faulty: fmi2DoStep returned Discard", 0.05),
     "doStep Error": ({"fault": 1, "status": 3}, "t = 0.05 s Faulty: fmi2DoStep returned Error", 0.05),
     "doStep Fatal": ({"fault": 1, "status": 4}, "t = 0.05 s Faulty: fmi2DoStep returned Fatal", 0.05),
     "enterInitializationMode Error": ({"fault": 2, "status": 3},
-                                      "t = 0 s Faulty: fmi2EnterInitializationMode returned Error", None),
+                                      "t = 0 s Faulty: fmi2EnterInitializationMode returned Error", 0.0),
     "exitInitializationMode Discard": ({"fault": 3, "status": 2},
-                                       "t = 0 s Faulty: fmi2ExitInitializationMode returned Discard", None),
+                                       "t = 0 s Faulty: fmi2ExitInitializationMode returned Discard", 0.0),
     "exitInitializationMode Fatal": ({"fault": 3, "status": 4},
-                                     "t = 0 s Faulty: fmi2ExitInitializationMode returned Fatal", None),
-    "NaN output": ({"fault": 4}, "t = 0.05 s Faulty.y: is nan (not finite)", 0.049),
-    "Inf output": ({"fault": 5}, "t = 0.05 s Faulty.y: is inf (not finite)", 0.049),
+                                     "t = 0 s Faulty: fmi2ExitInitializationMode returned Fatal", 0.0),
+    "NaN output": ({"fault": 4}, "t = 0.05 s Faulty.y: is nan (not finite)", 0.05),
+    "Inf output": ({"fault": 5}, "t = 0.05 s Faulty.y: is inf (not finite)", 0.05),
 }
 
 
 @pytest.mark.parametrize("case", FAULTS, ids=lambda c: c.replace(" ", "-"))
 def test_an_fmu_fault_stops_the_run_and_keeps_the_rows_before_it(faulty_system, tmp_path, case):
-    parameters, message, last_time = FAULTS[case]
+    parameters, message, t_fault = FAULTS[case]
     box = Sandbox(tmp_path)
     sets = [a for name, value in parameters.items() for a in ("--set", f"Faulty.{name}={value}")]
     done = box.run("run", str(faulty_system), "--stop-time", "0.1", "--out", "out", "--quiet", "--no-plots", *sets)
-    rows = 0 if last_time is None else round(last_time / 1e-3) + 1
-    done.refused(1, f"quadcosim: error: {message}", f"the {rows} rows computed so far are in out/results.csv")
+    data = results(box)
+    done.refused(1, f"quadcosim: error: {message}", f"the {len(data)} rows computed so far are in out/results.csv")
     if "Faulty:" in message:  # the FMU's own words reach the user
         assert f"(FMU says: injected fault in {message.split(': ')[1].split()[0]}" in done.err
-    data = results(box)
-    assert len(data) == rows
-    if rows:
-        assert data["time"][-1] == pytest.approx(last_time, abs=1e-12)
-        assert np.allclose(np.diff(data["time"]), 1e-3)
-        assert np.all(np.isfinite(data["Faulty.y"])) and np.allclose(data["Faulty.y"], data["time"])
+    if "fmi2DoStep" in message:  # the row at the start of the failed step is a good one, and it is kept
+        assert len(data) == 51 and data["time"][-1] == pytest.approx(t_fault)
+        t_fault += 1e-3  # the first point that was not reached
+    if "Initialization" in message:
+        assert len(data) == 0  # nothing was computed
+    assert_every_row_before(data, t_fault, faulty=lambda row: not math.isfinite(row["Faulty.y"]))
+    good = data[data["time"] < t_fault - 1e-9] if len(data) else []
+    assert len(good) == 0 or np.allclose(good["Faulty.y"], good["time"])
 
 
 def test_the_same_system_runs_when_nothing_fails(faulty_system, tmp_path):
@@ -118,9 +132,10 @@ def test_a_diverging_flight_stops_when_the_tilt_passes_90_degrees(built, tmp_pat
     data = results(box)
     t_fault = _fault_time(done.err)
     assert 0.5 < t_fault < 6.0
-    assert data["time"][-1] == pytest.approx(t_fault - 1e-3, abs=1e-9)  # every row before the fault, none after
-    assert np.max(np.abs(data["Plant.phi"])) <= math.pi / 2
-    assert np.max(np.abs(data["Plant.phi"])) > math.radians(60)  # it was on its way out
+    assert_every_row_before(data, t_fault, faulty=lambda row: abs(row["Plant.phi"]) > math.pi / 2)
+    before = data[data["time"] < t_fault - 1e-9]
+    assert np.max(np.abs(before["Plant.phi"])) <= math.pi / 2
+    assert np.max(np.abs(before["Plant.phi"])) > math.radians(60)  # it was on its way out
 
 
 def test_a_position_bound_from_the_command_line_stops_the_run(built, tmp_path):
@@ -130,8 +145,9 @@ def test_a_position_bound_from_the_command_line_stops_the_run(built, tmp_path):
     done.refused(1, "Plant.x: left its limits [-0.5, 0.5] m with 0.5")
     data = results(box)
     t_fault = _fault_time(done.err)
-    assert data["time"][-1] == pytest.approx(t_fault - 1e-3, abs=1e-9)
-    assert np.max(np.abs(data["Plant.x"])) <= 0.5 < float(re.search(r"with ([0-9.]+) m", done.err).group(1))
+    assert_every_row_before(data, t_fault, faulty=lambda row: abs(row["Plant.x"]) > 0.5)
+    before = data[data["time"] < t_fault - 1e-9]
+    assert np.max(np.abs(before["Plant.x"])) <= 0.5 < float(re.search(r"with ([0-9.]+) m", done.err).group(1))
 
 
 def test_ctrl_c_leaves_a_valid_results_csv_complete_so_far(built, tmp_path):
