@@ -25,7 +25,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .errors import InputError, QuadcosimError, SimulationError, did_you_mean
+from .errors import InputError, QuadcosimError, SimulationError, a_or_an, did_you_mean
 from .fmu import FmuInstance, FmuVariable
 from .recorder import BACKGROUND_MIN_ROWS, Clock, CsvRecorder
 from .system import BoundSystem, Stage, schedule
@@ -132,6 +132,7 @@ class CoSimulation:
             raise InputError(f"{(self.stop_time - self.start_time) / self.step:.3g} steps is too many: use a larger step")
 
         self.overrides = self._resolve_overrides(settings.overrides)
+        self._check_sample_periods()
         self.recorded = self._resolve_record(settings.record)
         limits = DEFAULT_LIMITS if settings.limits is None else settings.limits
         self.limits = [(name, lo, hi) for name in self._all_outputs() for pattern, (lo, hi) in limits.items()
@@ -171,9 +172,41 @@ class CoSimulation:
         for name, raw in overrides.items():
             comp, var = self._split(name, what)
             if var.causality not in ("parameter", "input"):
-                raise InputError(f"{what}: {name} is an {var.causality}; only parameters and inputs take values")
+                raise InputError(f"{what}: {name} is {a_or_an(var.causality)}; only parameters and inputs take values")
             resolved.setdefault(comp, []).append((var, parse_value(var, raw, f"{what} {name}")))
         return resolved
+
+    def _check_sample_periods(self) -> None:
+        """Refuse, before anything runs, a step that would skip a discrete controller's samples.
+
+        A Real parameter `Tc` in seconds is a component's sample period (the convention of the project's
+        sampled blocks); the communication step must be Tc / n for a whole n."""
+        h = self.step
+        source = "--step" if self.settings.step is not None else (
+            f"baseStepSize of {self.bound.structure.origin}" if self.bound.structure.step_size is not None
+            else "default step")
+        for comp, model in self.bound.models.items():
+            var = model.variables.get("Tc")
+            if var is None or var.causality != "parameter" or var.type != "Real" or var.unit != "s":
+                continue
+            value: object = var.start
+            for p in self.bound.components[comp].parameters:
+                if p.name == "Tc":
+                    value = p.value
+            for v, override in self.overrides.get(comp, ()):
+                if v.name == "Tc":
+                    value = override
+            try:
+                Tc = float(value)  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                continue
+            if not (math.isfinite(Tc) and Tc > 0.0):
+                continue  # the FMU refuses it with its own message
+            n = Tc / h
+            if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6 * max(1.0, n):
+                raise InputError(
+                    f"the communication step {h:g} s ({source}) does not fit {comp}.Tc = {Tc:g} s, the sample "
+                    f"period of {comp}: use a step of Tc/n, e.g. {Tc:g} s or {Tc / 2:g} s, or set {comp}.Tc")
 
     def _resolve_record(self, patterns: list[str] | None) -> list[str]:
         outputs = self._all_outputs()
@@ -317,11 +350,10 @@ class CoSimulation:
 
         def first_fault(rows: np.ndarray):
             faults = []
-            if len(rec_cols):
-                bad = ~np.isfinite(rows[:, rec_cols])
-                if bad.any():
-                    r, c = np.argwhere(bad)[0]
-                    faults.append((int(r), self.recorded[int(c)], None))
+            bad = ~np.isfinite(rows[:, 1:])
+            if bad.any():  # the first non-finite output in propagation order: the source, not what it fed
+                r = int(np.argmax(bad.any(axis=1)))
+                faults.append((r, self.layout[int(np.argmax(bad[r]))], None))
             for col, lo, hi, name in limits:
                 v = rows[:, col]
                 out = ~((v >= lo) & (v <= hi))
@@ -329,14 +361,17 @@ class CoSimulation:
                     faults.append((int(np.argmax(out)), name, (lo, hi)))
             if not faults:
                 return None
-            r, name, bounds = min(faults, key=lambda f: f[0])
+            r, name, bounds = min(faults, key=lambda f: (f[0], f[2] is not None))
             v = float(rows[r, slot[name]])
             comp, var = name.split(".", 1)
             t = float(rows[r, 0])
             if bounds is None or not math.isfinite(v):
                 return r, SimulationError(f"is {v} (not finite)", component=comp, variable=var, time=t)
-            return r, SimulationError(f"left its limits [{bounds[0]:g}, {bounds[1]:g}] with {v:.6g} "
-                                      "(diverging flight; see --limit)", component=comp, variable=var, time=t)
+            unit = self.bound.models[comp].variables[var].unit or ""
+            degrees = f" = {math.degrees(v):.4g} deg" if unit == "rad" else ""
+            return r, SimulationError(f"left its limits [{bounds[0]:g}, {bounds[1]:g}] {unit} with {v:.6g} {unit}"
+                                      f"{degrees} (diverging flight; see --limit)", component=comp, variable=var,
+                                      time=t)
 
         return first_fault, rec_cols
 

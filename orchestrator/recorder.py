@@ -85,13 +85,13 @@ class CsvRecorder:
 
     def _flush_pending(self) -> None:
         if self._pending:
+            pending, self._pending = self._pending, []  # taken first: an interrupt cannot write rows twice
             if self._proc is not None:
-                self.rows -= len(self._pending)
-                self.write_block(np.array([[float(v) for v in line.split(",")] for line in self._pending]))
+                self.rows -= len(pending)
+                self.write_block(np.array([[float(v) for v in line.split(",")] for line in pending]))
             else:
-                self._file.write("\n".join(self._pending) + "\n")
+                self._file.write("\n".join(pending) + "\n")
                 self._file.flush()
-            self._pending.clear()
 
     def close(self) -> None:
         self._flush_pending()

@@ -189,7 +189,7 @@ def test_invalid_parameters_are_an_error_and_a_refused_step_never_fmi2_fatal(fmu
                 inst.enter_initialization_mode(0.0)
                 inst.exit_initialization_mode(0.0)
                 status = inst.do_step_fn(inst.c, 0.0, 1e-3, 1)
-            assert status == 0 and not inst.fatal
+            assert status == 0 and inst.worst_status < 4 and not model.fatal
             assert inst.get_value(model.variables["z"]) < 0  # 0.7 kg on the hover thrust of 0.65 kg sinks
         finally:
             inst.terminate()

@@ -226,8 +226,8 @@ def test_a_flight_out_of_its_limits_stops_with_the_rows_so_far_on_disk(built, tm
 
 @pytest.mark.parametrize("engine", ["libcosim", "fmpy-ssp"])
 def test_an_fmu_that_refuses_a_step_ends_the_run_with_one_message(built, tmp_path, engine):
-    # a 2 ms step skips the controllers' 1 ms samples: they refuse it (discard), and the engine stops
-    done = run_cli("run", str(SSP), "--engine", engine, "--step", "0.002", "--stop-time", "1", "--out",
+    # a negative boundary-layer width: the ISMC logs it and refuses its first step (discard), the engine stops
+    done = run_cli("run", str(SSP), "--engine", engine, "--width", "-1", "--stop-time", "1", "--out",
                    str(tmp_path), "--no-plots", "--quiet")
     assert done.returncode == 1, done.stderr
     message = done.stderr.strip().splitlines()[-1]

@@ -84,7 +84,7 @@ def test_the_fmu_refuses_a_bad_gust_time_constant_without_a_fatal_error(fmu_path
             inst.exit_initialization_mode(0.0)
             assert inst.do_step_fn(inst.c, 0.0, 1e-2, 1) == 2  # discard
             assert "invalid parameters: the gust time constant must be > 0 s (got 0.0)" in inst.last_messages()
-            assert not inst.fatal
+            assert inst.worst_status < 4 and not model.fatal
         finally:
             inst.terminate()
             inst.free()
