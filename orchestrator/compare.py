@@ -232,6 +232,19 @@ def _functions(items: Sequence[str]) -> list[str]:
     return sorted(chosen, key=FUNCTIONS.index)
 
 
+def _numbers(items: Iterable[str], option: str) -> list[float]:
+    """'1e-4,1e-3 1e-2' -> [1e-4, 1e-3, 1e-2]: commas and spaces both separate values."""
+    values = []
+    for item in items:
+        for text in str(item).split(","):
+            if text.strip():
+                try:
+                    values.append(float(text))
+                except ValueError:
+                    raise InputError(f"{option}: {text.strip()!r} is not a number") from None
+    return values
+
+
 def _positive(values: Iterable[float], option: str) -> list[float]:
     values = list(values)
     for v in values:
@@ -274,8 +287,8 @@ def make_plan(bound, path: Path, args: argparse.Namespace) -> Plan:
 
     comparison = [Case(f, None if f == SIGN else preset.widths.get(f, width), period) for f in functions]
     grid: list[Case] = []
-    grid_widths = _positive(args.widths or [], "--widths")
-    grid_periods = _positive(args.steps or [], "--steps")
+    grid_widths = _positive(_numbers(args.widths or [], "--widths"), "--widths")
+    grid_periods = _positive(_numbers(args.steps or [], "--steps"), "--steps")
     if grid_widths or grid_periods:
         grid_widths = grid_widths or [width]
         grid_periods = grid_periods or [period]
@@ -639,9 +652,15 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
         *_comparison_table(p, outcomes),
         "",
     ]
-    for key, caption in (("tracking", "Tracking: X-Y path and position error"),
-                         ("controls", f"Roll torque {CHATTERING_SIGNAL} of each function (whole run and a zoom)"),
-                         ("summary", "Position RMSE and chattering per function")):
+    captions = [("summary", "Position RMSE and chattering per function"),
+                ("tracking_3d", "3-D trajectory tracking (cf. the paper's Fig. 5)"),
+                ("tracking", "X-Y trajectory and position error (cf. Fig. 6)"),
+                ("attitude", "Attitude against the desired angles, with a 0.1 s zoom (cf. Fig. 7)"),
+                ("attitude_errors", "Attitude errors (cf. Fig. 8)"),
+                ("sliding_surfaces", "Sliding surfaces (cf. Fig. 9)"),
+                ("controls", f"Roll torque {CHATTERING_SIGNAL} of each function (whole run and a 0.1 s zoom)")]
+    captions += [(f"controls_{f}", f"Control signals u1-u4 with {f} (cf. Figs 10-14)") for f in p.functions]
+    for key, caption in captions:
         if key in figures:
             lines += [f"![{caption}]({os.path.relpath(figures[key], report_dir)})", ""]
     lines += ["## Conclusion", "", *(f"   {line}" if line[0].isdigit() else f"* {line}" for line in conclusion(p, outcomes)),
@@ -749,10 +768,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--preset", default="default", choices=tuple(PRESETS),
                    help="default: the corrected loop; paper-literal: SPEC §13's reproduction setting (zero desired-"
                         "angle derivatives, no yaw and acceleration feed-forward, tanh and erf with w = 1)")
-    p.add_argument("--widths", nargs="+", type=float, metavar="W",
-                   help="sensitivity grid: run every smooth function of --functions at each of these widths [rad/s]")
-    p.add_argument("--steps", nargs="+", type=float, metavar="S",
-                   help="sensitivity grid: the control periods [s] (default: --step); sign runs once per period")
+    p.add_argument("--widths", nargs="+", metavar="W",
+                   help="sensitivity grid: run every smooth function of --functions at each of these widths [rad/s] "
+                        "(space- or comma-separated: --widths 1e-4,1e-3,1e-2,1e-1)")
+    p.add_argument("--steps", nargs="+", metavar="S",
+                   help="sensitivity grid: the control periods [s] (default: --step; e.g. --steps 1e-4,1e-3,1e-2); "
+                        "sign runs once per period")
     p.add_argument("--set", action="append", metavar="COMPONENT.VAR=VALUE",
                    help="a parameter or start value for every run, e.g. --set Plant.m=0.78 (repeatable)")
     p.add_argument("--record", action="append", metavar="PATTERN",

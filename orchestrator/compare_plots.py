@@ -51,7 +51,7 @@ def tracking(series: dict[str, Series], path: Path) -> Path | None:
 
 
 def controls(series: dict[str, Series], outcomes: dict[str, Outcome], path: Path,
-             zoom_s: float = 0.05) -> Path | None:
+             zoom_s: float = 0.1) -> Path | None:
     """The realised roll torque of each function: the whole run and a zoom of zoom_s in the middle (Figs 10-14)."""
     rows = [(f, r, realised(r, CHATTERING_SIGNAL)) for f, r in series.items()]
     rows = [(f, r, u) for f, r, u in rows if u is not None and len(u) > 1]
@@ -75,6 +75,102 @@ def controls(series: dict[str, Series], outcomes: dict[str, Outcome], path: Path
     axes[-1, 0].set_xlabel("time [s]")
     axes[-1, 1].set_xlabel("time [s]")
     return _save(fig, path)
+
+
+def _zoom_window(t: np.ndarray, width_s: float = 0.1) -> tuple[float, float]:
+    mid = t[0] + 0.5 * (t[-1] - t[0])
+    return mid, min(t[-1], mid + width_s)
+
+
+def tracking_3d(series: dict[str, Series], path: Path) -> Path | None:
+    """The 3-D path of every function against the reference (the paper's Fig. 5)."""
+    fig = plt.figure(figsize=(7.0, 5.6))
+    ax = fig.add_subplot(projection="3d")
+    drawn = False
+    for f, r in series.items():
+        p = [column(r, q, ("Plant",)) for q in ("x", "y", "z")]
+        d = [column(r, q + "_d", ("Reference",)) for q in ("x", "y", "z")]
+        if any(v is None for v in p + d) or len(r["time"]) < 2:
+            continue
+        if not drawn:
+            ax.plot(*d, "k--", lw=1.4, label="desired")
+        drawn = True
+        ax.plot(*p, lw=0.8, color=COLOURS.get(f), label=f)
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title="3-D trajectory tracking")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _per_axis(series: dict[str, Series], path: Path, title: str, signal, unit: str, scale: float,
+              reference: bool = False, label: str = "{}") -> Path | None:
+    """Three rows (phi, theta, psi) of `signal(run, axis)` for every function, with a 0.1 s zoom column."""
+    axes_names = ("phi", "theta", "psi")
+    rows = {f: r for f, r in series.items() if len(r["time"]) > 1 and signal(r, "phi") is not None}
+    if not rows:
+        return None
+    fig, axes = plt.subplots(3, 2, figsize=(11.5, 7.2), sharex="col", gridspec_kw={"width_ratios": [3, 1]})
+    for i, a in enumerate(axes_names):
+        for f, r in rows.items():
+            t, v = r["time"], signal(r, a)
+            if v is None:
+                continue
+            lo, hi = _zoom_window(t)
+            m = (t >= lo) & (t <= hi)
+            axes[i, 0].plot(t, scale * v, lw=0.7, color=COLOURS.get(f), label=f)
+            axes[i, 1].plot(t[m], scale * v[m], lw=0.8, marker=".", ms=1.5, color=COLOURS.get(f))
+        if reference:
+            r = next(iter(rows.values()))
+            d = column(r, a + "_d", ("PositionController", "Reference"))
+            if d is not None:
+                axes[i, 0].plot(r["time"], scale * d, "k--", lw=1.0, label="desired")
+        axes[i, 0].set_ylabel(f"{label.format(a)} [{unit}]")
+        for ax in axes[i]:
+            ax.grid(alpha=0.3)
+    t = next(iter(rows.values()))["time"]
+    lo, hi = _zoom_window(t)
+    axes[0, 0].set_title(title)
+    axes[0, 1].set_title(f"zoom {lo:.2f}-{hi:.2f} s", fontsize=9)
+    axes[0, 0].legend(fontsize=7, ncol=3, loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    for ax in axes[:, 1]:
+        ax.locator_params(axis="x", nbins=3)
+    return _save(fig, path)
+
+
+def attitude(series: dict[str, Series], path: Path) -> Path | None:
+    """Roll, pitch and yaw of every function against the desired angles (the paper's Fig. 7)."""
+    return _per_axis(series, path, "attitude", lambda r, a: column(r, a, ("Plant",)), "deg", 180 / math.pi,
+                     reference=True)
+
+
+def attitude_errors(series: dict[str, Series], path: Path) -> Path | None:
+    """The attitude errors of every function (the paper's Fig. 8)."""
+    def error(r, a):
+        actual, desired = column(r, a, ("Plant",)), column(r, a + "_d", ("PositionController", "Reference"))
+        if actual is None or desired is None:
+            return None
+        return np.remainder(actual - desired + np.pi, 2 * np.pi) - np.pi
+    return _per_axis(series, path, "attitude errors", error, "deg", 180 / math.pi, label="e_{}")
+
+
+def sliding_surfaces(series: dict[str, Series], path: Path) -> Path | None:
+    """The sliding variables s_phi, s_theta, s_psi of every function (the paper's Fig. 9)."""
+    return _per_axis(series, path, "sliding surfaces", lambda r, a: column(r, f"s_{a}"), "rad/s", 1.0,
+                     label="s_{}")
+
+
+def controls_of(function: str, run: Series, path: Path) -> Path | None:
+    """u1..u4 of one function with a 0.1 s zoom panel (the paper's Figs 10-14)."""
+    from .plots import controls as run_controls
+
+    t = run["time"]
+    if len(t) < 2:
+        return None
+    return run_controls(run, path, title=f"control signals, {function}", zoom=_zoom_window(t))
 
 
 def summary(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None:
@@ -155,8 +251,13 @@ def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: dict[s
     out_dir.mkdir(parents=True, exist_ok=True)
     by_function = {c.function: outcomes[c] for c in plan.comparison}
     made = {
+        "tracking_3d": tracking_3d(series, out_dir / "tracking_3d.png"),
         "tracking": tracking(series, out_dir / "tracking.png"),
+        "attitude": attitude(series, out_dir / "attitude.png"),
+        "attitude_errors": attitude_errors(series, out_dir / "attitude_errors.png"),
+        "sliding_surfaces": sliding_surfaces(series, out_dir / "sliding_surfaces.png"),
         "controls": controls(series, by_function, out_dir / "controls.png"),
+        **{f"controls_{f}": controls_of(f, r, out_dir / f"controls_{f}.png") for f, r in series.items()},
         "summary": summary(plan, outcomes, out_dir / "summary.png"),
         "sensitivity": sensitivity(plan, outcomes, out_dir / "sensitivity.png"),
     }

@@ -136,7 +136,9 @@ def test_every_figure_exists_and_is_drawn_after_the_runs(comparison):
     out, _, _ = comparison
     newest_csv = max((out / f / "results.csv").stat().st_mtime for f in FUNCTIONS)
     report = (out / "report.md").read_text(encoding="utf-8")
-    for name in ("tracking.png", "controls.png", "summary.png"):
+    paper_figures = ["tracking_3d.png", "attitude.png", "attitude_errors.png", "sliding_surfaces.png",
+                     *(f"controls_{f}.png" for f in FUNCTIONS)]  # the analogues of the paper's Figs 5-14
+    for name in ("tracking.png", "controls.png", "summary.png", *paper_figures):
         png = out / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000, name
         assert png.stat().st_mtime >= newest_csv, name
