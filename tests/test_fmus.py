@@ -194,3 +194,32 @@ def test_invalid_parameters_are_an_error_and_a_refused_step_never_fmi2_fatal(fmu
         finally:
             inst.terminate()
             inst.free()
+
+
+def test_repeated_instantiation_keeps_the_entry_modules_refcount_balanced(fmu_paths, tmp_path):
+    """pythonfmu 0.7 drops one reference to the entry module's dict per instantiation; the entry module
+    gives it back. Unbalanced (as with the earlier work-around, which pinned the dict in a list: counted
+    and held alike), the count fell below the references held and the interpreter freed the dict twice at
+    exit ('corrupted double-linked list' after a complete run)."""
+    import gc
+    import sys
+
+    from orchestrator.fmu import FmuInstance, FmuModel
+
+    model = FmuModel.load(fmu_paths["PidAttitudeController"], tmp_path / "pid")
+    counts = []
+    for k in range(6):
+        FmuInstance(model, f"pid{k}").free()
+        entry = next(m for n, m in sys.modules.items() if n.startswith("quadcosim_PidAttitudeController_"))
+        counts.append(sys.getrefcount(entry.__dict__) - 1)
+    assert len(set(counts)) == 1, counts  # no reference lost (or leaked) per instantiation
+    namespace = entry.__dict__
+    held = 0  # the references its owners really hold (a list may hold it several times)
+    for owner in gc.get_referrers(namespace):
+        if isinstance(owner, list):
+            held += sum(1 for item in owner if item is namespace)
+        elif isinstance(owner, dict):
+            held += sum(1 for value in owner.values() if value is namespace)
+        else:
+            held += 1
+    assert sys.getrefcount(namespace) - 1 >= held  # never fewer counted references than held ones

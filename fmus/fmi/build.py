@@ -254,10 +254,10 @@ def fmu_contents(name: str) -> dict[str, bytes]:
     module_rel = ".".join([bundle] + BLOCKS[name].split(".")[1:])
     files[f"resources/{entry}.py"] = (
         "# Entry module named by slavemodule.txt. pythonfmu 0.7 re-executes this file on every\n"
-        "# instantiation and then releases the module's dict once too often: pin it each time.\n"
-        f"from {bundle}.fmi.slave import pin_module_dict\n"
+        "# instantiation and then releases the module's dict once too often: compensate each time.\n"
+        f"from {bundle}.fmi.slave import compensate_pythonfmu_decref\n"
         f"from {module_rel} import {name}  # noqa: F401\n"
-        "pin_module_dict(globals())\n").encode()
+        "compensate_pythonfmu_decref(globals(), locals())\n").encode()
     files["resources/slavemodule.txt"] = entry.encode()
     for arc, data in _pythonfmu_runtime().items():
         files[arc.replace("{model}", name)] = data

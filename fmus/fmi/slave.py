@@ -11,6 +11,7 @@ are held until the next sample. A communication step that would skip a sample is
 
 from __future__ import annotations
 
+import ctypes
 from typing import Any, ClassVar, NamedTuple
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -24,18 +25,18 @@ _KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool}
 
 
-_PINNED: list[dict] = []
+def compensate_pythonfmu_decref(namespace: dict, local_namespace: dict) -> None:
+    """Give an FMU entry module's dict the reference pythonfmu 0.7 will take from it.
 
-
-def pin_module_dict(namespace: dict) -> None:
-    """Keep one more reference to an FMU entry module's dict.
-
-    pythonfmu 0.7's findClass re-executes the entry module in its own dict and then calls
-    Py_DECREF on that borrowed dict, so each instantiation would drop one reference too many and
-    the second instantiation in a process would read a freed dict. One reference per execution
-    balances it (a few bytes per instantiation).
+    pythonfmu 0.7's findClass re-executes the entry module (named by slavemodule.txt) with the module's
+    dict as globals and a fresh dict as locals, then calls Py_DECREF on the module dict, which it only
+    borrowed. Unbalanced, the dict's count drops below its owners with every instantiation: the second
+    instantiation reads a freed dict, or the interpreter frees it twice at exit ("corrupted
+    double-linked list"). Called at the entry module's top level, this adds one reference that no one
+    owns exactly when the code runs under findClass (locals are then not the globals), never on import.
     """
-    _PINNED.append(namespace)
+    if local_namespace is not namespace:
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
 
 
 class BlockError(Exception):
