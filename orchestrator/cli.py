@@ -289,10 +289,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="co-simulate an .ssd/.ssp (default: ssp/SystemStructure.ssd)",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive")
+                       description="Co-simulate a system: the default closed loop of Fig. 3, or any .ssd/.ssp. "
+                                   "Writes results.csv (as the run goes), metrics.json and figures to --out.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive (default: ssp/SystemStructure.ssd)")
     _add_run_options(p)
-    p.add_argument("--out", default="results", metavar="DIR", help="folder for results.csv, metrics and figures")
+    p.add_argument("--out", default="results", metavar="DIR",
+                   help="folder for results.csv, metrics and figures (default: results)")
     p.add_argument("--record", action="append", metavar="PATTERN",
                    help="outputs to record, e.g. 'Plant.*' (repeatable; default: every output)")
     p.add_argument("--limit", action="append", metavar="PATTERN=MIN:MAX",

@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -139,7 +140,9 @@ def read_results(path: Path) -> dict[str, np.ndarray]:
     path = Path(path)
     with open(path, encoding="ascii") as f:
         header = [h.strip().strip('"') for h in f.readline().rstrip("\n").split(",")]
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
+    with warnings.catch_warnings():  # a run that failed before its first row leaves only the header
+        warnings.simplefilter("ignore", UserWarning)
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
     if data.size == 0:
         data = np.empty((0, len(header)))
     return {name: data[:, i] for i, name in enumerate(header)}
