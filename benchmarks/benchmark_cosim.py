@@ -1,7 +1,7 @@
 """Speed and memory of the co-simulation, measured in one run and printed as ratios.
 
     .venv/bin/python benchmarks/benchmark_cosim.py            # the default loop: 30 s, 1 ms step
-    .venv/bin/python benchmarks/benchmark_cosim.py --quick    # 5 s and a shorter memory series
+    .venv/bin/python benchmarks/benchmark_cosim.py --quick    # 2 s runs: checks that it works, not the speed
 
 Measures, on the default closed loop (ssp/SystemStructure.ssd, needs `quadcosim build`):
   * the plant's RK4 kernel: generic (rk4_step over derivatives) vs the unrolled hot path;
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -159,16 +160,17 @@ def memory_series(durations: list[float]) -> list[dict]:
         _, rc, wall, rss_kb = line[0].split()
         rows.append({"stop_time_s": stop, "wall_s": float(wall), "peak_rss_MB": int(rss_kb) / 1024,
                      "csv_MB": (out / "results.csv").stat().st_size / 2**20})
+        shutil.rmtree(out, ignore_errors=True)
     return rows
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stop-time", type=float, default=30.0)
-    parser.add_argument("--quick", action="store_true", help="5 s runs and a 10/30 s memory series")
+    parser.add_argument("--quick", action="store_true", help="2 s runs and a 2/6 s memory series (a smoke test)")
     parser.add_argument("--json", metavar="FILE", help="also write the figures to FILE")
     args = parser.parse_args()
-    stop = 5.0 if args.quick else args.stop_time
+    stop = 2.0 if args.quick else args.stop_time
     if not SSP.exists():
         raise SystemExit("run `quadcosim build` first")
     figures: dict[str, object] = {"stop_time_s": stop}
@@ -204,7 +206,7 @@ def main() -> int:
     print(f"  orchestration per FMU-step: {parts['orchestration (loop minus FMI calls and recording)'] / n_fmus:.2f} us")
     figures["breakdown_us"] = parts
 
-    durations = [10.0, 30.0] if args.quick else [10.0, 30.0, 120.0]
+    durations = [2.0, 6.0] if args.quick else [10.0, 30.0, 120.0]
     series = memory_series(durations)
     print("\nwall time and peak memory of `quadcosim run --no-plots` (fresh process each):")
     for r in series:
@@ -216,6 +218,7 @@ def main() -> int:
     figures["memory"] = series
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 

@@ -131,6 +131,8 @@ def controls(results: Mapping[str, np.ndarray], path: Path, title: str = "contro
         axes[0, 1].set_title(f"zoom {zoom[0]:.2f}-{zoom[1]:.2f} s")
     axes[-1, 0].set_xlabel("time [s]")
     axes[-1, 1].set_xlabel("time [s]")
+    for ax in axes[:, 1]:
+        ax.locator_params(axis="x", nbins=3)  # a narrow panel: few ticks that do not overlap
     return _save(fig, path)
 
 

@@ -1,0 +1,27 @@
+"""The benchmark scripts run and report every figure they promise (their numbers are not asserted:
+speed is measured by running them, not in tests)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from .conftest import REPO
+
+
+def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
+    out = tmp_path / "bench.json"
+    done = subprocess.run([sys.executable, "benchmarks/benchmark_cosim.py", "--quick", "--json", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = json.loads(out.read_text())
+    assert set(figures["wall_s"]) == {"direct", "ours", "ours_csv", "ours_jacobi", "libcosim", "fmpy-ssp"}
+    assert all(v > 0 for v in figures["wall_s"].values())
+    parts = figures["breakdown_us"]
+    assert "orchestration (loop minus FMI calls and recording)" in parts and parts["total per step"] > 0
+    assert {"Plant doStep", "Reference doStep"} <= set(parts)
+    assert [m["stop_time_s"] for m in figures["memory"]] == [2.0, 6.0]
+    assert all(m["peak_rss_MB"] > 10 and m["csv_MB"] > 0 for m in figures["memory"])
+    for line in ("the direct loop", "libcosim", "fmpy-ssp", "orchestration per FMU-step", "peak RSS"):
+        assert line in done.stdout
