@@ -23,15 +23,20 @@ PERIOD_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"
 Series = Mapping[str, np.ndarray]
 
 
+def _paths(series: dict[str, Series]):
+    """(function, run, actual x y z, desired x y z) of every run that recorded the plant and the reference."""
+    for f, r in series.items():
+        p = [column(r, q, ("Plant",)) for q in ("x", "y", "z")]
+        d = [column(r, q + "_d", ("Reference",)) for q in ("x", "y", "z")]
+        if all(v is not None for v in p + d) and len(r["time"]) >= 2:
+            yield f, r, p, d
+
+
 def tracking(series: dict[str, Series], path: Path) -> Path | None:
     """X-Y path of every function against the reference, and the position error norm over time."""
     fig, (a, b) = plt.subplots(1, 2, figsize=(11.5, 4.6))
     drawn = False
-    for f, r in series.items():
-        p = [column(r, q, ("Plant",)) for q in ("x", "y", "z")]
-        d = [column(r, q + "_d", ("Reference",)) for q in ("x", "y", "z")]
-        if any(v is None for v in p + d) or len(r["time"]) < 2:
-            continue
+    for f, r, p, d in _paths(series):
         if not drawn:
             a.plot(d[0], d[1], "k--", lw=1.4, label="desired")
         drawn = True
@@ -87,11 +92,7 @@ def tracking_3d(series: dict[str, Series], path: Path) -> Path | None:
     fig = plt.figure(figsize=(7.0, 5.6))
     ax = fig.add_subplot(projection="3d")
     drawn = False
-    for f, r in series.items():
-        p = [column(r, q, ("Plant",)) for q in ("x", "y", "z")]
-        d = [column(r, q + "_d", ("Reference",)) for q in ("x", "y", "z")]
-        if any(v is None for v in p + d) or len(r["time"]) < 2:
-            continue
+    for f, r, p, d in _paths(series):
         if not drawn:
             ax.plot(*d, "k--", lw=1.4, label="desired")
         drawn = True

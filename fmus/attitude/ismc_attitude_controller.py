@@ -5,7 +5,8 @@ from __future__ import annotations
 from ..core.ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
 from ..core.parameters import AxisIsmcGains, QuadrotorParameters
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
+from ..fmi.variables import input, integer_parameter, output, parameter
+from .interface import ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, SAMPLE_PERIOD
 
 _P = QuadrotorParameters()
 _G = AxisIsmcGains()
@@ -43,23 +44,10 @@ class IsmcAttitudeController(SampledBlock):
         parameter("Jr", _P.Jr, "kg.m2", "nominal rotor inertia used by the law"),
         integer_parameter("switching", 1, "switching function: 0 sign, 1 sat, 2 quasi s/(|s|+w), 3 tanh(s/w), 4 erf(s/w)", 0, 4),
         parameter("width", 0.01, "rad/s", "boundary-layer width w of sat, quasi, tanh and erf (ignored by sign)"),
-        integer_parameter("derivative_mode", 1, "desired roll/pitch derivatives: 0 zero, 1 filter (interval mean), 2 backward differences, 3 filter (instantaneous, biased)", 0, 3),
-        parameter("omega_f", 100.0, "rad/s", "natural frequency of the derivative filter"),
-        parameter("zeta_f", 1.0, "1", "damping ratio of the derivative filter"),
-        boolean_parameter("yaw_ff", True, "use the reference's psi_d' and psi_d'' (false: take them as zero)"),
+        *DERIVATIVE_PARAMETERS,
         integer_parameter("gyro", 0, "sign of the gyroscopic term in u3: 0 = +a4 phi' Omega_d (corrected), 1 = as printed", 0, 1),
-        parameter("Tc", 1e-3, "s", "sample period; the communication step must divide it"),
-        input("phi", 0.0, "rad", "measured roll angle"),
-        input("theta", 0.0, "rad", "measured pitch angle"),
-        input("psi", 0.0, "rad", "measured yaw angle"),
-        input("phi_dot", 0.0, "rad/s", "measured roll Euler-angle rate"),
-        input("theta_dot", 0.0, "rad/s", "measured pitch Euler-angle rate"),
-        input("psi_dot", 0.0, "rad/s", "measured yaw Euler-angle rate"),
-        input("phi_d", 0.1, "rad", "desired roll angle (from the position controller; start: a 0.1 rad step)"),
-        input("theta_d", 0.0, "rad", "desired pitch angle (from the position controller)"),
-        input("psi_d", 0.0, "rad", "desired yaw angle (from the reference)"),
-        input("psi_d_dot", 0.0, "rad/s", "desired yaw rate (from the reference)"),
-        input("psi_d_ddot", 0.0, "rad/s2", "desired yaw acceleration (from the reference)"),
+        SAMPLE_PERIOD,
+        *ATTITUDE_INPUTS,
         input("Omega_d", 0.0, "rad/s", "gyroscopic rotor-speed sum of the last applied command (from the plant)"),
         output("u2", "N.m", "commanded roll torque", _ROLL, "discrete"),
         output("u3", "N.m", "commanded pitch torque", _PITCH, "discrete"),

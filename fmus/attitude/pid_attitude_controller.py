@@ -5,7 +5,8 @@ from __future__ import annotations
 from ..core.parameters import QuadrotorParameters
 from ..core.pid_attitude import AxisPidGains, PidInputs, PidParameters, PidState, pid_parameters, pid_step
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
+from ..fmi.variables import output, parameter
+from .interface import ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, SAMPLE_PERIOD
 
 _P = QuadrotorParameters()
 _G = AxisPidGains()
@@ -34,22 +35,9 @@ class PidAttitudeController(SampledBlock):
         parameter("Ix", _P.Ix, "kg.m2", "nominal moment of inertia about x"),
         parameter("Iy", _P.Iy, "kg.m2", "nominal moment of inertia about y"),
         parameter("Iz", _P.Iz, "kg.m2", "nominal moment of inertia about z"),
-        integer_parameter("derivative_mode", 1, "desired roll/pitch derivatives: 0 zero, 1 filter (interval mean), 2 backward differences, 3 filter (instantaneous)", 0, 3),
-        parameter("omega_f", 100.0, "rad/s", "natural frequency of the derivative filter"),
-        parameter("zeta_f", 1.0, "1", "damping ratio of the derivative filter"),
-        boolean_parameter("yaw_ff", True, "use the reference's psi_d' and psi_d''"),
-        parameter("Tc", 1e-3, "s", "sample period; the communication step must divide it"),
-        input("phi", 0.0, "rad", "measured roll angle"),
-        input("theta", 0.0, "rad", "measured pitch angle"),
-        input("psi", 0.0, "rad", "measured yaw angle"),
-        input("phi_dot", 0.0, "rad/s", "measured roll Euler-angle rate"),
-        input("theta_dot", 0.0, "rad/s", "measured pitch Euler-angle rate"),
-        input("psi_dot", 0.0, "rad/s", "measured yaw Euler-angle rate"),
-        input("phi_d", 0.1, "rad", "desired roll angle (start: a 0.1 rad step)"),
-        input("theta_d", 0.0, "rad", "desired pitch angle"),
-        input("psi_d", 0.0, "rad", "desired yaw angle"),
-        input("psi_d_dot", 0.0, "rad/s", "desired yaw rate"),
-        input("psi_d_ddot", 0.0, "rad/s2", "desired yaw acceleration"),
+        *DERIVATIVE_PARAMETERS,
+        SAMPLE_PERIOD,
+        *ATTITUDE_INPUTS,
         output("u2", "N.m", "commanded roll torque", ("phi", "phi_d", "phi_dot"), "discrete"),
         output("u3", "N.m", "commanded pitch torque", ("theta", "theta_d", "theta_dot"), "discrete"),
         output("u4", "N.m", "commanded yaw torque", ("psi", "psi_d", "psi_dot", "psi_d_dot", "psi_d_ddot"), "discrete"),
