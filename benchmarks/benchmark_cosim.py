@@ -119,16 +119,25 @@ def breakdown(stop: float) -> dict[str, float]:
             block[k % 256, 1:] = values
             record += clock() - c0
             loop_total += clock() - start
-        # the floor: a getReal of one variable of the reference (outputs already valid)
-        inst = sim.instances["Reference"]
+        # the floor of pythonfmu's FMI layer: getReal of 1 and of 24 outputs of the plant (outputs already
+        # valid, so no model code runs), i.e. the cost per call and per value
         import ctypes
 
-        vr, out = (ctypes.c_uint * 1)(0), (ctypes.c_double * 1)()
-        inst.get_real_fn(inst.c, vr, 1, out)
-        c0 = clock()
-        for _ in range(20000):
-            inst.get_real_fn(inst.c, vr, 1, out)
-        floor = (clock() - c0) / 20000 / 1e3
+        inst = sim.instances["Plant"]
+        refs = [v.vr for v in bound.models["Plant"].variables.values() if v.causality == "output"][:24]
+
+        def per_call(count: int) -> float:
+            vr, out = (ctypes.c_uint * count)(*refs[:count]), (ctypes.c_double * count)()
+            inst.get_real_fn(inst.c, vr, count, out)
+            c0 = clock()
+            for _ in range(20000):
+                inst.get_real_fn(inst.c, vr, count, out)
+            return (clock() - c0) / 20000 / 1e3
+
+        floor, floor24 = per_call(1), per_call(len(refs))
+        per_value = (floor24 - floor) / (len(refs) - 1)
+        calls = len(sim.plan) + len(sim.instances)
+        values = sum(e[4] for e in sim.plan)
         sim.close()
     per = 1e3 * n_steps
     result = {f"{k} (FMI call, incl. the FMU's work)": v / per for k, v in fmi.items()}
@@ -137,6 +146,10 @@ def breakdown(stop: float) -> dict[str, float]:
     inside = sum(fmi.values()) + sum(steps.values()) + record
     result["orchestration (loop minus FMI calls and recording)"] = (loop_total - inside) / per
     result["pythonfmu floor: one getReal of 1 variable"] = floor
+    result["pythonfmu floor: each further value"] = per_value
+    result["FMI calls per step"] = calls
+    result["values through FMI per step"] = values
+    result["pythonfmu floor per step (calls x call floor + values x value floor)"] = calls * floor + values * per_value
     result["total per step"] = loop_total / per
     return result
 
@@ -204,6 +217,12 @@ def main() -> int:
         print(f"  {k:55s} {v:8.2f}")
     n_fmus = 4
     print(f"  orchestration per FMU-step: {parts['orchestration (loop minus FMI calls and recording)'] / n_fmus:.2f} us")
+    direct_step = t_direct / (stop / 1e-3) * 1e6
+    floor_step = parts["pythonfmu floor per step (calls x call floor + values x value floor)"]
+    bound = (direct_step + floor_step) / direct_step
+    print(f"  any master over these FMUs: at least {bound:.2f}x the direct loop ({direct_step:.1f} us/step) "
+          f"from pythonfmu's FMI layer alone ({floor_step:.1f} us/step)")
+    figures["lower_bound_ratio"] = bound
     figures["breakdown_us"] = parts
 
     durations = [2.0, 6.0] if args.quick else [10.0, 30.0, 120.0]
