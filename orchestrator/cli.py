@@ -150,6 +150,17 @@ def _rows_so_far(csv: Path) -> tuple[int, float | None]:
     return rows, (float(last.split(",", 1)[0]) if last else None)
 
 
+def _stopped_run(error: BaseException, csv: Path, prefix: str = "") -> int:
+    """A run that failed or was interrupted: say where its rows are; 130 for Ctrl-C, else raise."""
+    rows, last = _rows_so_far(csv)
+    where = f"; the {rows} rows computed so far are in {csv}"
+    if isinstance(error, KeyboardInterrupt):
+        at = f" at t = {last:g} s" if last is not None else ""
+        print(f"quadcosim: interrupted{at}{where}", file=sys.stderr)
+        return 130
+    raise SimulationError(f"{prefix}{error.message}{where}") from None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .interrupt import DeferredInterrupt
     from .master import CoSimulation, Progress
@@ -172,12 +183,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                                 overrides=settings.overrides, record=settings.record, limits=settings.limits,
                                 progress_label=None if args.quiet else f"{engine} {path.name}")
         except (SimulationError, KeyboardInterrupt) as error:
-            rows = max(0, sum(1 for _ in open(csv)) - 1) if csv.exists() else 0
-            where = f"; the {rows} rows computed so far are in {csv}"
-            if isinstance(error, KeyboardInterrupt):
-                print(f"quadcosim: interrupted{where}", file=sys.stderr)
-                return 130
-            raise SimulationError(f"{engine}: {error.message}{where}") from None
+            return _stopped_run(error, csv, f"{engine}: ")
         print(f"{path}: {result.rows} rows, t = {result.final_time:g} s, engine {engine}, "
               f"step {result.step:g} s, {result.wall_seconds:.2f} s wall")
         for note in result.notes:
@@ -201,13 +207,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             except (SimulationError, KeyboardInterrupt) as error:
                 if meter:
                     meter.done()
-                rows, last = _rows_so_far(csv)
-                where = f"; the {rows} rows computed so far are in {csv}"
-                if isinstance(error, KeyboardInterrupt):
-                    at = f" at t = {last:g} s" if last is not None else ""
-                    print(f"quadcosim: interrupted{at}{where}", file=sys.stderr)
-                    return 130
-                raise SimulationError(error.message + where) from None
+                return _stopped_run(error, csv)
             finally:
                 sim.close()
             if meter:

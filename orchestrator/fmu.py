@@ -25,6 +25,7 @@ from fmpy.model_description import ModelDescription, read_model_description
 
 from .errors import SimulationError, SspError
 from .safety import parse_xml, safe_extract
+from .ssd import BASE_UNITS
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
@@ -61,8 +62,7 @@ class FmuModel:
         for u in md.unitDefinitions:
             b = u.baseUnit
             if b is not None:
-                self.unit_exponents[u.name] = tuple(int(getattr(b, k, 0) or 0) for k in
-                                                    ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
+                self.unit_exponents[u.name] = tuple(int(getattr(b, k, 0) or 0) for k in BASE_UNITS)
         inputs = [v.name for v in md.modelVariables if v.causality == "input"]
         #: output name -> the inputs it depends on directly (absent attribute: all inputs, as FMI says)
         self.output_dependencies: dict[str, tuple[str, ...]] = {}

@@ -276,8 +276,6 @@ class CoSimulation:
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
         self._gets = [p for p in self.plan if p[0] == 1]
         self._sets = [p for p in self.plan if p[0] != 1]
-        self.record_index = [self.slot[name] for name in self.recorded]
-        self.limit_checks = [(self.slot[name], lo, hi, name) for name, lo, hi in self.limits]
         self._plan_ready = True
 
     def initialize(self) -> None:
@@ -346,7 +344,7 @@ class CoSimulation:
         """(first_fault(rows) -> (row index, SimulationError) or None) over a block of full rows."""
         slot = {name: 1 + i for i, name in enumerate(self.layout)}  # column 0 is time
         rec_cols = np.array([slot[n] for n in self.recorded], dtype=np.intp)
-        limits = [(slot[name], lo, hi, name) for _, lo, hi, name in self.limit_checks]
+        limits = [(slot[name], lo, hi, name) for name, lo, hi in self.limits]
 
         def first_fault(rows: np.ndarray):
             faults = []
@@ -398,6 +396,7 @@ class CoSimulation:
         if csv_path is not None:
             recorder = CsvRecorder(csv_path, self.recorded, background=total >= BACKGROUND_MIN_ROWS)
         first_fault, rec_cols = self._block_checker()
+        out_cols = np.r_[0, rec_cols]  # time, then the recorded outputs
         kept: list[np.ndarray] = []
         block = np.empty((block_rows, 1 + len(self.layout)))
         values = np.frombuffer(self.values, dtype=np.float64, count=len(self.layout))
@@ -413,7 +412,7 @@ class CoSimulation:
             fault = first_fault(rows)
             if fault is not None:
                 rows = rows[:fault[0] + 1]
-            out = rows[:, np.r_[0, rec_cols]]
+            out = rows[:, out_cols]
             if recorder is not None:
                 recorder.write_block(out)
             if keep:
@@ -536,12 +535,6 @@ def expand_shortcuts(bound: BoundSystem, shortcuts: dict[str, object]) -> dict[s
         for c in owners:
             overrides[f"{c}.{var}"] = value
     return overrides
-
-
-def iter_names(bound: BoundSystem) -> Iterable[str]:
-    for c, m in bound.models.items():
-        for v in m.variables:
-            yield f"{c}.{v}"
 
 
 __all__ = ["CoSimulation", "RunSettings", "RunResult", "run_file", "QuadcosimError", "expand_shortcuts"]

@@ -50,7 +50,7 @@ class CsvRecorder:
         self.ncols = len(self.columns)
         write_header(self.path, self.columns)
         self.rows = 0
-        self._pending: list[str] = []
+        self._pending: list[list[float]] = []
         self._flush_rows = flush_rows
         self._proc: subprocess.Popen | None = None
         self._file = None
@@ -63,9 +63,24 @@ class CsvRecorder:
 
     def write_block(self, block: np.ndarray) -> None:
         """Append the rows of `block` (shape (n, ncols), time first)."""
+        self.rows += len(block)
+        self._emit(block)
+
+    def write(self, t: float, values: Sequence[float]) -> None:
+        """Append one row (for callers that produce rows one at a time); rows go out in blocks."""
+        self._pending.append([t, *values])
+        self.rows += 1
+        if len(self._pending) >= self._flush_rows:
+            self._flush_pending()
+
+    def _flush_pending(self) -> None:
+        if self._pending:
+            pending, self._pending = self._pending, []  # taken first: an interrupt cannot write rows twice
+            self._emit(np.array(pending, dtype=np.float64))
+
+    def _emit(self, block: np.ndarray) -> None:
         if len(block) == 0:
             return
-        self.rows += len(block)
         if self._proc is not None:
             try:
                 self._proc.stdin.write(np.ascontiguousarray(block, dtype=np.float64).tobytes())
@@ -76,23 +91,6 @@ class CsvRecorder:
         else:
             self._file.write(format_rows(block))
             self._file.flush()
-
-    def write(self, t: float, values: Sequence[float]) -> None:
-        """Append one row (for callers that produce rows one at a time)."""
-        self._pending.append(repr(float(t)) + "," + ",".join(map(repr, map(float, values))))
-        self.rows += 1
-        if len(self._pending) >= self._flush_rows:
-            self._flush_pending()
-
-    def _flush_pending(self) -> None:
-        if self._pending:
-            pending, self._pending = self._pending, []  # taken first: an interrupt cannot write rows twice
-            if self._proc is not None:
-                self.rows -= len(pending)
-                self.write_block(np.array([[float(v) for v in line.split(",")] for line in pending]))
-            else:
-                self._file.write("\n".join(pending) + "\n")
-                self._file.flush()
 
     def close(self) -> None:
         self._flush_pending()

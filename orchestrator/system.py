@@ -347,7 +347,3 @@ def _defer_inputs(stages: list[Stage]) -> list[Stage]:
         if inputs:
             result.append(Stage(comp, inputs, []))
     return result
-
-
-def unit_exponent_names() -> tuple[str, ...]:
-    return BASE_UNITS
