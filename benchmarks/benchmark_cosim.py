@@ -105,13 +105,13 @@ def breakdown(stop: float) -> dict[str, float]:
             start = clock()
             for name, inst in sim.instances.items():
                 c0 = clock()
-                inst.do_step_fn(inst.c, t, 1e-3, 1)
+                inst.raw_do_step(inst.c, t, 1e-3, 1)
                 steps[name] += clock() - c0
             t = (k + 1) * 1e-3
             for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in sim.plan:
                 c0 = clock()
                 if kind == 0:
-                    buf_np[:] = values[sources]
+                    values.take(sources, out=buf_np)
                 fn(inst.c, vrs, n, buf)
                 fmi[f"{stage.component} {'get' if kind == 1 else 'set'}"] += clock() - c0
             c0 = clock()
@@ -126,13 +126,17 @@ def breakdown(stop: float) -> dict[str, float]:
         inst = sim.instances["Plant"]
         refs = [v.vr for v in bound.models["Plant"].variables.values() if v.causality == "output"][:24]
 
-        def per_call(count: int) -> float:
+        def per_call(count: int) -> float:  # called as the master calls it
             vr, out = (ctypes.c_uint * count)(*refs[:count]), (ctypes.c_double * count)()
-            inst.get_real_fn(inst.c, vr, count, out)
-            c0 = clock()
-            for _ in range(20000):
-                inst.get_real_fn(inst.c, vr, count, out)
-            return (clock() - c0) / 20000 / 1e3
+            fn, c, vr_at, out_at = inst.raw_get_real, inst.c, ctypes.addressof(vr), ctypes.addressof(out)
+            fn(c, vr_at, count, out_at)
+            best = float("inf")
+            for _ in range(5):
+                c0 = clock()
+                for _ in range(4000):
+                    fn(c, vr_at, count, out_at)
+                best = min(best, (clock() - c0) / 4000 / 1e3)
+            return best
 
         floor, floor24 = per_call(1), per_call(len(refs))
         per_value = (floor24 - floor) / (len(refs) - 1)

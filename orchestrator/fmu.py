@@ -147,7 +147,24 @@ class FmuInstance:
         self.get_boolean_fn = f["fmi2GetBoolean"]
         self.set_boolean_fn = f["fmi2SetBoolean"]
         self.do_step_fn = f["fmi2DoStep"]
+        # The step loop's entry points: all pointers passed as integer addresses (ctypes converts those
+        # fastest). A pythonfmu binary takes the GIL back at once, so it is called holding it (PYFUNCTYPE):
+        # no hand-over to another Python thread on every call. Other FMUs are called with the GIL released.
+        proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
+        vp, size = ctypes.c_void_p, ctypes.c_size_t
+
+        def raw(name: str, *argtypes):
+            return proto(ctypes.c_int, *argtypes)(ctypes.cast(f[name], vp).value)
+
+        self.raw_get_real = raw("fmi2GetReal", vp, vp, size, vp)
+        self.raw_set_real = raw("fmi2SetReal", vp, vp, size, vp)
+        self.raw_do_step = raw("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
         self.freed = False
+
+    @property
+    def runs_python(self) -> bool:
+        """True for a pythonfmu binary (it exports pythonfmu's interpreter hook)."""
+        return hasattr(self.fmu.dll, "finalizePythonInterpreter")
 
     def last_messages(self) -> str:
         text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())

@@ -248,6 +248,7 @@ class CoSimulation:
             self.value_refs[i] = self.bound.models[comp].variables[var].vr
         size_d, size_u = ctypes.sizeof(ctypes.c_double), ctypes.sizeof(ctypes.c_uint)
         self.plan: list[tuple] = []
+        self._keep: list = []  # the ctypes buffers whose addresses the plan passes
         pos = 0
         for stage in self.stages:
             inst = self.instances[stage.component]
@@ -263,7 +264,9 @@ class CoSimulation:
                     if not all(cv.identity for cv in convs):  # unit conversion or LinearTransformation
                         scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
                     buf_np = np.frombuffer(buf, dtype=np.float64)
-                    self.plan.append((0, inst, inst.set_real_fn, vrs, len(real), buf, buf_np, sources, scaled, stage))
+                    self._keep += [vrs, buf]
+                    self.plan.append((0, inst, inst.raw_set_real, ctypes.addressof(vrs), len(real),
+                                      ctypes.addressof(buf), buf_np, sources, scaled, stage))
                 for c in other:  # Integer/Boolean connections: rare, take the slow path
                     self.plan.append((2, inst, c, None, 0, None, None, None, None, stage))
             count = sum(1 for o in stage.outputs if is_real(stage.component, o))
@@ -271,7 +274,9 @@ class CoSimulation:
                 # views into the shared buffers: getReal writes straight into the row of values
                 vr_view = (ctypes.c_uint * count).from_buffer(self.value_refs, pos * size_u)
                 value_view = (ctypes.c_double * count).from_buffer(self.values, pos * size_d)
-                self.plan.append((1, inst, inst.get_real_fn, vr_view, count, value_view, None, None, None, stage))
+                self._keep += [vr_view, value_view]
+                self.plan.append((1, inst, inst.raw_get_real, ctypes.addressof(vr_view), count,
+                                  ctypes.addressof(value_view), None, None, None, stage))
                 pos += count
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
         self._gets = [p for p in self.plan if p[0] == 1]
@@ -315,17 +320,24 @@ class CoSimulation:
     def propagate(self, t: float, plan: list[tuple] | None = None) -> None:
         """Execute every stage: set inputs from the outputs read so far, then read the stage's outputs."""
         values = self.values_np
+        take = values.take
         for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in (self.plan if plan is None else plan):
             if kind == 1:
-                status = fn(inst.c, vrs, n, buf)
+                try:
+                    status = fn(inst.c, vrs, n, buf)
+                except Exception as error:
+                    raise _python_error(inst, "fmi2GetReal", error, t) from None
                 if status > 1:
                     raise inst.fail("fmi2GetReal", status, t)
             elif kind == 0:
                 if scaled is None:
-                    buf_np[:] = values[sources]
+                    take(sources, out=buf_np)
                 else:
                     buf_np[:] = scaled[0] * values[sources] + scaled[1]
-                status = fn(inst.c, vrs, n, buf)
+                try:
+                    status = fn(inst.c, vrs, n, buf)
+                except Exception as error:
+                    raise _python_error(inst, "fmi2SetReal", error, t) from None
                 if status > 1:
                     raise inst.fail("fmi2SetReal", status, t)
             else:
@@ -425,7 +437,7 @@ class CoSimulation:
                 raise fault[1]
 
         jacobi = self.settings.algorithm == "jacobi"
-        step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
+        step_fns = [(inst.raw_do_step, inst.c, inst) for inst in self.instances.values()]
         exchange = self._exchange if jacobi else self.propagate
         t = t0
         k = 0
@@ -446,7 +458,10 @@ class CoSimulation:
                         break
                     dt = h if k < n_full else tail
                     for fn, c, inst in step_fns:
-                        status = fn(c, t, dt, 1)
+                        try:
+                            status = fn(c, t, dt, 1)
+                        except Exception as error:
+                            raise _python_error(inst, "fmi2DoStep", error, t) from None
                         if status > 1:
                             raise inst.fail("fmi2DoStep", status, t)
                     k += 1
@@ -468,6 +483,13 @@ class CoSimulation:
             data.update({name: rows[:, 1 + j] for j, name in enumerate(self.recorded)})
         return RunResult(csv_path, list(self.recorded), state["rows"], t, time.perf_counter() - wall0,
                          self.settings.algorithm, h, stop, self.stages, data)
+
+
+def _python_error(inst: FmuInstance, what: str, error: Exception, t: float) -> SimulationError:
+    """A Python exception a pythonfmu FMU left set (it is called holding the GIL, so it surfaces here)."""
+    inst.worst_status = max(inst.worst_status, 3)  # treat as Error: only free may follow
+    return SimulationError(f"{what} left a Python exception: {type(error).__name__}: {error}{inst.last_messages()}",
+                           component=inst.name, time=t)
 
 
 class Progress:

@@ -210,3 +210,41 @@ def test_after_an_error_a_reset_runs_again_and_after_fatal_it_is_refused(faulty_
                         sim.reset()
             finally:
                 sim.close()
+
+
+def test_a_python_exception_left_by_an_fmi_call_stops_the_run_naming_the_component_and_time():
+    """pythonfmu binaries are called holding the GIL, so a Python exception an FMU leaves set (e.g. a
+    block whose get_real returns None: PyFloat_AsDouble sets TypeError) is raised at that call. It stops
+    the run like an Error status, naming the component, the call and the time, and keeps the rows."""
+    from orchestrator.errors import SimulationError
+    from orchestrator.master import CoSimulation, RunSettings
+    from orchestrator.system import load
+
+    with load(DEFAULT) as bound:
+        sim = CoSimulation(bound, RunSettings(stop_time=0.1))
+        plant = None
+        try:
+            sim.instantiate()
+            plant = sim.instances["Plant"]
+            real_get = plant.raw_get_real
+            calls = [0]
+
+            def get_real_that_fails_at_step_30(c, vrs, n, buf):
+                calls[0] += 1
+                if calls[0] > 30:  # one get in initialization, then one after each step: fails at t = 0.03 s
+                    raise TypeError("must be real number, not NoneType")
+                return real_get(c, vrs, n, buf)
+
+            sim.plan[:] = [(e[0], e[1], get_real_that_fails_at_step_30, *e[3:]) if e[1] is plant and e[0] == 1 else e
+                           for e in sim.plan]
+            sim._gets = [e for e in sim.plan if e[0] == 1]
+            times: list[float] = []
+            with pytest.raises(SimulationError) as caught:
+                sim.run(None, on_row=lambda t, row: times.append(t))
+            assert re.fullmatch(r"t = 0\.03 s Plant: fmi2GetReal left a Python exception: TypeError: must be real "
+                                r"number, not NoneType", str(caught.value)), str(caught.value)
+            assert caught.value.component == "Plant" and caught.value.time == pytest.approx(0.03)
+            assert len(times) == 30 and times[-1] == pytest.approx(0.029)  # every row before the failed exchange
+            assert plant.worst_status == 3  # as after an Error: no further call but fmi2FreeInstance
+        finally:
+            sim.close()
