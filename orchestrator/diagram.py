@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import textwrap
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -101,14 +102,38 @@ def _label(signals: list[str], width: int = 26) -> str:
     return "\n".join(textwrap.wrap(text, width)) or ""
 
 
-def draw(path: Path, out: Path) -> Path:
-    """Draw the system of `path` (.ssd or .ssp) to `out` (.svg or .png)."""
+@dataclass
+class Wire:
+    """One bundled connection as drawn: a polyline ending in an arrow head, and its label."""
+
+    points: list[tuple[float, float]]
+    color: str
+    label: str
+    label_at: tuple[float, float]
+    label_va: str
+
+
+@dataclass
+class Geometry:
+    """Where everything goes, in diagram units: boxes (x, top y, height; all box_w wide) and wires."""
+
+    name: str
+    box_w: float
+    boxes: dict[str, tuple[float, float, float]]
+    inputs: dict[str, list[str]]
+    outputs: dict[str, list[str]]
+    sources: dict[str, str]
+    wires: list[Wire]
+    n_back: int
+    n_skips: int
+    below: float
+
+
+def geometry(path: Path) -> Geometry:
+    """Lay out the system of `path` (.ssd or .ssp): boxes in columns by signal flow, and the wires."""
     import shutil
     import tempfile
 
-    out = Path(out)
-    if out.suffix.lower() not in (".svg", ".png", ".pdf"):
-        raise InputError(f"--out {out}: use a .svg, .png or .pdf file name")
     work = Path(tempfile.mkdtemp(prefix="quadcosim-diagram-"))
     try:
         reader = SsdReader(Path(path), work)
@@ -142,27 +167,12 @@ def draw(path: Path, out: Path) -> Path:
         for n in names:
             pos[n] = (col * (box_w + gap_x), y)
             y -= heights[n] + gap_y
-    n_cols = max(columns) + 1
     lowest = min(y - heights[n] for n, (_, y) in pos.items())
-    fig_w = max(8.0, n_cols * (box_w + gap_x) * 0.9)
     skips = sorted((a, b) for (a, b) in bundles if (a, b) not in back and rank[b] != rank[a] + 1)
-    fig_h = max(4.0, (-lowest + 3.0 + 0.9 * len(back) + 0.75 * len(skips)) * 0.9)
-    fig, ax = plt.subplots(figsize=(fig_w, fig_h))
-    ax.set_axis_off()
-
-    for name, (x, y) in pos.items():
-        h = heights[name]
-        comp = system.components[name]
-        ax.add_patch(FancyBboxPatch((x, y - h), box_w, h, boxstyle="round,pad=0.05", fc="#eef3fb", ec="#2b4c7e", lw=1.4))
-        ax.text(x + box_w / 2, y - 0.28, name, ha="center", va="center", fontsize=10, weight="bold")
-        ax.text(x + box_w / 2, y - 0.58, Path(comp.source).name, ha="center", va="center", fontsize=7, color="#555")
-        for i, s in enumerate(sorted(set(inputs[name]), key=inputs[name].index)):
-            ax.text(x + 0.08, y - 0.95 - 0.22 * i, s, ha="left", va="center", fontsize=6.5, color="#1b5e20")
-        for i, s in enumerate(sorted(set(outputs[name]), key=outputs[name].index)):
-            ax.text(x + box_w - 0.08, y - 0.95 - 0.22 * i, s, ha="right", va="center", fontsize=6.5, color="#8e2020")
-
     below = lowest - 0.8
-    for k, ((a, b), signals) in enumerate(sorted(bundles.items())):
+    blue, orange = "#2b4c7e", "#b05a00"
+    wires: list[Wire] = []
+    for (a, b), signals in sorted(bundles.items()):
         (xa, ya), (xb, yb) = pos[a], pos[b]
         ha, hb = heights[a], heights[b]
         label = _label(signals)
@@ -170,27 +180,64 @@ def draw(path: Path, out: Path) -> Path:
             lane = below - 0.9 * sorted(back).index((a, b))
             pts = [(xa + box_w / 2 + 0.3, ya - ha), (xa + box_w / 2 + 0.3, lane), (xb + box_w / 2 - 0.3, lane),
                    (xb + box_w / 2 - 0.3, yb - hb)]
-            ax.plot([p[0] for p in pts[:-1]], [p[1] for p in pts[:-1]], color="#b05a00", lw=1.1)
-            ax.add_patch(FancyArrowPatch(pts[-2], pts[-1], arrowstyle="-|>", mutation_scale=12, color="#b05a00", lw=1.1))
-            ax.text((pts[1][0] + pts[2][0]) / 2, lane - 0.12, label, ha="center", va="top", fontsize=6.5, color="#b05a00")
+            wires.append(Wire(pts, orange, label, ((pts[1][0] + pts[2][0]) / 2, lane - 0.12), "top"))
         elif rank[b] == rank[a] + 1:  # neighbouring columns: a straight arrow between the boxes
             start = (xa + box_w + 0.05, ya - ha / 2)
             end = (xb - 0.05, yb - hb / 2)
-            ax.add_patch(FancyArrowPatch(start, end, arrowstyle="-|>", mutation_scale=12, color="#2b4c7e", lw=1.1))
-            ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + 0.12, label, ha="center", va="bottom",
-                    fontsize=6.5, color="#2b4c7e")
+            wires.append(Wire([start, end], blue, label, ((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + 0.12),
+                              "bottom"))
         else:  # skipping columns: over the top of the boxes, one lane per arrow
-            lane = 0.7 + 0.75 * skips.index((a, b))
-            pts = [(xa + box_w / 2 + 0.3, ya + 0.05), (xa + box_w / 2 + 0.3, lane), (xb + box_w / 2 - 0.3, lane),
-                   (xb + box_w / 2 - 0.3, yb + 0.05)]
-            ax.plot([p[0] for p in pts[:-1]], [p[1] for p in pts[:-1]], color="#2b4c7e", lw=1.1)
-            ax.add_patch(FancyArrowPatch(pts[-2], pts[-1], arrowstyle="-|>", mutation_scale=12, color="#2b4c7e", lw=1.1))
-            ax.text((pts[1][0] + pts[2][0]) / 2, lane + 0.08, label, ha="center", va="bottom", fontsize=6.5,
-                    color="#2b4c7e")
-    xs = [p[0] for p in pos.values()]
+            index = skips.index((a, b))
+            lane = 0.7 + 0.75 * index
+            side = 0.15 + 0.12 * index  # a box below another in its column is left and entered by its side
+            if ya < 0.0:
+                pts = [(xa + box_w + 0.05, ya - ha / 2), (xa + box_w + side, ya - ha / 2), (xa + box_w + side, lane)]
+            else:
+                pts = [(xa + box_w / 2 + 0.3, ya + 0.05), (xa + box_w / 2 + 0.3, lane)]
+            if yb < 0.0:
+                pts += [(xb - side, lane), (xb - side, yb - hb / 2), (xb - 0.05, yb - hb / 2)]
+            else:
+                pts += [(xb + box_w / 2 - 0.3, lane), (xb + box_w / 2 - 0.3, yb + 0.05)]
+            top = [p for p in pts if p[1] == lane]
+            wires.append(Wire(pts, blue, label, ((top[0][0] + top[-1][0]) / 2, lane + 0.08), "bottom"))
+    boxes = {n: (x, y, heights[n]) for n, (x, y) in pos.items()}
+    sources = {n: Path(system.components[n].source).name for n in system.components}
+    return Geometry(system.name, box_w, boxes, inputs, outputs, sources, wires, len(back), len(skips), below)
+
+
+def draw(path: Path, out: Path) -> Path:
+    """Draw the system of `path` (.ssd or .ssp) to `out` (.svg or .png)."""
+    out = Path(out)
+    if out.suffix.lower() not in (".svg", ".png", ".pdf"):
+        raise InputError(f"--out {out}: use a .svg, .png or .pdf file name")
+    g = geometry(path)
+    box_w = g.box_w
+    n_cols = 1 + round(max(x for x, _, _ in g.boxes.values()) / (box_w + 2.6))
+    lowest = min(y - h for _, y, h in g.boxes.values())
+    fig_w = max(8.0, n_cols * (box_w + 2.6) * 0.9)
+    fig_h = max(4.0, (-lowest + 3.0 + 0.9 * g.n_back + 0.75 * g.n_skips) * 0.9)
+    fig, ax = plt.subplots(figsize=(fig_w, fig_h))
+    ax.set_axis_off()
+
+    for name, (x, y, h) in g.boxes.items():
+        ax.add_patch(FancyBboxPatch((x, y - h), box_w, h, boxstyle="round,pad=0.05", fc="#eef3fb", ec="#2b4c7e", lw=1.4))
+        ax.text(x + box_w / 2, y - 0.28, name, ha="center", va="center", fontsize=10, weight="bold")
+        ax.text(x + box_w / 2, y - 0.58, g.sources[name], ha="center", va="center", fontsize=7, color="#555")
+        for i, s in enumerate(sorted(set(g.inputs[name]), key=g.inputs[name].index)):
+            ax.text(x + 0.08, y - 0.95 - 0.22 * i, s, ha="left", va="center", fontsize=6.5, color="#1b5e20")
+        for i, s in enumerate(sorted(set(g.outputs[name]), key=g.outputs[name].index)):
+            ax.text(x + box_w - 0.08, y - 0.95 - 0.22 * i, s, ha="right", va="center", fontsize=6.5, color="#8e2020")
+
+    for w in g.wires:
+        if len(w.points) > 2:
+            ax.plot([p[0] for p in w.points[:-1]], [p[1] for p in w.points[:-1]], color=w.color, lw=1.1)
+        ax.add_patch(FancyArrowPatch(w.points[-2], w.points[-1], arrowstyle="-|>", mutation_scale=12, color=w.color,
+                                     lw=1.1))
+        ax.text(*w.label_at, w.label, ha="center", va=w.label_va, fontsize=6.5, color=w.color)
+    xs = [x for x, _, _ in g.boxes.values()]
     ax.set_xlim(min(xs) - 1.0, max(xs) + box_w + 1.0)
-    ax.set_ylim(below - 0.9 * len(back) - 0.8, 1.2 + 0.75 * len(skips))
-    ax.set_title(f"{system.name}: {Path(path).name}", fontsize=11)
+    ax.set_ylim(g.below - 0.9 * g.n_back - 0.8, 1.2 + 0.75 * g.n_skips)
+    ax.set_title(f"{g.name}: {Path(path).name}", fontsize=11)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, bbox_inches="tight", dpi=130)
     plt.close(fig)

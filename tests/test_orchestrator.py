@@ -167,3 +167,38 @@ def test_diagram_draws_every_component_and_bundled_connection(built, tmp_path):
     pid_svg = tmp_path / "pid.svg"
     main(["diagram", str(REPO / "ssp" / "PidAttitude.ssd"), "--out", str(pid_svg)])
     assert "PidAttitudeController.fmu" in pid_svg.read_text() and "Omega_d" not in pid_svg.read_text()
+
+
+def _crosses(p, q, box) -> bool:
+    """Does the segment p-q enter the interior of box (x, top y, width, height)? (Liang-Barsky clipping)"""
+    x, top, w, h = box
+    lo_x, hi_x, lo_y, hi_y = x + 0.01, x + w - 0.01, top - h + 0.01, top - 0.01
+    t0, t1 = 0.0, 1.0
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    for d, low, high, start in ((dx, lo_x, hi_x, p[0]), (dy, lo_y, hi_y, p[1])):
+        if d == 0.0:
+            if not low < start < high:
+                return False
+            continue
+        a, b = (low - start) / d, (high - start) / d
+        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+        if t0 >= t1:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("ssd", ["SystemStructure.ssd", "PidAttitude.ssd", "Wind.ssd"])
+def test_diagram_wires_never_run_through_a_box(built, ssd):
+    """Every connection is drawn around the boxes, also from a box below another in its column (Wind under
+    Reference: its wire to the plant once went up through the Reference box)."""
+    from orchestrator.diagram import geometry
+
+    g = geometry(REPO / "ssp" / ssd)
+    assert len(g.wires) >= 5 and len(g.boxes) >= 4
+    for wire in g.wires:
+        for p, q in zip(wire.points, wire.points[1:]):
+            for name, (x, top, h) in g.boxes.items():
+                assert not _crosses(p, q, (x, top, g.box_w, h)), (wire.label, name, p, q)
+        for name, (x, top, h) in g.boxes.items():
+            lx, ly = wire.label_at
+            assert not (x < lx < x + g.box_w and top - h < ly < top), (wire.label, "label inside", name)
