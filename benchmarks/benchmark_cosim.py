@@ -8,7 +8,7 @@ Measures, on the default closed loop (ssp/SystemStructure.ssd, needs `quadcosim 
   * our master vs a direct loop over the same plain functions without FMI (the cost of co-simulation);
   * our master vs libcosim and vs fmpy's SSP runner on the same .ssp and step;
   * a per-step breakdown in microseconds: our orchestration, each FMU's get/set and doStep, recording,
-    and the floor of one pythonfmu FMI call;
+    and the floor of the FMI calls (into pythonfmu FMUs whose Python methods do nothing);
   * peak memory (RSS) and wall time for 10, 30 and 120 s of simulated time, each in a fresh process.
 """
 
@@ -119,29 +119,13 @@ def breakdown(stop: float) -> dict[str, float]:
             block[k % 256, 1:] = values
             record += clock() - c0
             loop_total += clock() - start
-        # the floor of pythonfmu's FMI layer: getReal of 1 and of 24 outputs of the plant (outputs already
-        # valid, so no model code runs), i.e. the cost per call and per value
-        import ctypes
-
-        inst = sim.instances["Plant"]
-        refs = [v.vr for v in bound.models["Plant"].variables.values() if v.causality == "output"][:24]
-
-        def per_call(count: int) -> float:  # called as the master calls it
-            vr, out = (ctypes.c_uint * count)(*refs[:count]), (ctypes.c_double * count)()
-            fn, c, vr_at, out_at = inst.raw_get_real, inst.c, ctypes.addressof(vr), ctypes.addressof(out)
-            fn(c, vr_at, count, out_at)
-            best = float("inf")
-            for _ in range(5):
-                c0 = clock()
-                for _ in range(4000):
-                    fn(c, vr_at, count, out_at)
-                best = min(best, (clock() - c0) / 4000 / 1e3)
-            return best
-
-        floor, floor24 = per_call(1), per_call(len(refs))
-        per_value = (floor24 - floor) / (len(refs) - 1)
+        floor = call_floor(sim, bound)
+        gets = [e[4] for e in sim.plan if e[0] == 1]
+        sets = [e[4] for e in sim.plan if e[0] == 0]
+        floor_step = (len(sim.instances) * floor["doStep"] + sum(floor["getReal"][0] + floor["getReal"][1] * n for n in gets)
+                      + sum(floor["setReal"][0] + floor["setReal"][1] * n for n in sets))
         calls = len(sim.plan) + len(sim.instances)
-        values = sum(e[4] for e in sim.plan)
+        values = sum(gets) + sum(sets)
         sim.close()
     per = 1e3 * n_steps
     result = {f"{k} (FMI call, incl. the FMU's work)": v / per for k, v in fmi.items()}
@@ -149,13 +133,65 @@ def breakdown(stop: float) -> dict[str, float]:
     result["recording (row into block)"] = record / per
     inside = sum(fmi.values()) + sum(steps.values()) + record
     result["orchestration (loop minus FMI calls and recording)"] = (loop_total - inside) / per
-    result["pythonfmu floor: one getReal of 1 variable"] = floor
-    result["pythonfmu floor: each further value"] = per_value
     result["FMI calls per step"] = calls
     result["values through FMI per step"] = values
-    result["pythonfmu floor per step (calls x call floor + values x value floor)"] = calls * floor + values * per_value
+    for what in ("getReal", "setReal"):
+        result[f"floor: {what} (do-nothing callee), per call"] = floor[what][0]
+        result[f"floor: {what} (do-nothing callee), per value"] = floor[what][1]
+    result["floor: doStep (do-nothing callee), per call"] = floor["doStep"]
+    result["floor per step: these calls, with callees that do nothing"] = floor_step
     result["total per step"] = loop_total / per
     return result
+
+
+def call_floor(sim: CoSimulation, bound) -> dict:
+    """What one FMI call into a pythonfmu FMU costs when the Python method behind it does nothing.
+
+    The plant's Python object (it lives in this interpreter) gets do-nothing get_real/set_real/do_step
+    for the measurement, so what remains is ctypes, pythonfmu's C++ layer (GIL state, a Python list of
+    references and values, a method called by name, its log queue) and one Python call: the cost any
+    master pays per call over these FMUs, whatever it and the blocks do. Returns (per call, per value)
+    for getReal and setReal, and the cost of doStep.
+    """
+    import ctypes
+    import gc
+
+    from pythonfmu import Fmi2Slave
+
+    inst = sim.instances["Plant"]
+    slave = next(o for o in gc.get_objects() if isinstance(o, Fmi2Slave) and o.instance_name == inst.name)
+    refs = [v.vr for v in bound.models["Plant"].variables.values() if v.causality == "output"][:24]
+    clock = time.perf_counter_ns
+
+    def best(call) -> float:
+        call()
+        fastest = float("inf")
+        for _ in range(7):
+            c0 = clock()
+            for _ in range(4000):
+                call()
+            fastest = min(fastest, (clock() - c0) / 4000 / 1e3)
+        return fastest
+
+    def line(fn) -> tuple[float, float]:  # (per call, per further value) from calls with 1 and 24 values
+        cost = []
+        for n in (1, len(refs)):
+            vr, buf = (ctypes.c_uint * n)(*refs[:n]), (ctypes.c_double * n)()
+            vr_at, buf_at = ctypes.addressof(vr), ctypes.addressof(buf)
+            cost.append(best(lambda: fn(inst.c, vr_at, n, buf_at)))
+        per_value = (cost[1] - cost[0]) / (len(refs) - 1)
+        return cost[0] - per_value, per_value
+
+    zeros = [0.0] * len(refs)
+    slave.get_real = lambda vrs: zeros if len(vrs) == len(zeros) else zeros[:len(vrs)]
+    slave.set_real = lambda vrs, values: None
+    slave.do_step = lambda t, h: True
+    try:
+        floor = {"getReal": line(inst.raw_get_real), "setReal": line(inst.raw_set_real),
+                 "doStep": best(lambda: inst.raw_do_step(inst.c, 0.0, 1e-3, 1))}
+    finally:
+        del slave.get_real, slave.set_real, slave.do_step
+    return floor
 
 
 def memory_series(durations: list[float]) -> list[dict]:
@@ -222,10 +258,13 @@ def main() -> int:
     n_fmus = 4
     print(f"  orchestration per FMU-step: {parts['orchestration (loop minus FMI calls and recording)'] / n_fmus:.2f} us")
     direct_step = t_direct / (stop / 1e-3) * 1e6
-    floor_step = parts["pythonfmu floor per step (calls x call floor + values x value floor)"]
+    floor_step = parts["floor per step: these calls, with callees that do nothing"]
     bound = (direct_step + floor_step) / direct_step
-    print(f"  any master over these FMUs: at least {bound:.2f}x the direct loop ({direct_step:.1f} us/step) "
-          f"from pythonfmu's FMI layer alone ({floor_step:.1f} us/step)")
+    allowed = 0.3 * direct_step
+    print(f"  any master over these FMUs: at least {bound:.2f}x the direct loop ({direct_step:.1f} us/step) from the "
+          f"FMI calls alone ({floor_step:.1f} us/step with do-nothing callees); 1.3x allows {allowed:.1f} us/step, "
+          f"leaving {allowed - floor_step:.1f} us/step for the master and the blocks (measured: "
+          f"{parts['total per step'] - direct_step - floor_step:.1f})")
     figures["lower_bound_ratio"] = bound
     figures["breakdown_us"] = parts
 
