@@ -105,7 +105,7 @@ def breakdown(stop: float) -> dict[str, float]:
             start = clock()
             for name, inst in sim.instances.items():
                 c0 = clock()
-                inst.raw_do_step(inst.c, t, 1e-3, 1)
+                inst.do_step_fn(inst.c, t, 1e-3, 1)
                 steps[name] += clock() - c0
             t = (k + 1) * 1e-3
             for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in sim.plan:
@@ -187,8 +187,8 @@ def call_floor(sim: CoSimulation, bound) -> dict:
     slave.set_real = lambda vrs, values: None
     slave.do_step = lambda t, h: True
     try:
-        floor = {"getReal": line(inst.raw_get_real), "setReal": line(inst.raw_set_real),
-                 "doStep": best(lambda: inst.raw_do_step(inst.c, 0.0, 1e-3, 1))}
+        floor = {"getReal": line(inst.get_real_fn), "setReal": line(inst.set_real_fn),
+                 "doStep": best(lambda: inst.do_step_fn(inst.c, 0.0, 1e-3, 1))}
     finally:
         del slave.get_real, slave.set_real, slave.do_step
     return floor

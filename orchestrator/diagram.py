@@ -118,6 +118,8 @@ class Geometry:
     """Where everything goes, in diagram units: boxes (x, top y, height; all box_w wide) and wires."""
 
     name: str
+    n_columns: int
+    column_w: float  # box and gap
     box_w: float
     boxes: dict[str, tuple[float, float, float]]
     inputs: dict[str, list[str]]
@@ -202,7 +204,7 @@ def geometry(path: Path) -> Geometry:
             wires.append(Wire(pts, blue, label, ((top[0][0] + top[-1][0]) / 2, lane + 0.08), "bottom"))
     boxes = {n: (x, y, heights[n]) for n, (x, y) in pos.items()}
     sources = {n: Path(system.components[n].source).name for n in system.components}
-    return Geometry(system.name, box_w, boxes, inputs, outputs, sources, wires, len(back), len(skips), below)
+    return Geometry(system.name, max(columns) + 1, box_w + gap_x, box_w, boxes, inputs, outputs, sources, wires, len(back), len(skips), below)
 
 
 def draw(path: Path, out: Path) -> Path:
@@ -212,10 +214,8 @@ def draw(path: Path, out: Path) -> Path:
         raise InputError(f"--out {out}: use a .svg, .png or .pdf file name")
     g = geometry(path)
     box_w = g.box_w
-    n_cols = 1 + round(max(x for x, _, _ in g.boxes.values()) / (box_w + 2.6))
-    lowest = min(y - h for _, y, h in g.boxes.values())
-    fig_w = max(8.0, n_cols * (box_w + 2.6) * 0.9)
-    fig_h = max(4.0, (-lowest + 3.0 + 0.9 * g.n_back + 0.75 * g.n_skips) * 0.9)
+    fig_w = max(8.0, g.n_columns * g.column_w * 0.9)
+    fig_h = max(4.0, (-(g.below + 0.8) + 3.0 + 0.9 * g.n_back + 0.75 * g.n_skips) * 0.9)
     fig, ax = plt.subplots(figsize=(fig_w, fig_h))
     ax.set_axis_off()
 

@@ -140,25 +140,23 @@ class FmuInstance:
                                   component=instance_name) from None
         f = self.fmu._functions
         self.c = self.fmu.component
-        self.get_real_fn = f["fmi2GetReal"]
-        self.set_real_fn = f["fmi2SetReal"]
         self.get_integer_fn = f["fmi2GetInteger"]
         self.set_integer_fn = f["fmi2SetInteger"]
         self.get_boolean_fn = f["fmi2GetBoolean"]
         self.set_boolean_fn = f["fmi2SetBoolean"]
-        self.do_step_fn = f["fmi2DoStep"]
-        # The step loop's entry points: all pointers passed as integer addresses (ctypes converts those
-        # fastest). A pythonfmu binary takes the GIL back at once, so it is called holding it (PYFUNCTYPE):
-        # no hand-over to another Python thread on every call. Other FMUs are called with the GIL released.
+        # getReal/setReal/doStep, the step loop's calls: every pointer a void* (ctypes converts integer
+        # addresses fastest; arrays are accepted too). A pythonfmu binary takes the GIL back at once, so it
+        # is called holding it (PYFUNCTYPE): no hand-over to another Python thread on every call. Other FMUs
+        # are called with the GIL released.
         proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
         vp, size = ctypes.c_void_p, ctypes.c_size_t
 
-        def raw(name: str, *argtypes):
+        def void_pointers(name: str, *argtypes):
             return proto(ctypes.c_int, *argtypes)(ctypes.cast(f[name], vp).value)
 
-        self.raw_get_real = raw("fmi2GetReal", vp, vp, size, vp)
-        self.raw_set_real = raw("fmi2SetReal", vp, vp, size, vp)
-        self.raw_do_step = raw("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+        self.get_real_fn = void_pointers("fmi2GetReal", vp, vp, size, vp)
+        self.set_real_fn = void_pointers("fmi2SetReal", vp, vp, size, vp)
+        self.do_step_fn = void_pointers("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
         self.freed = False
 
     @property
@@ -176,6 +174,13 @@ class FmuInstance:
             self.model.fatal = True
         return SimulationError(f"{what} returned {STATUS.get(status, status)}{self.last_messages()}",
                                component=self.name, variable=variable, time=time)
+
+    def python_error(self, what: str, error: Exception, time: float | None) -> SimulationError:
+        """A Python exception a pythonfmu FMU left set: called holding the GIL, it surfaces at the call.
+        Treated as Error: only fmi2FreeInstance/fmi2Reset may follow."""
+        self.worst_status = max(self.worst_status, 3)
+        return SimulationError(f"{what} left a Python exception: {type(error).__name__}: {error}{self.last_messages()}",
+                               component=self.name, time=time)
 
     def check(self, status: int, what: str, time: float | None = None) -> None:
         if status > 1:

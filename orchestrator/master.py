@@ -265,7 +265,7 @@ class CoSimulation:
                         scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
                     buf_np = np.frombuffer(buf, dtype=np.float64)
                     self._keep += [vrs, buf]
-                    self.plan.append((0, inst, inst.raw_set_real, ctypes.addressof(vrs), len(real),
+                    self.plan.append((0, inst, inst.set_real_fn, ctypes.addressof(vrs), len(real),
                                       ctypes.addressof(buf), buf_np, sources, scaled, stage))
                 for c in other:  # Integer/Boolean connections: rare, take the slow path
                     self.plan.append((2, inst, c, None, 0, None, None, None, None, stage))
@@ -275,7 +275,7 @@ class CoSimulation:
                 vr_view = (ctypes.c_uint * count).from_buffer(self.value_refs, pos * size_u)
                 value_view = (ctypes.c_double * count).from_buffer(self.values, pos * size_d)
                 self._keep += [vr_view, value_view]
-                self.plan.append((1, inst, inst.raw_get_real, ctypes.addressof(vr_view), count,
+                self.plan.append((1, inst, inst.get_real_fn, ctypes.addressof(vr_view), count,
                                   ctypes.addressof(value_view), None, None, None, stage))
                 pos += count
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
@@ -326,7 +326,7 @@ class CoSimulation:
                 try:
                     status = fn(inst.c, vrs, n, buf)
                 except Exception as error:
-                    raise _python_error(inst, "fmi2GetReal", error, t) from None
+                    raise inst.python_error("fmi2GetReal", error, t) from None
                 if status > 1:
                     raise inst.fail("fmi2GetReal", status, t)
             elif kind == 0:
@@ -337,7 +337,7 @@ class CoSimulation:
                 try:
                     status = fn(inst.c, vrs, n, buf)
                 except Exception as error:
-                    raise _python_error(inst, "fmi2SetReal", error, t) from None
+                    raise inst.python_error("fmi2SetReal", error, t) from None
                 if status > 1:
                     raise inst.fail("fmi2SetReal", status, t)
             else:
@@ -437,7 +437,7 @@ class CoSimulation:
                 raise fault[1]
 
         jacobi = self.settings.algorithm == "jacobi"
-        step_fns = [(inst.raw_do_step, inst.c, inst) for inst in self.instances.values()]
+        step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
         exchange = self._exchange if jacobi else self.propagate
         t = t0
         k = 0
@@ -461,7 +461,7 @@ class CoSimulation:
                         try:
                             status = fn(c, t, dt, 1)
                         except Exception as error:
-                            raise _python_error(inst, "fmi2DoStep", error, t) from None
+                            raise inst.python_error("fmi2DoStep", error, t) from None
                         if status > 1:
                             raise inst.fail("fmi2DoStep", status, t)
                     k += 1
@@ -483,13 +483,6 @@ class CoSimulation:
             data.update({name: rows[:, 1 + j] for j, name in enumerate(self.recorded)})
         return RunResult(csv_path, list(self.recorded), state["rows"], t, time.perf_counter() - wall0,
                          self.settings.algorithm, h, stop, self.stages, data)
-
-
-def _python_error(inst: FmuInstance, what: str, error: Exception, t: float) -> SimulationError:
-    """A Python exception a pythonfmu FMU left set (it is called holding the GIL, so it surfaces here)."""
-    inst.worst_status = max(inst.worst_status, 3)  # treat as Error: only free may follow
-    return SimulationError(f"{what} left a Python exception: {type(error).__name__}: {error}{inst.last_messages()}",
-                           component=inst.name, time=t)
 
 
 class Progress:

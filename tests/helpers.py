@@ -1,17 +1,20 @@
-"""Helpers shared by the tests: run a system in-process, and edit copies of the project's .ssd files."""
+"""Helpers shared by the tests: run a system in-process, drive one FMU alone, and edit copies of the project's
+.ssd files."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 from lxml import etree
 
+from orchestrator.fmu import FmuInstance, FmuModel
 from orchestrator.master import CoSimulation, RunSettings
 from orchestrator.ssd import NS
 from orchestrator.system import load
@@ -50,6 +53,28 @@ def simulate_zero_start(path: Path, **settings) -> dict[str, np.ndarray]:
         finally:
             sim.close()
     return {name: values[1:] for name, values in data.items()}  # the start row is not kept
+
+
+def initialize_alone(inst: FmuInstance, stop_time: float = 1.0) -> None:
+    """Setup, then initialization mode entered and left at t = 0 (one FMU, no inputs exchanged)."""
+    inst.setup_experiment(0.0, stop_time)
+    inst.enter_initialization_mode(0.0)
+    inst.exit_initialization_mode(0.0)
+
+
+@contextmanager
+def fmu_alone(model: FmuModel, name: str, start_values: dict[str, float] | None = None,
+              stop_time: float = 1.0) -> Iterator[FmuInstance]:
+    """An instance of `model` with `start_values` set and initialized alone; terminated and freed after."""
+    inst = FmuInstance(model, name)
+    try:
+        for var, value in (start_values or {}).items():
+            inst.set_value(model.variables[var], value)
+        initialize_alone(inst, stop_time)
+        yield inst
+    finally:
+        inst.terminate()
+        inst.free()
 
 
 def edited_copy(tmp_path: Path, edit: Callable[[etree._Element], None], source: str = "SystemStructure.ssd",

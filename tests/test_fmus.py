@@ -18,7 +18,10 @@ from fmus.core.parameters import QuadrotorParameters
 from fmus.core.reference import helix
 from fmus.fmi.build import build_fmu, import_closure
 
+from orchestrator.fmu import FmuInstance, FmuModel
+
 from .conftest import FMU_NAMES, REPO
+from .helpers import fmu_alone, initialize_alone
 
 P = QuadrotorParameters()
 
@@ -120,14 +123,8 @@ def test_attitude_controller_alone_answers_its_default_roll_step(fmu_paths):
 
 
 def test_controller_outputs_feed_through_before_any_step(fmu_paths, tmp_path):
-    from orchestrator.fmu import FmuInstance, FmuModel
-
     model = FmuModel.load(fmu_paths["PdPositionController"], tmp_path / "pd")
-    inst = FmuInstance(model, "pd")
-    try:
-        inst.setup_experiment(0.0, 1.0)
-        inst.enter_initialization_mode(0.0)
-        inst.exit_initialization_mode(0.0)
+    with fmu_alone(model, "pd") as inst:
         x_d = model.variables["x_d"]
         theta_d = model.variables["theta_d"]
         before = inst.get_value(theta_d)
@@ -135,27 +132,15 @@ def test_controller_outputs_feed_through_before_any_step(fmu_paths, tmp_path):
         assert inst.get_value(theta_d) == pytest.approx(-before)  # same instant, no doStep: direct feedthrough
         assert inst.do_step_fn(inst.c, 0.0, 1e-3, 1) == 0
         assert inst.get_value(theta_d) == pytest.approx(-before)
-    finally:
-        inst.terminate()
-        inst.free()
 
 
 def test_a_step_that_skips_a_sample_is_refused_with_a_message(fmu_paths, tmp_path):
-    from orchestrator.fmu import FmuInstance, FmuModel
-
     model = FmuModel.load(fmu_paths["IsmcAttitudeController"], tmp_path / "ismc")
-    inst = FmuInstance(model, "ismc")
-    try:
-        inst.setup_experiment(0.0, 1.0)
-        inst.enter_initialization_mode(0.0)
-        inst.exit_initialization_mode(0.0)
+    with fmu_alone(model, "ismc") as inst:
         assert inst.do_step_fn(inst.c, 0.0, 1e-4, 1) == 0  # a step shorter than Tc is fine (outputs held)
         status = inst.do_step_fn(inst.c, 1e-4, 2e-3, 1)
         assert status == 2  # discard
         assert "skips the sample" in inst.messages[-1][1] and "Tc = 0.001" in inst.messages[-1][1]
-    finally:
-        inst.terminate()
-        inst.free()
 
 
 def test_rotor_outputs_report_the_realised_command(fmu_paths):
@@ -170,31 +155,19 @@ def test_invalid_parameters_are_an_error_and_a_refused_step_never_fmi2_fatal(fmu
     inconsistent: a host that goes on (a sweep worker) later crashed in the garbage collector. The blocks log
     the error and refuse the first doStep instead, so the instance can be reset or freed and the process
     goes on: here it fails and recovers 20 times."""
-    from orchestrator.fmu import FmuInstance, FmuModel
-
     model = FmuModel.load(fmu_paths["QuadrotorPlant"], tmp_path / "plant")
     for attempt in range(20):
-        inst = FmuInstance(model, "plant")
-        try:
-            bad = attempt % 2 == 0
-            inst.set_value(model.variables["m"], -1.0 if bad else 0.7)
-            inst.setup_experiment(0.0, 1.0)
-            inst.enter_initialization_mode(0.0)
-            inst.exit_initialization_mode(0.0)
+        bad = attempt % 2 == 0
+        with fmu_alone(model, "plant", {"m": -1.0 if bad else 0.7}) as inst:
             status = inst.do_step_fn(inst.c, 0.0, 1e-3, 1)
             if bad:
                 assert status == 2 and "invalid parameters: m must be > 0 (got -1.0)" in inst.last_messages()
                 inst.reset()  # fmi2Reset after the refusal gives a working instance again
                 inst.set_value(model.variables["m"], 0.7)
-                inst.setup_experiment(0.0, 1.0)
-                inst.enter_initialization_mode(0.0)
-                inst.exit_initialization_mode(0.0)
+                initialize_alone(inst)
                 status = inst.do_step_fn(inst.c, 0.0, 1e-3, 1)
             assert status == 0 and inst.worst_status < 4 and not model.fatal
             assert inst.get_value(model.variables["z"]) < 0  # 0.7 kg on the hover thrust of 0.65 kg sinks
-        finally:
-            inst.terminate()
-            inst.free()
 
 
 def test_repeated_instantiation_keeps_the_entry_modules_refcount_balanced(fmu_paths, tmp_path):
@@ -204,8 +177,6 @@ def test_repeated_instantiation_keeps_the_entry_modules_refcount_balanced(fmu_pa
     exit ('corrupted double-linked list' after a complete run)."""
     import gc
     import sys
-
-    from orchestrator.fmu import FmuInstance, FmuModel
 
     model = FmuModel.load(fmu_paths["PidAttitudeController"], tmp_path / "pid")
     counts = []

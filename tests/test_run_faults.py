@@ -222,11 +222,10 @@ def test_a_python_exception_left_by_an_fmi_call_stops_the_run_naming_the_compone
 
     with load(DEFAULT) as bound:
         sim = CoSimulation(bound, RunSettings(stop_time=0.1))
-        plant = None
         try:
             sim.instantiate()
             plant = sim.instances["Plant"]
-            real_get = plant.raw_get_real
+            real_get = plant.get_real_fn
             calls = [0]
 
             def get_real_that_fails_at_step_30(c, vrs, n, buf):
@@ -235,9 +234,8 @@ def test_a_python_exception_left_by_an_fmi_call_stops_the_run_naming_the_compone
                     raise TypeError("must be real number, not NoneType")
                 return real_get(c, vrs, n, buf)
 
-            sim.plan[:] = [(e[0], e[1], get_real_that_fails_at_step_30, *e[3:]) if e[1] is plant and e[0] == 1 else e
-                           for e in sim.plan]
-            sim._gets = [e for e in sim.plan if e[0] == 1]
+            plant.get_real_fn = get_real_that_fails_at_step_30
+            sim._compile()  # the plan takes the instances' call entries when it is laid out
             times: list[float] = []
             with pytest.raises(SimulationError) as caught:
                 sim.run(None, on_row=lambda t, row: times.append(t))

@@ -11,6 +11,8 @@ from fmpy import simulate_fmu
 from fmus.core import wind
 from fmus.core.wind import CHANNELS, ChannelSpec, Gust, WindParameters, disturbance, gust_samples, wind_gusts
 
+from .helpers import fmu_alone
+
 
 def test_gust_has_the_variance_and_the_correlation_of_the_first_order_dryden_filter():
     sigma, tau, Ts = 0.3, 0.05, 0.01
@@ -72,22 +74,14 @@ def test_the_fmu_alone_gives_its_profile_plus_the_seeded_gust(fmu_paths):
 def test_the_fmu_refuses_a_bad_gust_time_constant_without_a_fatal_error(fmu_paths, tmp_path):
     """Invalid parameters are an error logged at initialization and a refused first doStep (fmi2Discard):
     never fmi2Fatal, after which pythonfmu leaves the host's interpreter corrupted."""
-    from orchestrator.fmu import FmuInstance, FmuModel
+    from orchestrator.fmu import FmuModel
 
     model = FmuModel.load(fmu_paths["WindDisturbance"], tmp_path / "wind")
     for attempt in range(3):  # the same process goes on instantiating, failing and freeing
-        inst = FmuInstance(model, "wind")
-        try:
-            inst.set_value(model.variables["gust_time_constant"], 0.0)
-            inst.setup_experiment(0.0, 1.0)
-            inst.enter_initialization_mode(0.0)
-            inst.exit_initialization_mode(0.0)
+        with fmu_alone(model, "wind", {"gust_time_constant": 0.0}) as inst:
             assert inst.do_step_fn(inst.c, 0.0, 1e-2, 1) == 2  # discard
             assert "invalid parameters: the gust time constant must be > 0 s (got 0.0)" in inst.last_messages()
             assert inst.worst_status < 4 and not model.fatal
-        finally:
-            inst.terminate()
-            inst.free()
 
 
 def test_channels_are_the_plants_disturbance_inputs():
