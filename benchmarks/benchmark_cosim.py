@@ -31,8 +31,9 @@ sys.path.insert(0, str(REPO))
 from fmus.core.closed_loop import LoopConfig, run  # noqa: E402
 from fmus.core.parameters import QuadrotorParameters  # noqa: E402
 from fmus.core.plant import Forcing, _advance_paper, initial_state, plant_model, rk4_step  # noqa: E402
-from orchestrator.master import CoSimulation, RunSettings  # noqa: E402
-from orchestrator.system import load  # noqa: E402
+from orchestrator.engine.settings import RunSettings
+from orchestrator.engine.simulation import Simulation  # noqa: E402
+from orchestrator.engine.system import load_system as load  # noqa: E402
 
 SSD = REPO / "ssp" / "SystemStructure.ssd"
 SSP = REPO / "build" / "quadrotor.ssp"
@@ -73,25 +74,25 @@ def direct(stop: float) -> float:
 
 def ours(stop: float, csv: Path | None, algorithm: str = "ordered") -> float:
     with load(SSD) as bound:
-        sim = CoSimulation(bound, RunSettings(stop_time=stop, algorithm=algorithm))
+        sim = Simulation(bound, RunSettings(stop_time=stop, algorithm=algorithm))
         sim.instantiate()
         try:
-            return timed(lambda: sim.run(csv))
+            return timed(lambda: sim.run(output=csv))
         finally:
             sim.close()
 
 
 def engine(name: str, stop: float, csv: Path) -> float:
-    from orchestrator.interop import run_engine
+    import orchestrator
 
-    return timed(lambda: run_engine(name, SSP, csv, stop_time=stop, step=1e-3))
+    return timed(lambda: orchestrator.simulate(SSP, engine=name, output=csv, stop_time=stop, step=1e-3))
 
 
 def breakdown(stop: float) -> dict[str, float]:
     """Microseconds per communication step, from one instrumented run of the real plan."""
     clock = time.perf_counter_ns
     with load(SSD) as bound:
-        sim = CoSimulation(bound, RunSettings(stop_time=stop))
+        sim = Simulation(bound, RunSettings(stop_time=stop))
         sim.instantiate()
         sim.initialize()
         fmi = {f"{e[9].component} {'get' if e[0] == 1 else 'set'}": 0 for e in sim.plan}
@@ -144,7 +145,7 @@ def breakdown(stop: float) -> dict[str, float]:
     return result
 
 
-def call_floor(sim: CoSimulation, bound) -> dict:
+def call_floor(sim: Simulation, bound) -> dict:
     """What one FMI call into a pythonfmu FMU costs when the Python method behind it does nothing.
 
     The plant's Python object (it lives in this interpreter) gets do-nothing get_real/set_real/do_step

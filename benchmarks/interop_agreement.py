@@ -20,9 +20,8 @@ sys.path.insert(0, str(REPO))
 
 from fmpy import simulate_fmu  # noqa: E402
 
-from orchestrator.interop import run_engine  # noqa: E402
-from orchestrator.master import RunSettings, run_file  # noqa: E402
-from orchestrator.recorder import read_results  # noqa: E402
+import orchestrator  # noqa: E402
+from orchestrator.engine.recorder import read_results  # noqa: E402
 from tests.helpers import simulate, simulate_zero_start  # noqa: E402
 
 SSP = REPO / "build" / "quadrotor.ssp"
@@ -53,10 +52,10 @@ def main(stop: float) -> None:
     jacobi = simulate(SSP, stop_time=stop, algorithm="jacobi")
     zero = simulate_zero_start(SSP, stop_time=stop)
     with tempfile.TemporaryDirectory() as tmp:
-        _, t_jacobi = timed(lambda: run_file(SSP, RunSettings(stop_time=stop, algorithm="jacobi"), Path(tmp) / "j.csv"))
-        _, t_lc = timed(lambda: run_engine("libcosim", SSP, Path(tmp) / "lc.csv", stop_time=stop))
+        _, t_jacobi = timed(lambda: orchestrator.simulate(SSP, stop_time=stop, algorithm="jacobi", output=Path(tmp) / "j.csv"))
+        _, t_lc = timed(lambda: orchestrator.simulate(SSP, engine="libcosim", output=Path(tmp) / "lc.csv", stop_time=stop))
         libcosim = read_results(Path(tmp) / "lc.csv")
-        _, t_fs = timed(lambda: run_engine("fmpy-ssp", SSP, Path(tmp) / "fs.csv", stop_time=stop))
+        _, t_fs = timed(lambda: orchestrator.simulate(SSP, engine="fmpy-ssp", output=Path(tmp) / "fs.csv", stop_time=stop))
         fmpy_ssp = read_results(Path(tmp) / "fs.csv")
     result, t_ct = timed(lambda: simulate_fmu(str(CONTAINER), stop_time=stop, output_interval=1e-3))
     container = {name: result[name] for name in result.dtype.names}

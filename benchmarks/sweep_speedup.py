@@ -29,8 +29,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="workers of the local cluster (default 2)")
     args = parser.parse_args()
 
-    from orchestrator.sweep import run_sweep
-    from orchestrator.sweepdask import connect
+    from orchestrator.api import run_sweep
+    from orchestrator.studies.executors import connect
 
     seeds = list(range(1, args.cases + 1))
     switching = ["sign", "sat", "quasi", "tanh", "erf"]

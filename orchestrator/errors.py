@@ -1,5 +1,10 @@
 """The project's own error types. The CLI prints them as one clear message (no traceback), exit code 2
-for bad input, 1 for a failed run."""
+for bad input, 1 for a failed run.
+
+What happened is decided by the type, never by the message text: `InputError` (and its SSP kinds) for
+input that cannot be used, `SimulationError` for a run that stopped, with `FmuError` (an FMU returned
+Discard/Error/Fatal or raised) and `DivergedError` (a non-finite output, a flight out of its limits).
+"""
 
 from __future__ import annotations
 
@@ -64,6 +69,14 @@ class SimulationError(QuadcosimError):
         super().__init__(f"{prefix}: {message}" if prefix else message, **kw)
 
 
+class FmuError(SimulationError):
+    """An FMU returned Discard, Error or Fatal, could not be instantiated, or left a Python exception."""
+
+
+class DivergedError(SimulationError):
+    """A non-finite output, or an output out of the run's limits (a diverging flight)."""
+
+
 @dataclass
 class ProblemList:
     """Collects problems so that `validate` can report all of them at once.
@@ -85,6 +98,11 @@ class ProblemList:
                      if isinstance(e, QuadcosimError) and not isinstance(e, SchemaError) and e.line}
         return [e.describe() if isinstance(e, QuadcosimError) else str(e) for e in self.items
                 if not (isinstance(e, SchemaError) and (e.file, e.line) in explained)]
+
+    def joined(self) -> str:
+        """All problems as one message: the problem itself when there is one, else a count and a list."""
+        items = self.problems
+        return items[0] if len(items) == 1 else f"{len(items)} problems:\n  " + "\n  ".join(items)
 
     def __bool__(self) -> bool:
         return bool(self.items)

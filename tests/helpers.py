@@ -14,10 +14,9 @@ from typing import Callable, Iterator
 import numpy as np
 from lxml import etree
 
-from orchestrator.fmu import FmuInstance, FmuModel
-from orchestrator.master import CoSimulation, RunSettings
-from orchestrator.ssd import NS
-from orchestrator.system import load
+import orchestrator
+from orchestrator.engine.fmu import FmuInstance, FmuModel
+from orchestrator.ssp.model import NS
 
 from .conftest import REPO
 
@@ -25,33 +24,22 @@ SSD = f"{{{NS['ssd']}}}"
 
 
 def simulate(path: Path, **settings) -> dict[str, np.ndarray]:
-    """Run a system and return {column: array}, including 'time'."""
-    with load(path) as bound:
-        sim = CoSimulation(bound, RunSettings(**settings))
-        try:
-            sim.instantiate()
-            return sim.run(None, keep=True).data
-        finally:
-            sim.close()
+    """Run a system through the public API and return {column: array}, including 'time'."""
+    return orchestrator.simulate(path, **settings).data
 
 
 def simulate_zero_start(path: Path, **settings) -> dict[str, np.ndarray]:
     """A Jacobi run of our master that starts like fmpy's SSP runner: every connected input is set to 0.0
     after initialization, so the first step is taken on zero inputs. Returns the rows after that step
     (t = h, 2h, ...), as fmpy's runner records them."""
-    with load(path) as bound:
-        sim = CoSimulation(bound, RunSettings(algorithm="jacobi", **settings))
+    with orchestrator.load_system(path) as system, orchestrator.Simulation(system, algorithm="jacobi", **settings) as sim:
 
-        def zero_inputs(sim: CoSimulation) -> None:
-            for c in bound.structure.connections:
-                sim.instances[c.end_element].set_value(bound.variable(c.end_element, c.end_connector), 0.0,
+        def zero_inputs(sim: orchestrator.Simulation) -> None:
+            for c in system.structure.connections:
+                sim.instances[c.end_element].set_value(system.variable(c.end_element, c.end_connector), 0.0,
                                                        sim.start_time)
 
-        try:
-            sim.instantiate()
-            data = sim.run(None, keep=True, after_initialize=zero_inputs).data
-        finally:
-            sim.close()
+        data = sim.run(after_initialize=zero_inputs).data
     return {name: values[1:] for name, values in data.items()}  # the start row is not kept
 
 

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.compare import FUNCTIONS, SMOOTH, onset_width
-from orchestrator.metrics import chattering, loop_metrics, power_share_above, rms_above
-from orchestrator.recorder import read_results
+from orchestrator.studies.compare import FUNCTIONS, SMOOTH, onset_width
+from orchestrator.studies.metrics import chattering, loop_metrics, power_share_above, rms_above
+from orchestrator.engine.recorder import read_results
 
 from .conftest import REPO, run_cli
 

@@ -6,6 +6,7 @@ import hashlib
 import math
 import re
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from fmus.core.parameters import QuadrotorParameters
 from fmus.core.reference import helix
 from fmus.fmi.build import build_fmu, import_closure
 
-from orchestrator.fmu import FmuInstance, FmuModel
+from orchestrator.engine.fmu import FmuInstance, FmuModel
 
 from .conftest import FMU_NAMES, REPO
 from .helpers import fmu_alone, initialize_alone
@@ -201,8 +202,8 @@ _EXIT_SCRIPT = """
 import atexit, sys, tempfile
 from pathlib import Path
 sys.path.insert(0, {repo!r})
-from orchestrator.fmu import FmuInstance, FmuModel
-from orchestrator.runtime import release_pythonfmu_runtimes
+from orchestrator.engine.fmu import FmuInstance, FmuModel
+from orchestrator.engine.runtime import release_pythonfmu_runtimes
 if {disable!r}:
     atexit.unregister(release_pythonfmu_runtimes)
 model = FmuModel.load(Path({fmu!r}), Path(tempfile.mkdtemp(dir={tmp!r})))

@@ -24,9 +24,11 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from orchestrator.interop import build_container, run_engine
-from orchestrator.recorder import read_results
-from orchestrator.sspwrite import pack
+import orchestrator
+
+from orchestrator.adapters.container import build_container
+from orchestrator.engine.recorder import read_results
+from orchestrator.ssp.writer import pack
 
 from .conftest import REPO, run_cli
 from .helpers import SSD, edited_copy, simulate, simulate_zero_start
@@ -189,10 +191,10 @@ def test_both_engines_apply_the_parameter_bindings_and_overrides(built, tmp_path
     default = simulate(SSP, stop_time=T, algorithm="jacobi")
     assert np.max(np.abs(ours["Plant.z"] - default["Plant.z"])) > 0.05  # the heavier plant sags
 
-    run_engine("libcosim", heavy, tmp_path / "lc.csv", stop_time=T)  # libcosim reads the .ssv itself
+    orchestrator.simulate(heavy, engine="libcosim", output=tmp_path / "lc.csv", stop_time=T)  # libcosim reads the .ssv itself
     assert _max_diff(read_results(tmp_path / "lc.csv"), ours)[0] <= 1e-9
 
-    run_engine("fmpy-ssp", heavy, tmp_path / "fs.csv", stop_time=T)  # we pass the .ssv values to fmpy
+    orchestrator.simulate(heavy, engine="fmpy-ssp", output=tmp_path / "fs.csv", stop_time=T)  # we pass the .ssv values to fmpy
     assert _max_diff(read_results(tmp_path / "fs.csv"), simulate_zero_start(heavy, stop_time=T))[0] <= 1e-9
 
     # fmpy's runner on its own ignores the bindings: it flies the FMUs' default (0.65 kg) plant
@@ -204,11 +206,11 @@ def test_both_engines_apply_the_parameter_bindings_and_overrides(built, tmp_path
 
     # --set overrides reach both engines, after the .ssv values
     overrides = {"Plant.m": 0.70, "AttitudeController.width": 0.05}
-    ours = simulate(SSP, stop_time=T, algorithm="jacobi", overrides=overrides)
-    run_engine("libcosim", SSP, tmp_path / "lc_set.csv", stop_time=T, overrides=overrides)
+    ours = simulate(SSP, stop_time=T, algorithm="jacobi", parameters=overrides)
+    orchestrator.simulate(SSP, engine="libcosim", output=tmp_path / "lc_set.csv", stop_time=T, parameters=overrides)
     assert _max_diff(read_results(tmp_path / "lc_set.csv"), ours)[0] <= 1e-9
-    run_engine("fmpy-ssp", SSP, tmp_path / "fs_set.csv", stop_time=T, overrides=overrides)
-    zero = simulate_zero_start(SSP, stop_time=T, overrides=overrides)
+    orchestrator.simulate(SSP, engine="fmpy-ssp", output=tmp_path / "fs_set.csv", stop_time=T, parameters=overrides)
+    zero = simulate_zero_start(SSP, stop_time=T, parameters=overrides)
     assert _max_diff(read_results(tmp_path / "fs_set.csv"), zero)[0] <= 1e-9
 
 
@@ -220,7 +222,9 @@ def test_a_flight_out_of_its_limits_stops_with_the_rows_so_far_on_disk(built, tm
     assert "Traceback" not in done.stderr
     assert "Plant.z" in done.stderr and "left its limits" in done.stderr and engine in done.stderr
     rows = read_results(tmp_path / "results.csv")
-    assert len(rows["time"]) > 100 and np.all(rows["Plant.z"] <= 0.5)  # the helix climbs past 0.5 m
+    # the helix climbs past 0.5 m: every row before the last is inside, the last one (the faulty row, written
+    # as our master writes it) is the first outside
+    assert len(rows["time"]) > 100 and np.all(rows["Plant.z"][:-1] <= 0.5) and rows["Plant.z"][-1] > 0.5
     assert f"{len(rows['time'])} rows computed so far" in done.stderr
 
 
@@ -291,7 +295,7 @@ def test_container_fmu_exposes_parameters_disturbances_and_units(built):
 
     values = {"Plant.m": 0.70, "Plant.Fx": 0.2, "AttitudeController.width": 0.05}
     result = simulate_fmu(str(CONTAINER), stop_time=1.0, output_interval=H, start_values=values)
-    ours = simulate(SSP, stop_time=1.0, algorithm="jacobi", overrides=values)
+    ours = simulate(SSP, stop_time=1.0, algorithm="jacobi", parameters=values)
     assert _max_diff({n: result[n] for n in result.dtype.names}, ours, list(POSITION) + ["Plant.phi"])[0] <= 1e-12
     assert ours["Plant.x"][-1] - simulate(SSP, stop_time=1.0, algorithm="jacobi")["Plant.x"][-1] > 1e-3
 
@@ -337,7 +341,7 @@ def test_fmutool_check_catches_a_broken_model_description(built, tmp_path):
 
 def test_metrics_of_an_engine_run_are_those_of_its_results(built, tmp_path):
     """`quadcosim run --engine` computes the same metrics from its results.csv as from ours."""
-    from orchestrator.metrics import loop_metrics
+    from orchestrator.studies.metrics import loop_metrics
 
     done = run_cli("run", str(SSP), "--engine", "libcosim", "--stop-time", "1", "--out", str(tmp_path), "--quiet")
     assert done.returncode == 0, done.stderr

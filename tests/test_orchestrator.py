@@ -9,8 +9,10 @@ from fmus.core.closed_loop import LoopConfig, run
 from fmus.core.position import PositionInputs, PositionState, position_parameters, position_step
 from orchestrator.cli import main
 from orchestrator.errors import AlgebraicLoopError, InputError
-from orchestrator.master import CoSimulation, RunSettings
-from orchestrator.system import load, schedule
+from orchestrator.engine.settings import RunSettings
+from orchestrator.engine.simulation import Simulation
+from orchestrator.engine.schedule import schedule
+from orchestrator.engine.system import load_system as load
 
 from .conftest import REPO
 from .helpers import connection, edited_copy, simulate
@@ -98,7 +100,7 @@ def test_an_algebraic_loop_is_reported_with_its_variables(built, tmp_path):
     path = edited_copy(tmp_path, loop)
     with load(path) as bound:
         with pytest.raises(AlgebraicLoopError) as info:
-            CoSimulation(bound, RunSettings())
+            Simulation(bound, RunSettings())
     message = str(info.value)
     for name in ("AttitudeController.e_phi", "PositionController.psi_d", "PositionController.phi_d",
                  "AttitudeController.phi_d"):
@@ -117,8 +119,8 @@ def test_set_with_a_typo_is_rejected_with_a_suggestion(built, capsys, tmp_path):
 def test_set_changes_a_parameter_and_checks_its_type(built):
     with load(DEFAULT) as bound:
         with pytest.raises(InputError, match="is not an integer"):
-            CoSimulation(bound, RunSettings(overrides={"AttitudeController.switching": "1.5"}))
-    heavy = simulate(DEFAULT, stop_time=0.5, overrides={"Plant.m": 0.78})  # the controllers still think 0.65 kg
+            Simulation(bound, RunSettings(overrides={"AttitudeController.switching": "1.5"}))
+    heavy = simulate(DEFAULT, stop_time=0.5, parameters={"Plant.m": 0.78})  # the controllers still think 0.65 kg
     assert heavy["Plant.z"][-1] < -1e-3  # too little thrust: it sinks
 
 
@@ -191,7 +193,7 @@ def _crosses(p, q, box) -> bool:
 def test_diagram_wires_never_run_through_a_box(built, ssd):
     """Every connection is drawn around the boxes, also from a box below another in its column (Wind under
     Reference: its wire to the plant once went up through the Reference box)."""
-    from orchestrator.diagram import geometry
+    from orchestrator.outputs.diagram import geometry
 
     g = geometry(REPO / "ssp" / ssd)
     assert len(g.wires) >= 5 and len(g.boxes) >= 4

@@ -11,7 +11,7 @@ import pytest
 from fmpy.util import read_csv
 
 from orchestrator.errors import SimulationError
-from orchestrator.recorder import CsvRecorder, read_results
+from orchestrator.engine.recorder import CsvRecorder, read_results
 
 from .conftest import REPO
 from .helpers import simulate
@@ -50,17 +50,18 @@ def test_rows_are_on_disk_while_the_run_goes_on(tmp_path):
 
 
 def test_a_flight_leaving_its_limits_stops_at_the_exact_row_and_keeps_all_rows_before(built, tmp_path):
-    from orchestrator.master import CoSimulation, RunSettings
-    from orchestrator.system import load
+    from orchestrator.engine.settings import RunSettings
+    from orchestrator.engine.simulation import Simulation
+    from orchestrator.engine.system import load_system as load
 
     csv = tmp_path / "results.csv"
     settings = RunSettings(stop_time=3.0, overrides={"PositionController.kP_z": -4.0},
                            limits={"Plant.z": (-0.01, 0.01)})  # positive feedback in z: it flies away
     with load(REPO / "ssp" / "SystemStructure.ssd") as bound:
-        sim = CoSimulation(bound, settings)
+        sim = Simulation(bound, settings)
         try:
             with pytest.raises(SimulationError) as info:
-                sim.run(csv)
+                sim.run(output=csv)
         finally:
             sim.close()
     error = info.value
@@ -70,6 +71,6 @@ def test_a_flight_leaving_its_limits_stops_at_the_exact_row_and_keeps_all_rows_b
     assert abs(rows["Plant.z"][-1]) > 0.01 and np.all(np.abs(rows["Plant.z"][:-1]) <= 0.01)
     assert np.allclose(np.diff(rows["time"]), 1e-3)  # and no row before it is missing
     free = simulate(REPO / "ssp" / "SystemStructure.ssd", stop_time=error.time,
-                    overrides={"PositionController.kP_z": -4.0}, limits={})
+                    parameters={"PositionController.kP_z": -4.0}, limits={})
     assert np.array_equal(free["Plant.z"], rows["Plant.z"])  # the same flight, cut at the fault
     assert not math.isnan(error.time)

@@ -187,23 +187,24 @@ def test_ctrl_c_leaves_a_valid_results_csv_complete_so_far(built, tmp_path):
 def test_after_an_error_a_reset_runs_again_and_after_fatal_it_is_refused(faulty_system):
     """fmi2Reset is the way back from Error (the strict test FMU aborts on anything else); not from Fatal."""
     from orchestrator.errors import SimulationError
-    from orchestrator.master import CoSimulation, RunSettings
-    from orchestrator.system import load
+    from orchestrator.engine.settings import RunSettings
+    from orchestrator.engine.simulation import Simulation
+    from orchestrator.engine.system import load_system as load
 
     for status, name in ((3, "Error"), (4, "Fatal")):
         with load(faulty_system) as bound:
-            sim = CoSimulation(bound, RunSettings(stop_time=0.1, overrides={"Faulty.fault": 1, "Faulty.status": status}))
+            sim = Simulation(bound, RunSettings(stop_time=0.1, overrides={"Faulty.fault": 1, "Faulty.status": status}))
             times: list[float] = []
             try:
                 sim.instantiate()
                 with pytest.raises(SimulationError, match=f"t = 0.05 s Faulty: fmi2DoStep returned {name}"):
-                    sim.run(None, on_row=lambda t, row: times.append(t))
+                    sim.run(on_row=lambda t, row: times.append(t))
                 assert times[-1] == pytest.approx(0.05)
                 if status == 3:
                     sim.reset()
                     times.clear()
                     with pytest.raises(SimulationError, match="t = 0.05 s Faulty: fmi2DoStep returned Error"):
-                        sim.run(None, on_row=lambda t, row: times.append(t))
+                        sim.run(on_row=lambda t, row: times.append(t))
                     assert len(times) == 51  # the same run again, from the start
                 else:
                     with pytest.raises(SimulationError, match="Faulty.fmu returned Fatal before: it cannot be reset"):
@@ -217,11 +218,12 @@ def test_a_python_exception_left_by_an_fmi_call_stops_the_run_naming_the_compone
     block whose get_real returns None: PyFloat_AsDouble sets TypeError) is raised at that call. It stops
     the run like an Error status, naming the component, the call and the time, and keeps the rows."""
     from orchestrator.errors import SimulationError
-    from orchestrator.master import CoSimulation, RunSettings
-    from orchestrator.system import load
+    from orchestrator.engine.settings import RunSettings
+    from orchestrator.engine.simulation import Simulation
+    from orchestrator.engine.system import load_system as load
 
     with load(DEFAULT) as bound:
-        sim = CoSimulation(bound, RunSettings(stop_time=0.1))
+        sim = Simulation(bound, RunSettings(stop_time=0.1))
         try:
             sim.instantiate()
             plant = sim.instances["Plant"]
@@ -238,7 +240,7 @@ def test_a_python_exception_left_by_an_fmi_call_stops_the_run_naming_the_compone
             sim._compile()  # the plan takes the instances' call entries when it is laid out
             times: list[float] = []
             with pytest.raises(SimulationError) as caught:
-                sim.run(None, on_row=lambda t, row: times.append(t))
+                sim.run(on_row=lambda t, row: times.append(t))
             assert re.fullmatch(r"t = 0\.03 s Plant: fmi2GetReal left a Python exception: TypeError: must be real "
                                 r"number, not NoneType", str(caught.value)), str(caught.value)
             assert caught.value.component == "Plant" and caught.value.time == pytest.approx(0.03)

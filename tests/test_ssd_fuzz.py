@@ -13,16 +13,16 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from lxml import etree
 
 from orchestrator.errors import QuadcosimError
-from orchestrator.master import CoSimulation, RunSettings
-from orchestrator.ssd import read_system
-from orchestrator.system import load
-from orchestrator.validate import problems_of
+from orchestrator.engine.settings import RunSettings
+from orchestrator.engine.simulation import Simulation
+from orchestrator.ssp.reader import read_system
+from orchestrator.engine.system import load_system as load
+from orchestrator.engine.validate import problems_of
 
 from .conftest import REPO
 from .helpers import edited_copy
@@ -153,7 +153,7 @@ def test_validating_and_binding_a_mutated_ssd_raises_only_project_errors(built, 
             return
         with bound:
             try:
-                CoSimulation(bound, RunSettings(stop_time=0.01))
+                Simulation(bound, RunSettings(stop_time=0.01))
             except QuadcosimError as error:  # a value of the experiment (the step, the times): still ours
                 assert str(error)
     finally:

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.safety import parse_xml
-from orchestrator.ssd import read_system, xsd_problems
-from orchestrator.sspwrite import pack, project_files
-from orchestrator.validate import problems_of
+from orchestrator.ssp.safety import parse_xml
+from orchestrator.ssp.reader import read_system
+from orchestrator.ssp.schema import xsd_problems
+from orchestrator.project import project_files
+from orchestrator.ssp.writer import pack
+from orchestrator.engine.validate import problems_of
 
 from .conftest import REPO
 

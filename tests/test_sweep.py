@@ -12,8 +12,11 @@ import pytest
 
 from fmus.core.parameters import AxisPdGains, QuadrotorParameters
 from orchestrator.cli import main
-from orchestrator.sweep import (WorkerSession, cases_of, close_sessions, metric_names, pack_system, read_spec,
-                                resolve_assignments, run_sweep)
+from orchestrator.api import run_sweep
+from orchestrator.studies.cases import cases_of, resolve_assignments
+from orchestrator.studies.metrics import metric_names
+from orchestrator.studies.session import WorkerSession, close_sessions, pack_system
+from orchestrator.studies.spec import read_spec
 
 from .conftest import REPO
 from .helpers import simulate
@@ -42,13 +45,13 @@ def sweep_file(tmp_path, text: str, name: str = "sweep.toml"):
 @pytest.fixture(scope="module")
 def serial_quick(built, tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
-    outcome = run_sweep(QUICK, out, serial=True, progress=False, log=lambda m: None)
+    outcome = run_sweep(QUICK, out, executor="serial", progress=False)
     return out, outcome
 
 
 def test_a_sweep_on_a_local_dask_cluster_of_2_workers_equals_the_serial_run(serial_quick, tmp_path):
     serial_dir, serial = serial_quick
-    dask = run_sweep(QUICK, tmp_path, workers=2, progress=False, log=lambda m: None)
+    dask = run_sweep(QUICK, tmp_path, workers=2, progress=False)
     assert serial.total == dask.total == dask.ran == 6 and dask.failed == 0
     a, b = rows_of(serial_dir / "results.csv"), rows_of(tmp_path / "results.csv")
     assert all(r["status"] == "ok" for r in a.values())
@@ -70,25 +73,25 @@ def test_fmu_instances_are_reused_between_cases_and_reset_restores_the_initial_s
         settings = {"stop_time": 1.0, "step": 1e-3, "algorithm": "ordered"}
         a = {"AttitudeController.switching": "sat", "Wind.seed": 3, "Plant.internal_step": 1e-3}
         b = {"AttitudeController.switching": "sign", "Wind.seed": 4, "Plant.m": 0.7, "Wind.Fx_level": 1.0}
-        first = session.simulate(a, settings)
+        first = session.simulate(a, settings).data
         sim = next(iter(session.sims.values()))
         instances = dict(sim.instances)
-        other = session.simulate(b, settings)
-        again = session.simulate(a, settings)
+        other = session.simulate(b, settings).data
+        again = session.simulate(a, settings).data
         assert next(iter(session.sims.values())) is sim and sim.instances == instances  # the same FMU instances
         assert set(first) == set(again) and len(first["time"]) == 1001
         for name in first:
             assert np.array_equal(first[name], again[name]), name  # bit for bit
         assert np.max(np.abs(other["Plant.x"] - first["Plant.x"])) > 1e-3  # b really was different
         fresh = simulate(WIND, stop_time=1.0, step=1e-3, record=sim.settings.record,
-                         overrides=resolve_assignments(session.bound, a))
+                         parameters=resolve_assignments(session.bound, a))
         for name in first:
             assert np.array_equal(first[name], fresh[name]), name  # reused instances = newly instantiated ones
     finally:
         session.close()
 
 
-def test_cases_with_an_invalid_parameter_or_a_diverging_flight_are_recorded_as_failed_and_the_others_complete(built, tmp_path, capsys):
+def test_cases_with_an_invalid_parameter_or_a_diverging_flight_are_recorded_as_such_and_the_others_complete(built, tmp_path, capsys):
     spec = sweep_file(tmp_path, """
 stop_time = 0.5
 metrics = ["rmse_position_m", "u2_tv_rate"]
@@ -105,7 +108,7 @@ heavy = { "Plant.m" = 0.7 }
     assert "warning: 1 case will be recorded as failed" in captured.err and 'did you mean "Ix"' in captured.err
     rows = {r["plant"]: r for r in rows_of(tmp_path / "out" / "results.csv").values()}
     assert [rows[k]["status"] for k in ("negative", "misspelt", "overturned", "nominal", "heavy")] == \
-        ["failed", "failed", "failed", "ok", "ok"]
+        ["failed", "failed", "diverged", "ok", "ok"]  # classified by the error type
     # 5 N m of roll torque against at most l b Omega_max^2 = 1.15 N m from the rotors: the flight diverges and
     # the limit check ends the case
     assert "Plant.phi: left its limits" in rows["overturned"]["message"] and "diverging flight" in rows["overturned"]["message"]
@@ -130,10 +133,10 @@ def test_resume_skips_the_cases_already_done_and_drops_a_row_cut_short(serial_qu
     out.mkdir()
     # a crash after two cases, in the middle of writing the third row
     (out / "results.csv").write_text("\n".join(full[:3]) + "\n" + full[3][:40])
-    outcome = run_sweep(QUICK, out, serial=True, resume=True, progress=False, log=lambda m: None)
+    outcome = run_sweep(QUICK, out, executor="serial", resume=True, progress=False)
     assert (outcome.skipped, outcome.ran, outcome.total) == (2, 4, 6)
     assert without_wall_time(rows_of(out / "results.csv")) == without_wall_time(rows_of(serial_dir / "results.csv"))
-    again = run_sweep(QUICK, out, serial=True, resume=True, progress=False, log=lambda m: None)
+    again = run_sweep(QUICK, out, executor="serial", resume=True, progress=False)
     assert again.ran == 0 and again.skipped == 6  # nothing left: only the report is rewritten
 
 
@@ -148,8 +151,7 @@ def test_an_existing_cluster_runs_the_same_sweep_and_is_left_as_it_was(serial_qu
                       scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.CRITICAL) as cluster:
         with Client(cluster) as client:
             before = plugins(client)
-            outcome = run_sweep(QUICK, tmp_path, scheduler=cluster.scheduler_address, progress=False,
-                                log=lambda m: None)
+            outcome = run_sweep(QUICK, tmp_path, scheduler=cluster.scheduler_address, progress=False)
             after = plugins(client)
             workers = len(client.scheduler_info()["workers"])
     assert outcome.ran == 6 and outcome.failed == 0
@@ -161,7 +163,7 @@ def _hover_in_wind(stop_time: float, **overrides) -> dict[str, np.ndarray]:
     """Hover at the origin (a constant reference) in a constant wind force Fx = 0.5 N, no gusts."""
     base = {"Reference.R": 0.0, "Reference.vc": 0.0, "Reference.H": 0.0, "Reference.Psi": 0.0,
             "Wind.Fx_level": 0.5, "Wind.Fx_gust": 0.0, "Wind.Fy_gust": 0.0, "Plant.internal_step": 1e-3}
-    return simulate(WIND, stop_time=stop_time, overrides=dict(base, **overrides), record=["Plant.*"])
+    return simulate(WIND, stop_time=stop_time, parameters=dict(base, **overrides), record=["Plant.*"])
 
 
 def test_constant_wind_leaves_the_pd_offset_f_over_m_kp_and_the_integral_removes_it(built):

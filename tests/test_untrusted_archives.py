@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.errors import QuadcosimError, UnsafeArchiveError
-from orchestrator.safety import parse_xml
+from orchestrator.ssp.safety import parse_xml
 
 from .conftest import REPO
 from .helpers import SSD, Sandbox, edited_copy
@@ -248,7 +248,7 @@ def test_xxe_in_a_model_description_is_refused(built, tmp_path, capsys, monkeypa
 
 def test_the_parser_itself_neither_expands_nor_fetches(tmp_path, secret):
     """Below the DOCTYPE refusal: a document that got past it would still not pull in anything."""
-    from orchestrator import safety
+    from orchestrator.ssp import safety
 
     hidden = f'<!DOCTYPE r [<!ENTITY leak SYSTEM "file://{secret}">]><r>&leak;</r>'.encode("utf-16")
     with pytest.raises(UnsafeArchiveError):

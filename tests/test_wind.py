@@ -74,7 +74,7 @@ def test_the_fmu_alone_gives_its_profile_plus_the_seeded_gust(fmu_paths):
 def test_the_fmu_refuses_a_bad_gust_time_constant_without_a_fatal_error(fmu_paths, tmp_path):
     """Invalid parameters are an error logged at initialization and a refused first doStep (fmi2Discard):
     never fmi2Fatal, after which pythonfmu leaves the host's interpreter corrupted."""
-    from orchestrator.fmu import FmuModel
+    from orchestrator.engine.fmu import FmuModel
 
     model = FmuModel.load(fmu_paths["WindDisturbance"], tmp_path / "wind")
     for attempt in range(3):  # the same process goes on instantiating, failing and freeing

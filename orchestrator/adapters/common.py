@@ -1,0 +1,129 @@
+"""What every other engine shares: the run checked by our own reader and master first (names, types,
+units, steps), and its rows handled as ours are (the same limit checks, results.csv, rows kept in memory).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..engine.limits import LimitChecker
+from ..engine.observers import CsvObserver, MemoryObserver, Observer
+from ..engine.result import SimulationResult, status_of, structured
+from ..engine.settings import RunSettings
+from ..engine.simulation import Simulation
+from ..engine.system import load_system
+from ..errors import InputError, SimulationError
+
+
+@dataclass
+class EnginePlan:
+    """Everything a run on another engine needs, resolved and checked by our reader against the FMUs."""
+
+    path: Path
+    settings: RunSettings
+    start: float
+    stop: float
+    step: float
+    steps: int
+    step_from_file: bool  # the step is the .ssd's (libcosim reads it itself)
+    columns: list[str]  # recorded outputs, in our master's order
+    observed: list[str]  # columns + outputs only needed for the limit checks
+    limits: list[tuple[str, float, float]]
+    units: dict[str, str | None]
+    parameters: dict[str, list[tuple[str, str, object]]]  # component -> (name, type, value) from .ssv files
+    overrides: dict[str, list[tuple[str, int, str, object]]]  # component -> (name, vr, type, value) from --set
+    scaled: list[str]  # connections with a LinearTransformation or a unit conversion
+    unit_scaled: list[str]  # ... of which the unit conversion part (SSP §5.3.3)
+    component_names: list[str]
+
+
+def plan_run(path: Path, settings: RunSettings) -> EnginePlan:
+    """Check a run of `path` with `settings` as our master would (Jacobi-type), before another engine runs it.
+
+    Raises: InputError/SspError for anything our master would refuse, and for a run that is not a whole
+    number of steps (the other engines step on a fixed grid).
+    """
+    with load_system(path) as system:
+        sim = Simulation(system, dataclasses.replace(settings, algorithm="jacobi"))
+        n = int(round((sim.stop_time - sim.start_time) / sim.step))
+        if n < 1 or abs(n * sim.step - (sim.stop_time - sim.start_time)) > 1e-9 * sim.step:
+            raise InputError(f"the run from {sim.start_time:g} s to {sim.stop_time:g} s is not a whole number of "
+                             f"{sim.step:g} s steps: other engines step on a fixed grid (change --stop-time)")
+        columns = list(sim.recorded)
+        observed = columns + [name for name, _, _ in sim.limits if name not in columns]
+        units = {name: system.variable(*name.split(".", 1)).unit for name in observed}
+        parameters = {c: [(p.name, p.type, p.value) for p in comp.parameters]
+                      for c, comp in system.components.items()}
+        resolved = {c: [(var.name, var.vr, var.type, value) for var, value in items]
+                    for c, items in sim.overrides.items()}
+        scaled, unit_scaled = [], []
+        for c in system.structure.connections:
+            conv = system.conversions[c]
+            if not conv.identity:
+                scaled.append(f"{c.start} -> {c.end}")
+                if (conv.factor, conv.offset) != (c.factor, c.offset):
+                    unit_scaled.append(f"{c.start} -> {c.end}")
+        return EnginePlan(Path(path), settings, sim.start_time, sim.stop_time, sim.step, n,
+                          settings.step is None and system.structure.step_size is not None, columns, observed,
+                          list(sim.limits), units, parameters, resolved, scaled, unit_scaled, list(system.components))
+
+
+@dataclass
+class Rows:
+    """An engine's rows handled as our master handles its own: checked, written, kept, reported."""
+
+    plan: EnginePlan
+    csv: Path | None = None
+    keep: bool = True
+    progress: Callable[[float], None] | None = None
+    observers: Sequence[Observer] = ()
+    count: int = 0
+    last_time: float | None = None
+    sinks: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.checker = LimitChecker(self.plan.observed, self.plan.limits, self.plan.units)
+        self.memory = MemoryObserver() if self.keep else None
+        self.sinks = ([CsvObserver(self.csv)] if self.csv is not None else []) + (
+            [self.memory] if self.memory is not None else []) + list(self.observers)
+        for sink in self.sinks:
+            sink.start(self.plan.columns, self.plan.steps + 1)
+
+    def write(self, times: Sequence[float], values: np.ndarray) -> None:
+        """Rows at `times` with `values` (shape (n, observed)); raises DivergedError after writing the faulty row."""
+        if len(times) == 0:
+            return
+        block = np.column_stack([np.asarray(times, dtype=np.float64), np.asarray(values, dtype=np.float64)])
+        fault = self.checker.first_fault(block)
+        if fault is not None:
+            block = block[:fault[0] + 1]
+        out = np.ascontiguousarray(block[:, :1 + len(self.plan.columns)])
+        for sink in self.sinks:
+            sink.rows(out)
+        self.count += len(out)
+        self.last_time = float(out[-1, 0])
+        if fault is not None:
+            raise fault[1]
+        if self.progress is not None:
+            self.progress(self.last_time)
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            sink.close()
+
+    def result(self, engine: str, wall0: float, error: SimulationError | None, notes: list[str]) -> SimulationResult:
+        values = structured(self.memory.array(len(self.plan.columns)), self.plan.columns) if self.memory else None
+        s = self.plan.settings
+        return SimulationResult(
+            values=values, columns=list(self.plan.columns), rows=self.count,
+            final_time=self.last_time if self.last_time is not None else self.plan.start,
+            wall_seconds=time.perf_counter() - wall0, status=status_of(error), error=error,
+            settings={**s.describe(), "start_time": self.plan.start, "stop_time": self.plan.stop,
+                      "step": self.plan.step, "algorithm": "jacobi", "engine": engine, "notes": notes},
+            csv=self.csv)

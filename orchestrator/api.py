@@ -1,0 +1,209 @@
+"""The Python API, the counterpart of `fmpy.simulate_fmu` for whole systems (re-exported by `orchestrator`).
+
+    from orchestrator import simulate
+    r = simulate("ssp/SystemStructure.ssd", stop_time=5, parameters={"AttitudeController.switching": "sign"})
+    r["Plant.x"], r.metrics().rmse_x_m, r.status
+
+Every function here applies this project's defaults (orchestrator.project): the default system when no
+path is given, the flight limits, the `Tc` sample-period convention, switching functions by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Callable
+
+from . import project
+from .adapters import ENGINES, run_engine
+from .engine.interrupt import DeferredInterrupt
+from .engine.progress import Progress
+from .engine.recorder import read_results
+from .engine.result import SimulationResult
+from .engine.simulation import Simulation as EngineSimulation
+from .engine.system import System
+from .engine.system import load_system as _load_system
+from .engine.validate import problems_of
+from .errors import InputError
+from .outputs import compare_figures
+from .outputs.compare_report import write_report as write_compare_report
+from .outputs.compare_report import write_summary
+from .outputs.sweep_report import write_report as write_sweep_report
+from .studies.compare import Case, Outcome, Plan, run_compare
+from .studies.metrics import result_metrics
+from .studies.sweep import SweepResult
+from .studies.sweep import run_sweep as _run_sweep
+
+Limits = dict[str, tuple[float, float]]
+
+
+def load_system(path: str | Path | None = None) -> System:
+    """Read a system and load its FMUs (the default system, ssp/SystemStructure.ssd, when `path` is None).
+
+    Returns: a System, a context manager that owns its one work folder (removed when it is closed).
+    Raises: SspError listing every problem of the file and its FMUs.
+    """
+    return _load_system(Path(path) if path is not None else project.default_system())
+
+
+def named_parameters(parameters: dict[str, object] | None) -> dict[str, object]:
+    """'Component.variable' -> value with the values our blocks let users give by name turned into codes
+    (e.g. 'AttitudeController.switching': 'sign' -> 0). Raises: InputError for an unknown name."""
+    out: dict[str, object] = {}
+    for name, value in (parameters or {}).items():
+        try:
+            out[name] = project.named_value(name.rpartition(".")[2], value)
+        except ValueError as error:
+            raise InputError(f"{name}: {error}") from None
+    return out
+
+
+class Simulation(EngineSimulation):
+    """A system's FMU instances, kept between runs: `run(parameters)` resets them (fmi2Reset) and runs again.
+
+    Parameters: `system` a loaded System; the keywords are simulate()'s. For sweeps and optimisation:
+
+        with load_system() as system, Simulation(system, stop_time=5) as sim:
+            for w in (0.01, 0.1):
+                print(sim.run({"AttitudeController.width": w}).metrics().rmse_phi_rad)
+    """
+
+    def __init__(self, system: System, *, stop_time: float | None = None, step: float | None = None,
+                 start_time: float | None = None, parameters: dict[str, object] | None = None,
+                 record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None) -> None:
+        super().__init__(system, project.run_settings(
+            start_time=start_time, stop_time=stop_time, step=step, algorithm=algorithm,
+            overrides=named_parameters(parameters), record=record, limits=limits), metrics=result_metrics)
+
+    def run(self, parameters: dict[str, object] | None = None, **options: Any) -> SimulationResult:
+        return super().run(named_parameters(parameters) if parameters else parameters, **options)
+
+
+def simulate(system_or_path: System | str | Path | None = None, *, stop_time: float | None = None,
+             step: float | None = None, start_time: float | None = None, parameters: dict[str, object] | None = None,
+             record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
+             output: str | Path | None = None, engine: str = "quadcosim",
+             progress: bool | Callable[[float], None] = False, check: bool = True) -> SimulationResult:
+    """Run a system once and return its result, as `fmpy.simulate_fmu` does for one FMU.
+
+    Parameters:
+        system_or_path: a loaded System, an .ssd/.ssp path, or None for the default system (Fig. 3).
+        stop_time, step, start_time: seconds (None: the file's DefaultExperiment, else 10 s and 1 ms).
+        parameters: 'Component.variable' -> value (start values and parameters, after the .ssv values;
+            switching functions may be given by name).
+        record: patterns of the outputs to keep ('Plant.*'); None: every output.
+        algorithm: 'ordered' (outputs propagated in feedthrough order, no added delay) or 'jacobi'.
+        limits: 'pattern' -> (min, max) that stop a diverging run; None: the project's flight limits
+            (|phi|, |theta| < 90 deg, |x|, |y|, |z| < 1 km); {}: none.
+        output: a results.csv to write as the run goes.
+        engine: 'quadcosim' (our master), 'libcosim' or 'fmpy-ssp' (Jacobi-type engines).
+        progress: True for a progress report on stderr, or a callable taking the simulated time.
+        check: raise the run's SimulationError (it carries the result as `error.result`); False: return
+            the result with status 'diverged' or 'failed' and its `error`.
+    Returns: a SimulationResult: `values` (structured array: 'time', then 'Component.variable', as
+        fmpy.util.plot_result and write_csv take), status, error, settings, wall time, metrics().
+    Raises: InputError/SspError for bad input (before anything runs); SimulationError (with check) when an
+        FMU fails or the flight diverges, after every row before the fault was handed over.
+    """
+    if engine not in ENGINES:
+        raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
+    if isinstance(system_or_path, System):
+        return _simulate(system_or_path, stop_time, step, start_time, parameters, record, algorithm, limits,
+                         output, engine, progress, check)
+    with load_system(system_or_path) as system:
+        return _simulate(system, stop_time, step, start_time, parameters, record, algorithm, limits, output,
+                         engine, progress, check)
+
+
+def _simulate(system: System, stop_time, step, start_time, parameters, record, algorithm, limits, output, engine,
+              progress, check) -> SimulationResult:
+    sim = Simulation(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
+                     record=record, algorithm=algorithm, limits=limits)  # every input checked first
+    label = f"run {system.origin.name}" if engine == "quadcosim" else f"{engine} {system.origin.name}"
+    meter = Progress(sim.start_time, sim.stop_time, label) if progress is True else None
+    report = meter if meter is not None else (progress if callable(progress) else None)
+    interrupt = DeferredInterrupt()
+
+    def on_progress(t: float) -> None:  # between steps: a deferred Ctrl-C stops the run here
+        interrupt.check(t)
+        if report is not None:
+            report(t)
+
+    try:
+        with interrupt:
+            if engine == "quadcosim":
+                with sim:
+                    return sim.run(output=None if output is None else Path(output), progress=on_progress, check=check)
+            settings = dataclasses.replace(sim.settings, algorithm="jacobi")
+            result = run_engine(engine, system.origin, settings, output=None if output is None else Path(output),
+                                progress=on_progress, check=check)
+            result.metrics_function = result_metrics
+            return result
+    finally:
+        if meter is not None:
+            meter.done()
+
+
+def validate(path: str | Path | None = None) -> list[str]:
+    """Every problem of a system file and its FMUs (XSD, structure, FMU validity, names, types, units,
+    algebraic loops), as messages; [] when there are none. None: the default system."""
+    return problems_of(Path(path) if path is not None else project.default_system())
+
+
+def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", workers: int | None = None,
+              resume: bool = False, scheduler: str | None = None, retry_failed: bool = False,
+              stop_time: float | None = None, step: float | None = None, report: bool = True,
+              progress: bool = False, command: str | None = None) -> SweepResult:
+    """Run a sweep file's cases (orchestrator.studies.sweep) and write its report (report.md and figures).
+
+    Parameters: `executor` serial | processes | dask (`scheduler` an existing Dask cluster); `workers` the
+    pool or local cluster size; `resume` keep the cases already in out_dir/results.csv; `report` write
+    out_dir/report.md. Returns: a SweepResult whose `rows` have typed metrics.
+    Raises: InputError for a bad sweep file or when no case can run.
+    """
+    result = _run_sweep(Path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
+                        resume=resume, retry_failed=retry_failed, stop_time=stop_time, step=step, progress=progress,
+                        command=command)
+    if report:
+        result.report = write_sweep_report(result.spec, result.text_rows, Path(out_dir), result.meta)
+    return result
+
+
+@dataclasses.dataclass
+class CompareResult:
+    """A comparison: its plan, every case's outcome, and the files written."""
+
+    plan: Plan
+    outcomes: dict[Case, Outcome]
+    report: Path | None = None
+    summary: Path | None = None
+    figures: dict[str, Path] = dataclasses.field(default_factory=dict)
+
+
+def compare(path: str | Path | None = None, *, out: str | Path = "results/compare", report_dir: str | Path | None = None,
+            plots: bool = True, executor: str = "processes", workers: int | None = None,
+            on_start: Callable[[Plan, int], None] | None = None,
+            on_outcome: Callable[[Outcome, int, int], None] | None = None, **options: Any) -> CompareResult:
+    """Compare the ISMC's switching functions and write the report (report.md, summary.csv, figures).
+
+    Parameters: `path` the system (None: the default one); `out` the runs' folder; `report_dir` the
+    report's (default: `out`); `on_start(plan, workers)` and `on_outcome(outcome, finished, total)` are called
+    before the runs and as each one finishes; `options` as orchestrator.studies.compare.make_plan (preset, functions, width,
+    stop_time, step, widths, steps, parameters, record, limits). Returns: a CompareResult.
+    """
+    path = Path(path) if path is not None else project.default_system()
+    if path.is_absolute() and path.is_relative_to(Path.cwd()):
+        path = path.relative_to(Path.cwd())  # as the user would type it, in the report's command line
+    if "parameters" in options:
+        options["parameters"] = named_parameters(options["parameters"])
+    plan, outcomes = run_compare(path, executor=executor, workers=workers, on_start=on_start, on_outcome=on_outcome,
+                                 out=Path(out), **options)
+    report_dir = Path(report_dir) if report_dir is not None else Path(out)
+    report_dir.mkdir(parents=True, exist_ok=True)
+    summary = write_summary(report_dir / "summary.csv", outcomes.values(), plan)
+    figures: dict[str, Path] = {}
+    if plots:
+        series = {c.function: read_results(Path(outcomes[c].csv)) for c in plan.comparison if Path(outcomes[c].csv).exists()}
+        figures = compare_figures.comparison_figures(plan, outcomes, series, report_dir)
+    report = write_compare_report(plan, outcomes, report_dir, figures)
+    return CompareResult(plan, outcomes, report, summary, figures)

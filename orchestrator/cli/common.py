@@ -1,0 +1,112 @@
+"""What the verbs share: NAME=VALUE options, --limit, the run options, and printing a stopped run."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from fnmatch import fnmatchcase
+from pathlib import Path
+from typing import Sequence
+
+from fmus.core.switching import CODES, code_of
+
+from .. import project
+from ..engine.overrides import expand_shortcuts
+from ..engine.system import System
+from ..errors import InputError, SimulationError, did_you_mean
+
+
+def key_value(text: str, option: str) -> tuple[str, str]:
+    """'NAME=VALUE' -> (NAME, VALUE); raises InputError naming the option."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise InputError(f"{option} {text!r}: expected NAME=VALUE")
+    return name.strip(), value.strip()
+
+
+def parse_limits(items: Sequence[str], disabled: bool, outputs: Sequence[str] = ()) -> dict[str, tuple[float, float]] | None:
+    """The flight limits of --limit (on top of the project's), {} with --no-limits, None (the project's) without."""
+    if disabled:
+        return {}
+    if not items:
+        return None
+    limits = dict(project.DEFAULT_LIMITS)
+    for item in items:
+        name, value = key_value(item, "--limit")
+        lo, sep, hi = value.partition(":")
+        if not sep:
+            raise InputError(f"--limit {item!r}: expected NAME=MIN:MAX")
+        try:
+            bounds = (float(lo) if lo else -math.inf, float(hi) if hi else math.inf)
+        except ValueError:
+            raise InputError(f"--limit {item!r}: expected NAME=MIN:MAX with numbers") from None
+        if math.isnan(bounds[0]) or math.isnan(bounds[1]) or bounds[0] > bounds[1]:
+            raise InputError(f"--limit {item!r}: MIN must not be above MAX")
+        if outputs and not any(fnmatchcase(o, name) for o in outputs):
+            raise InputError(f"--limit: no output matches {name!r}{did_you_mean(name, outputs)}")
+        limits[name] = bounds
+    return limits
+
+
+def parse_parameters(items: Sequence[str] | None) -> dict[str, object]:
+    """--set COMPONENT.VAR=VALUE options as a dict (checked by the run against the FMUs)."""
+    return dict(key_value(item, "--set") for item in items or ())
+
+
+def run_parameters(args: argparse.Namespace, system: System) -> dict[str, object]:
+    """--switching and --width (for every component with that parameter), then --set."""
+    shortcuts: dict[str, object] = {}
+    if args.switching is not None:
+        try:
+            shortcuts["switching"] = code_of(args.switching)
+        except ValueError as error:
+            raise InputError(f"--switching: {error}{did_you_mean(args.switching, CODES)}") from None
+    if args.width is not None:
+        shortcuts["width"] = args.width
+    return {**expand_shortcuts(system, shortcuts), **parse_parameters(args.set)}
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stop-time", type=float, metavar="S", help="simulated time to stop at [s] (default: the file's)")
+    p.add_argument("--step", type=float, metavar="S",
+                   help="communication step [s] (default: the file's, 1e-3); it must divide the controllers' Tc")
+    p.add_argument("--set", action="append", metavar="COMPONENT.VAR=VALUE",
+                   help="start value or parameter of a component, e.g. --set Plant.m=0.78 (repeatable)")
+    p.add_argument("--switching", metavar="NAME", help="ISMC switching function: sign, sat, quasi, tanh or erf")
+    p.add_argument("--width", type=float, metavar="W", help="ISMC boundary-layer width [rad/s] (default 0.01)")
+    p.add_argument("--algorithm", default="ordered", choices=("ordered", "jacobi"),
+                   help="ordered: propagate outputs in feedthrough order, then step (default, no added delay); "
+                        "jacobi: every FMU steps on the previous point's values (like libcosim)")
+
+
+def make_out_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"--out {out}: cannot create the folder ({error.strerror or error})") from None
+
+
+def rows_so_far(csv: Path) -> tuple[int, float | None]:
+    """The number of rows in results.csv and the time of the last one."""
+    rows, last = 0, None
+    if csv.exists():
+        with open(csv, encoding="ascii") as f:
+            next(f, None)  # the header
+            for line in f:
+                rows += 1
+                last = line
+    return rows, (float(last.split(",", 1)[0]) if last else None)
+
+
+def stopped_run(error: BaseException, csv: Path, prefix: str = "") -> int:
+    """A run that failed or was interrupted: say where its rows are; 130 for Ctrl-C, else raise."""
+    import sys
+
+    rows, last = rows_so_far(csv)
+    where = f"; the {rows} rows computed so far are in {csv}"
+    if isinstance(error, KeyboardInterrupt):
+        at = f" at t = {last:g} s" if last is not None else ""
+        print(f"quadcosim: interrupted{at}{where}", file=sys.stderr)
+        return 130
+    assert isinstance(error, SimulationError)
+    raise SimulationError(f"{prefix}{error.message}{where}") from None

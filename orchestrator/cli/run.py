@@ -1,0 +1,152 @@
+"""The verbs around one system: build, run, validate, pack, diagram."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from fmus.fmi.build import build_all
+
+from .. import api, project
+from ..adapters.container import build_container
+from ..errors import InputError, SimulationError
+from ..outputs.diagram import draw
+from ..outputs.figures import run_figures
+from ..ssp.writer import pack
+from ..studies.metrics import loop_metrics, summary_text
+from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
+
+EPILOG = """examples:
+  quadcosim build                      build the FMUs and build/quadrotor.ssp
+  quadcosim run                        the default closed loop (ISMC with sat, 30 s helix)
+  quadcosim run --switching sign --stop-time 5 --out results/sign
+  quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
+  quadcosim validate build/quadrotor.ssp
+  quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
+  quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
+  quadcosim sweep ssp/sweeps/quick.toml   a parameter sweep on a local Dask cluster, with a report
+  quadcosim compare                    the five switching functions side by side: table, figures, conclusion
+"""
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    out_dir = Path(args.out_dir)
+    fmu_dir = out_dir / "fmus"
+    for path in build_all(fmu_dir):
+        print(f"built {path}")
+    ssd = project.default_system()
+    if ssd.exists():
+        ssp = pack(ssd, out_dir / "quadrotor.ssp", fmu_dir=fmu_dir)
+        print(f"packed {ssp} (from {ssd})")
+    if args.container:
+        container = build_container(out_dir / "quadrotor.ssp", out_dir / project.CONTAINER_FMU)
+        print(f"built {container} (the whole loop as one FMU; its inner FMUs need Python in the host process)")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    path = Path(args.path) if args.path else project.default_system()
+    out = Path(args.out)
+    csv = out / "results.csv"
+    with api.load_system(path) as system:
+        options = dict(stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
+                       record=args.record or None, algorithm=args.algorithm,
+                       limits=parse_limits(args.limit or (), args.no_limits, system.output_names()))
+        api.Simulation(system, **options)  # every input checked before anything is written
+        make_out_dir(out)
+        try:
+            result = api.simulate(system, **options, output=csv, engine=args.engine, progress=not args.quiet)
+        except (SimulationError, KeyboardInterrupt) as error:
+            return stopped_run(error, csv, "" if args.engine == "quadcosim" else f"{args.engine}: ")
+    if args.engine == "quadcosim":
+        print(f"{path}: {result.rows} rows, t = {result.final_time:g} s, algorithm {result.algorithm}, "
+              f"step {result.step:g} s, {result.wall_seconds:.2f} s wall")
+    else:
+        print(f"{path}: {result.rows} rows, t = {result.final_time:g} s, engine {args.engine}, "
+              f"step {result.step:g} s, {result.wall_seconds:.2f} s wall")
+        for note in result.settings.get("notes", ()):
+            print(f"  note: {note}")
+    results = result.data
+    metrics = loop_metrics(results)
+    print(summary_text(metrics))
+    (out / "metrics.json").write_text(json.dumps(metrics.as_row(), indent=2) + "\n")
+    if not args.no_plots:
+        figures = run_figures(results, out)
+        print(f"wrote {csv}, {out / 'metrics.json'} and {len(figures)} figures in {out}/")
+    else:
+        print(f"wrote {csv} and {out / 'metrics.json'}")
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    failed = 0
+    for path in args.paths or [project.default_system()]:
+        problems = api.validate(Path(path))
+        if problems:
+            failed += 1
+            print(f"{path}: {len(problems)} problem{'s' if len(problems) > 1 else ''}")
+            for p in problems:
+                print(f"  - {p}")
+        else:
+            print(f"{path}: no problems found")
+    return 2 if failed else 0
+
+
+def cmd_pack(args: argparse.Namespace) -> int:
+    print(f"packed {pack(Path(args.path), Path(args.out))}")
+    return 0
+
+
+def cmd_diagram(args: argparse.Namespace) -> int:
+    path = Path(args.path) if args.path else project.default_system()
+    out = Path(args.out) if args.out else Path(path.stem + ".svg")
+    print(f"wrote {draw(path, out)}")
+    return 0
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp")
+    p.add_argument("--out-dir", default="build", metavar="DIR", help="output folder (default: build)")
+    p.add_argument("--container", action="store_true",
+                   help="also build build/QuadrotorClosedLoop.fmu, the whole loop as one FMU for single-FMU "
+                        "importers (fmu-manipulation-toolbox container, the 'interop' extra; see docs/interop.md)")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("run", help="co-simulate an .ssd/.ssp (default: ssp/SystemStructure.ssd)",
+                       description="Co-simulate a system: the default closed loop of Fig. 3, or any .ssd/.ssp. "
+                                   "Writes results.csv (as the run goes), metrics.json and figures to --out.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive (default: ssp/SystemStructure.ssd)")
+    add_run_options(p)
+    p.add_argument("--out", default="results", metavar="DIR",
+                   help="folder for results.csv, metrics and figures (default: results)")
+    p.add_argument("--record", action="append", metavar="PATTERN",
+                   help="outputs to record, e.g. 'Plant.*' (repeatable; default: every output)")
+    p.add_argument("--limit", action="append", metavar="PATTERN=MIN:MAX",
+                   help="stop when an output leaves [MIN, MAX] (default: |phi|, |theta| < 90 deg, |x|,|y|,|z| < 1 km)")
+    p.add_argument("--no-limits", action="store_true", help="do not check flight limits")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress report")
+    p.add_argument("--engine", default="quadcosim", choices=("quadcosim", "libcosim", "fmpy-ssp"),
+                   help="master that runs the file, with the same results.csv layout: quadcosim (ours), libcosim "
+                        "(Open Simulation Platform) or fmpy-ssp (fmpy's SSP runner); the other two always step "
+                        "Jacobi-type, so compare them with --algorithm jacobi (see docs/interop.md)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="list every problem of .ssd/.ssp files (exit 0 only if there are none)")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="files to check (default: ssp/SystemStructure.ssd)")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("pack", help="pack an .ssd and everything it references into a self-contained .ssp")
+    p.add_argument("path", metavar="SSD")
+    p.add_argument("--out", required=True, metavar="FILE.ssp")
+    p.set_defaults(func=cmd_pack)
+
+    p = sub.add_parser("diagram", help="draw the wiring of an .ssd/.ssp as a block diagram (SVG or PNG)")
+    p.add_argument("path", nargs="?", metavar="PATH")
+    p.add_argument("--out", metavar="FILE", help="output file, .svg or .png (default: <name>.svg)")
+    p.set_defaults(func=cmd_diagram)
+
+
+__all__ = ["EPILOG", "add_parsers", "InputError"]

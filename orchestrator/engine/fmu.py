@@ -1,0 +1,260 @@
+"""FMUs as the orchestrator sees them: a safely extracted archive, its model description, and instances.
+
+`FmuModel` is the static view (variables, units, declared output dependencies); `FmuInstance` wraps
+an fmpy FMU2Slave and exposes the raw FMI functions for the step loop, with a logger that keeps the
+FMU's last messages so that a failure can be reported with its cause.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import fmpy
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2StepFinishedTYPE,
+)
+from fmpy.model_description import ModelDescription, read_model_description
+
+from ..errors import FmuError, SspError
+from ..ssp.model import BASE_UNITS
+from ..ssp.reader import exists
+from ..ssp.safety import parse_xml, safe_extract
+from . import runtime  # noqa: F401  (releases pythonfmu's runtimes before the process exits)
+
+STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+
+
+@dataclass(frozen=True)
+class FmuVariable:
+    name: str
+    vr: int
+    type: str  # Real, Integer, Boolean, String, Enumeration
+    causality: str
+    variability: str
+    unit: str | None
+    start: str | None
+    description: str
+
+
+class FmuModel:
+    """A safely extracted FMU with its parsed model description."""
+
+    def __init__(self, path: Path, unzip_dir: Path, md: ModelDescription) -> None:
+        self.path = Path(path)
+        self.unzip_dir = Path(unzip_dir)
+        self.md = md
+        self.name = md.modelName
+        self.identifier = md.coSimulation.modelIdentifier if md.coSimulation else None
+        #: set when an instance returned fmi2Fatal: FMI 2.0 then forbids every call to any instance of the FMU
+        self.fatal = False
+        self.variables: dict[str, FmuVariable] = {}
+        self.unit_exponents: dict[str, tuple[int, ...]] = {}
+        for v in md.modelVariables:
+            unit = v.unit if v.unit is not None else (v.declaredType.unit if v.declaredType is not None else None)
+            self.variables[v.name] = FmuVariable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                                                 unit, v.start, v.description or "")
+        for u in md.unitDefinitions:
+            b = u.baseUnit
+            if b is not None:
+                self.unit_exponents[u.name] = tuple(int(getattr(b, k, 0) or 0) for k in BASE_UNITS)
+        inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+        #: output name -> the inputs it depends on directly (absent attribute: all inputs, as FMI says)
+        self.output_dependencies: dict[str, tuple[str, ...]] = {}
+        declared = {u.variable.name: u.dependencies for u in md.outputs}
+        for v in md.modelVariables:
+            if v.causality == "output":
+                deps = declared.get(v.name)
+                if deps is None:
+                    self.output_dependencies[v.name] = tuple(inputs)
+                else:
+                    self.output_dependencies[v.name] = tuple(d.name for d in deps if d.causality == "input")
+
+    @classmethod
+    def load(cls, path: Path, work_dir: Path) -> "FmuModel":
+        """Extract `path` into work_dir (refusing unsafe archives) and read its model description."""
+        path = Path(path)
+        if not exists(path):
+            raise SspError("FMU not found (run `quadcosim build` to create the project's FMUs)", file=path)
+        unzip_dir = safe_extract(path, work_dir)
+        md_file = unzip_dir / "modelDescription.xml"
+        if not md_file.exists():
+            raise SspError("the FMU has no modelDescription.xml", file=path)
+        parse_xml(md_file, name=f"{path}!/modelDescription.xml")  # refuses DTDs/entities before fmpy reads it
+        try:
+            md = read_model_description(str(unzip_dir), validate=True)
+        except Exception as error:  # fmpy raises plain Exceptions with the validation messages
+            raise SspError(f"invalid modelDescription.xml: {error}", file=path) from None
+        if md.fmiVersion != "2.0":
+            raise SspError(f"FMI {md.fmiVersion} FMUs are not supported (FMI 2.0 only)", file=path)
+        if md.coSimulation is None:
+            raise SspError("the FMU does not support co-simulation", file=path)
+        return cls(path, unzip_dir, md)
+
+    def validation_problems(self) -> list[str]:
+        """fmpy's full validation (XSD, ModelStructure, start values, units) of the extracted FMU."""
+        from fmpy.validation import validate_fmu
+
+        problems = [f"{self.path}: {p}" for p in validate_fmu(str(self.unzip_dir))]
+        binary = self.unzip_dir / "binaries" / fmpy.platform / f"{self.identifier}{fmpy.sharedLibraryExtension}"
+        if self.identifier and not binary.is_file():
+            problems.append(f"{self.path}: no binary for this platform ({fmpy.platform}): "
+                            f"binaries/{fmpy.platform}/{binary.name} is missing, so it cannot run here")
+        return problems
+
+    def unit_dimension(self, unit: str | None) -> tuple[int, ...] | None:
+        return None if unit is None else self.unit_exponents.get(unit)
+
+
+class FmuInstance:
+    """One instance of an FMU, driven through fmpy with the raw FMI functions for the hot path."""
+
+    def __init__(self, model: FmuModel, instance_name: str, max_messages: int = 50) -> None:
+        self.model = model
+        self.name = instance_name
+        self.messages: deque[tuple[int, str]] = deque(maxlen=max_messages)
+        self.worst_status = 0  # the worst status a call returned: after Error/Fatal FMI 2.0 limits what may follow
+
+        def log(env, inst, status, category, message):  # FMI logger callback
+            text = message.decode("utf-8", "replace") if message else ""
+            self.messages.append((status, text))
+
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        self._callbacks.stepFinished = fmi2StepFinishedTYPE()
+        self._callbacks.componentEnvironment = None
+        try:
+            self.fmu = FMU2Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
+                                 modelIdentifier=model.identifier, instanceName=instance_name)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)  # error messages need it (cppfmu)
+        except Exception as error:
+            raise FmuError(f"cannot instantiate {model.path.name}: {error}{self.last_messages()}",
+                                  component=instance_name) from None
+        f = self.fmu._functions
+        self.c = self.fmu.component
+        self.get_integer_fn = f["fmi2GetInteger"]
+        self.set_integer_fn = f["fmi2SetInteger"]
+        self.get_boolean_fn = f["fmi2GetBoolean"]
+        self.set_boolean_fn = f["fmi2SetBoolean"]
+        # getReal/setReal/doStep, the step loop's calls: every pointer a void* (ctypes converts integer
+        # addresses fastest; arrays are accepted too). A pythonfmu binary takes the GIL back at once, so it
+        # is called holding it (PYFUNCTYPE): no hand-over to another Python thread on every call. Other FMUs
+        # are called with the GIL released.
+        proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
+        vp, size = ctypes.c_void_p, ctypes.c_size_t
+
+        def void_pointers(name: str, *argtypes):
+            return proto(ctypes.c_int, *argtypes)(ctypes.cast(f[name], vp).value)
+
+        self.get_real_fn = void_pointers("fmi2GetReal", vp, vp, size, vp)
+        self.set_real_fn = void_pointers("fmi2SetReal", vp, vp, size, vp)
+        self.do_step_fn = void_pointers("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+        self.freed = False
+
+    @property
+    def runs_python(self) -> bool:
+        """True for a pythonfmu binary (it exports pythonfmu's interpreter hook)."""
+        return hasattr(self.fmu.dll, "finalizePythonInterpreter")
+
+    def last_messages(self) -> str:
+        text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())
+        return f" (FMU says: {text})" if text else ""
+
+    def fail(self, what: str, status: int, time: float | None, variable: str | None = None) -> FmuError:
+        self.worst_status = max(self.worst_status, status)
+        if status >= 4:
+            self.model.fatal = True
+        return FmuError(f"{what} returned {STATUS.get(status, status)}{self.last_messages()}",
+                               component=self.name, variable=variable, time=time)
+
+    def python_error(self, what: str, error: Exception, time: float | None) -> FmuError:
+        """A Python exception a pythonfmu FMU left set: called holding the GIL, it surfaces at the call.
+        Treated as Error: only fmi2FreeInstance/fmi2Reset may follow."""
+        self.worst_status = max(self.worst_status, 3)
+        return FmuError(f"{what} left a Python exception: {type(error).__name__}: {error}{self.last_messages()}",
+                               component=self.name, time=time)
+
+    def check(self, status: int, what: str, time: float | None = None) -> None:
+        if status > 1:
+            raise self.fail(what, status, time)
+
+    # ---- convenience calls (not in the hot path) -------------------------------------------------
+    def _call(self, what: str, fn, time: float | None = None):
+        try:
+            fn()
+        except fmpy.fmi1.FMICallException as error:
+            raise self.fail(what, error.status, time) from None
+
+    def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        self._call("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time), start_time)
+
+    def enter_initialization_mode(self, time: float) -> None:
+        self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode, time)
+
+    def exit_initialization_mode(self, time: float) -> None:
+        self._call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, time)
+
+    def reset(self) -> None:
+        if self.model.fatal:
+            raise FmuError(f"{self.model.path.name} returned Fatal before: it cannot be reset",
+                                  component=self.name)
+        self._call("fmi2Reset", self.fmu.reset)
+        self.worst_status = 0  # Reset is the way back from Error
+
+    def set_value(self, var: FmuVariable, value, time: float | None = None) -> None:
+        vr = (ctypes.c_uint * 1)(var.vr)
+        if var.type == "Real":
+            status = self.set_real_fn(self.c, vr, 1, (ctypes.c_double * 1)(float(value)))
+        elif var.type in ("Integer", "Enumeration"):
+            status = self.set_integer_fn(self.c, vr, 1, (ctypes.c_int * 1)(int(value)))
+        elif var.type == "Boolean":
+            status = self.set_boolean_fn(self.c, vr, 1, (ctypes.c_int * 1)(1 if value else 0))
+        else:
+            self.fmu.setString([var.vr], [str(value).encode()])
+            return
+        if status > 1:
+            raise self.fail(f"setting {var.name} = {value!r}", status, time, var.name)
+
+    def get_value(self, var: FmuVariable, time: float | None = None):
+        vr = (ctypes.c_uint * 1)(var.vr)
+        if var.type == "Real":
+            out = (ctypes.c_double * 1)()
+            status = self.get_real_fn(self.c, vr, 1, out)
+        elif var.type in ("Integer", "Enumeration", "Boolean"):
+            out = (ctypes.c_int * 1)()
+            fn = self.get_boolean_fn if var.type == "Boolean" else self.get_integer_fn
+            status = fn(self.c, vr, 1, out)
+        else:
+            return self.fmu.getString([var.vr])[0]
+        if status > 1:
+            raise self.fail(f"reading {var.name}", status, time, var.name)
+        return out[0]
+
+    def terminate(self) -> None:
+        # after Error only fmi2FreeInstance/fmi2Reset may follow, after Fatal nothing (FMI 2.0 §2.1.3)
+        if self.freed or self.worst_status >= 3 or self.model.fatal:
+            return
+        try:
+            self.fmu.terminate()
+        except Exception:  # a failed FMU may refuse to terminate; freeing is what matters
+            pass
+
+    def free(self) -> None:
+        if self.freed:
+            return
+        self.freed = True
+        if self.model.fatal:  # calling into a fatally failed FMU can crash the process; leave it to the exit
+            return
+        try:
+            self.fmu.fmi2FreeInstance(self.c)
+        except Exception:
+            pass

@@ -1,0 +1,34 @@
+"""What a run does beyond the system file: times, algorithm, values, what to record, what stops it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+ALGORITHMS = ("ordered", "jacobi")
+DEFAULT_STOP_TIME = 10.0  # s, when neither the settings nor the .ssd say
+DEFAULT_STEP = 1e-3  # s
+
+
+@dataclass
+class RunSettings:
+    """Settings of a run; None means 'from the .ssd's DefaultExperiment' (else the defaults above)."""
+
+    start_time: float | None = None
+    stop_time: float | None = None
+    step: float | None = None
+    algorithm: str = "ordered"
+    #: 'Component.variable' -> value (a start value or parameter, applied after the .ssv values)
+    overrides: dict[str, object] = field(default_factory=dict)
+    #: patterns of the outputs to record ('Plant.*', 'AttitudeController.u2'); None = every output
+    record: list[str] | None = None
+    #: 'pattern' -> (min, max) of outputs that end the run when left; None or {} = no limits
+    limits: dict[str, tuple[float, float]] | None = None
+    #: the name of a Real parameter in seconds that is a component's sample period (the communication step
+    #: must divide it); None: no such convention
+    sample_period_parameter: str | None = None
+
+    def describe(self) -> dict[str, object]:
+        """The settings as plain data (for results and reports)."""
+        return {"start_time": self.start_time, "stop_time": self.stop_time, "step": self.step,
+                "algorithm": self.algorithm, "overrides": dict(self.overrides), "record": self.record,
+                "limits": None if self.limits is None else dict(self.limits)}

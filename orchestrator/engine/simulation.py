@@ -1,0 +1,447 @@
+"""The master algorithm: initialise the FMUs per FMI 2.0 and step them on a fixed communication grid.
+
+Algorithms
+* ``ordered`` (default): at every communication point the outputs are propagated to the inputs in
+  the topological order of the direct-feedthrough graph (from the FMUs' declared output
+  dependencies), then every FMU steps. A controller with direct feedthrough therefore acts on the
+  plant state of the same instant: a discrete-time loop with no added delay.
+* ``jacobi``: every FMU steps on the inputs of the previous point, then all outputs are exchanged
+  (the semantics of libcosim's fixed-step algorithm and of fmpy's SSP runner).
+
+The step loop is the hot path: all output values live in one ctypes buffer that getReal writes
+into directly, value references are preallocated, and a row of results is one slice of it. Rows are
+copied into blocks; each block is checked (orchestrator.engine.limits) and handed to the observers.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import math
+import time
+from fnmatch import fnmatchcase
+from pathlib import Path
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+from ..errors import InputError, SimulationError, did_you_mean
+from ..ssp.model import Connection
+from .fmu import FmuInstance
+from .limits import LimitChecker, resolve_limits
+from .observers import CsvObserver, MemoryObserver, Observer, RowCallback
+from .overrides import Resolved, parameter_value, resolve_overrides
+from .result import SimulationResult, status_of, structured
+from .schedule import Stage, schedule
+from .settings import ALGORITHMS, DEFAULT_STEP, DEFAULT_STOP_TIME, RunSettings
+from .system import System
+
+log = logging.getLogger(__name__)
+
+GET, SET, SET_OTHER = 1, 0, 2  # kinds of calls in the step plan
+
+
+class Call(NamedTuple):
+    """One FMI call of the step plan (a tuple: the hot loop unpacks it)."""
+
+    kind: int  # GET (getReal into the row buffer), SET (setReal from it), SET_OTHER (a non-Real input)
+    instance: FmuInstance
+    fn: Any  # the FMI entry point; for SET_OTHER the Connection
+    vrs: int | None  # address of the value references
+    count: int
+    buf: int | None  # address of the values
+    buf_np: np.ndarray | None  # SET: numpy view of the values buffer
+    sources: np.ndarray | None  # SET: slots of the source outputs in the row
+    scaled: tuple[np.ndarray, np.ndarray] | None  # SET: (factor, offset) of unit conversions, else None
+    stage: Stage
+
+
+class Simulation:
+    """A bound system's FMU instances plus the precomputed plan of the step loop.
+
+    The instances are kept between runs: `run(parameters)` resets them (fmi2Reset) when they ran before,
+    so a sweep or an optimisation pays extraction and instantiation once. `metrics` is the function that
+    `SimulationResult.metrics()` calls.
+    """
+
+    def __init__(self, system: System, settings: RunSettings | None = None, *,
+                 metrics: Callable[[SimulationResult], Any] | None = None) -> None:
+        self.system = system
+        self.settings = settings = settings or RunSettings()
+        self.metrics_function = metrics
+        structure = system.structure
+        if settings.algorithm not in ALGORITHMS:
+            raise InputError(f"unknown algorithm {settings.algorithm!r}: use {' or '.join(ALGORITHMS)}")
+        self.start_time = structure.start_time if settings.start_time is None else settings.start_time
+        self.stop_time = settings.stop_time if settings.stop_time is not None else (
+            structure.stop_time if structure.stop_time is not None else DEFAULT_STOP_TIME)
+        self.step = settings.step if settings.step is not None else (
+            structure.step_size if structure.step_size is not None else DEFAULT_STEP)
+        for name, value in (("start time", self.start_time), ("stop time", self.stop_time), ("step", self.step)):
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"the {name} must be a finite number (got {value!r})")
+        if self.step <= 0.0:
+            raise InputError(f"the communication step must be > 0 s (got {self.step:g} s)")
+        if self.stop_time <= self.start_time:
+            raise InputError(f"the stop time ({self.stop_time:g} s) must be after the start time ({self.start_time:g} s)")
+        if (self.stop_time - self.start_time) / self.step > 1e9:
+            raise InputError(f"{(self.stop_time - self.start_time) / self.step:.3g} steps is too many: use a larger step")
+
+        self._base_overrides: dict[str, object] = dict(settings.overrides)
+        self.overrides: Resolved = resolve_overrides(system, self._base_overrides)
+        self._overrides_are_base = True
+        self._check_sample_periods(self._base_overrides)
+        self.recorded = self._resolve_record(settings.record)
+        self.limits = resolve_limits(system.output_names(), settings.limits)
+        needed: dict[str, list[str]] = {}
+        for name in set(self.recorded) | {n for n, _, _ in self.limits}:
+            comp, var = name.split(".", 1)
+            needed.setdefault(comp, []).append(var)
+        self.stages = schedule(system, needed)
+        self.instances: dict[str, FmuInstance] = {}
+        self._plan_ready = False
+        self._used = False  # the instances have run: reset them before the next run
+        self._broken = False  # a run failed: new instances before the next run
+
+    @property
+    def bound(self) -> System:  # the name the tests and the benchmark knew
+        return self.system
+
+    # ---- names -------------------------------------------------------------------------------
+    def set_overrides(self, overrides: dict[str, object], what: str = "--set") -> None:
+        """Replace the values applied by the next runs (e.g. the next case of a sweep); `what` names their
+        origin in error messages. Raises InputError for a bad name or value (nothing is changed then)."""
+        resolved = resolve_overrides(self.system, overrides, what)
+        self._check_sample_periods(overrides)
+        self._base_overrides, self.overrides = dict(overrides), resolved
+        self._overrides_are_base = True
+
+    def _check_sample_periods(self, overrides: dict[str, object]) -> None:
+        """Refuse, before anything runs, a step that would skip a discrete component's samples.
+
+        With `settings.sample_period_parameter` (e.g. 'Tc'), a Real parameter of that name in seconds is
+        a component's sample period: the communication step must be Tc / n for a whole n."""
+        name = self.settings.sample_period_parameter
+        if not name:
+            return
+        h = self.step
+        source = "--step" if self.settings.step is not None else (
+            f"baseStepSize of {self.system.origin}" if self.system.structure.step_size is not None
+            else "default step")
+        for comp, model in self.system.models.items():
+            var = model.variables.get(name)
+            if var is None or var.causality != "parameter" or var.type != "Real" or var.unit != "s":
+                continue
+            try:
+                period = float(parameter_value(self.system, overrides, comp, name))  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                continue
+            if not (math.isfinite(period) and period > 0.0):
+                continue  # the FMU refuses it with its own message
+            n = period / h
+            if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6 * max(1.0, n):
+                raise InputError(
+                    f"the communication step {h:g} s ({source}) does not fit {comp}.{name} = {period:g} s, the "
+                    f"sample period of {comp}: use a step of {name}/n, e.g. {period:g} s or {period / 2:g} s, "
+                    f"or set {comp}.{name}")
+
+    def _resolve_record(self, patterns: list[str] | None) -> list[str]:
+        outputs = self.system.output_names()
+        if patterns is None:
+            chosen = outputs
+        else:
+            chosen = []
+            for pattern in patterns:
+                matches = [o for o in outputs if fnmatchcase(o, pattern)]
+                if not matches:
+                    raise InputError(f"--record: no output matches {pattern!r}{did_you_mean(pattern, outputs)}")
+                chosen.extend(m for m in matches if m not in chosen)
+        real = {f"{c}.{v.name}" for c, m in self.system.models.items() for v in m.variables.values()
+                if v.causality == "output" and v.type == "Real"}
+        return [o for o in chosen if o in real]
+
+    # ---- lifecycle ---------------------------------------------------------------------------
+    def instantiate(self) -> None:
+        """Instantiate every component's FMU (once) and lay out the step plan."""
+        if self._broken:
+            self.close()
+            self._broken = False
+        for name in self.system.components:
+            if name not in self.instances:
+                self.instances[name] = FmuInstance(self.system.models[name], name)
+                self._plan_ready = False
+        if not self._plan_ready:
+            self._compile()
+
+    def _compile(self) -> None:
+        """Lay every read output out in one buffer and precompute the set/get calls of each stage."""
+        system = self.system
+
+        def is_real(comp: str, var: str) -> bool:
+            return system.models[comp].variables[var].type == "Real"
+
+        layout: list[str] = []  # Real outputs only; others are read where an Integer/Boolean input needs them
+        for stage in self.stages:
+            layout.extend(f"{stage.component}.{o}" for o in stage.outputs if is_real(stage.component, o))
+        self.layout = layout
+        self.slot = {name: i for i, name in enumerate(layout)}
+        n = len(layout)
+        self.values = (ctypes.c_double * max(n, 1))()
+        self.value_refs = (ctypes.c_uint * max(n, 1))()
+        for i, name in enumerate(layout):
+            comp, var = name.split(".", 1)
+            self.value_refs[i] = system.models[comp].variables[var].vr
+        size_d, size_u = ctypes.sizeof(ctypes.c_double), ctypes.sizeof(ctypes.c_uint)
+        self.plan: list[Call] = []
+        self._keep: list = []  # the ctypes buffers whose addresses the plan passes
+        pos = 0
+        for stage in self.stages:
+            inst = self.instances[stage.component]
+            if stage.inputs:
+                real = [c for c in stage.inputs if system.variable(c.end_element, c.end_connector).type == "Real"]
+                other = [c for c in stage.inputs if c not in real]
+                if real:
+                    vrs = (ctypes.c_uint * len(real))(*[system.variable(c.end_element, c.end_connector).vr for c in real])
+                    buf = (ctypes.c_double * len(real))()
+                    sources = np.array([self.slot[c.start] for c in real], dtype=np.intp)
+                    convs = [system.conversions[c] for c in real]
+                    scaled = None
+                    if not all(cv.identity for cv in convs):  # unit conversion or LinearTransformation
+                        scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
+                    buf_np = np.frombuffer(buf, dtype=np.float64)
+                    self._keep += [vrs, buf]
+                    self.plan.append(Call(SET, inst, inst.set_real_fn, ctypes.addressof(vrs), len(real),
+                                          ctypes.addressof(buf), buf_np, sources, scaled, stage))
+                for c in other:  # Integer/Boolean connections: rare, take the slow path
+                    self.plan.append(Call(SET_OTHER, inst, c, None, 0, None, None, None, None, stage))
+            count = sum(1 for o in stage.outputs if is_real(stage.component, o))
+            if count:
+                # views into the shared buffers: getReal writes straight into the row of values
+                vr_view = (ctypes.c_uint * count).from_buffer(self.value_refs, pos * size_u)
+                value_view = (ctypes.c_double * count).from_buffer(self.values, pos * size_d)
+                self._keep += [vr_view, value_view]
+                self.plan.append(Call(GET, inst, inst.get_real_fn, ctypes.addressof(vr_view), count,
+                                      ctypes.addressof(value_view), None, None, None, stage))
+                pos += count
+        self.values_np = np.frombuffer(self.values, dtype=np.float64)
+        self._gets = [p for p in self.plan if p.kind == GET]
+        self._sets = [p for p in self.plan if p.kind != GET]
+        self._plan_ready = True
+
+    def initialize(self) -> None:
+        """Start values and parameters, initialization mode, initial outputs propagated in order."""
+        t0, stop = self.start_time, self.stop_time
+        for comp, inst in self.instances.items():
+            for p in self.system.components[comp].parameters:
+                inst.set_value(self.system.models[comp].variables[p.name], p.value, t0)
+            for var, value in self.overrides.get(comp, ()):
+                inst.set_value(var, value, t0)
+            inst.setup_experiment(t0, stop)
+        for inst in self.instances.values():
+            inst.enter_initialization_mode(t0)
+        self.propagate(t0)
+        for inst in self.instances.values():
+            inst.exit_initialization_mode(t0)
+
+    def reset(self) -> None:
+        """fmi2Reset every instance (back to the instantiated state); initialize() comes next."""
+        for inst in self.instances.values():
+            inst.reset()
+        self._used = False
+
+    def close(self) -> None:
+        """Terminate and free every instance (a later run instantiates new ones)."""
+        for inst in self.instances.values():
+            inst.terminate()
+            inst.free()
+        self.instances.clear()
+        self._plan_ready = False
+        self._used = False
+
+    def __enter__(self) -> "Simulation":
+        self.instantiate()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- hot path ----------------------------------------------------------------------------
+    def propagate(self, t: float, plan: list[Call] | None = None) -> None:
+        """Execute every stage: set inputs from the outputs read so far, then read the stage's outputs."""
+        values = self.values_np
+        take = values.take
+        for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in (self.plan if plan is None else plan):
+            if kind == 1:
+                try:
+                    status = fn(inst.c, vrs, n, buf)
+                except Exception as error:
+                    raise inst.python_error("fmi2GetReal", error, t) from None
+                if status > 1:
+                    raise inst.fail("fmi2GetReal", status, t)
+            elif kind == 0:
+                if scaled is None:
+                    take(sources, out=buf_np)
+                else:
+                    buf_np[:] = scaled[0] * values[sources] + scaled[1]
+                try:
+                    status = fn(inst.c, vrs, n, buf)
+                except Exception as error:
+                    raise inst.python_error("fmi2SetReal", error, t) from None
+                if status > 1:
+                    raise inst.fail("fmi2SetReal", status, t)
+            else:
+                c: Connection = fn
+                src = self.instances[c.start_element]
+                value = src.get_value(self.system.variable(c.start_element, c.start_connector), t)
+                inst.set_value(self.system.variable(c.end_element, c.end_connector), value, t)
+
+    def _exchange(self, t: float) -> None:
+        """Jacobi exchange: read every output first, then set every input from those values."""
+        self.propagate(t, self._gets)
+        self.propagate(t, self._sets)
+
+    def checker(self) -> LimitChecker:
+        """The check of this run's rows (every Real output read, and the limits)."""
+        units = {name: self.system.variable(*name.split(".", 1)).unit for name in self.layout}
+        return LimitChecker(self.layout, self.limits, units)
+
+    # ---- a run -------------------------------------------------------------------------------
+    def run(self, parameters: dict[str, object] | None = None, *, output: Path | None = None, keep: bool = True,
+            on_row: Callable[[float, list[float]], None] | None = None,
+            progress: Callable[[float], None] | None = None, observers: tuple[Observer, ...] = (),
+            after_initialize: Callable[["Simulation"], None] | None = None, check: bool = True,
+            block_rows: int = 256, flush_seconds: float = 0.5) -> SimulationResult:
+        """Initialise and run to the stop time.
+
+        Parameters:
+            parameters: 'Component.variable' -> value for this run, on top of the settings' overrides.
+            output: results.csv to write as the run goes (a block at least every `flush_seconds`).
+            keep: keep the rows in the result (`values`, a structured array).
+            on_row: called with (t, values) for every row, as blocks are handed over.
+            progress: called with the time of the latest row (a few times a second of simulated time;
+                it may raise KeyboardInterrupt to stop the run at that point).
+            observers: further receivers of the rows (orchestrator.engine.observers.Observer).
+            after_initialize: called once between initialization and the first step.
+            check: raise the run's SimulationError (with every row up to and including the faulty one
+                handed over, and the result as `error.result`); False: return the result with its status.
+        Returns: the SimulationResult.
+        Raises: InputError for bad parameters (before anything runs); SimulationError (check=True) when an FMU
+            fails or the run diverges; KeyboardInterrupt after the rows computed so far are handed over.
+        """
+        if parameters:
+            merged = {**self._base_overrides, **parameters}
+            self.overrides = resolve_overrides(self.system, merged, "parameters")
+            self._check_sample_periods(merged)
+            self._overrides_are_base = False
+        elif not self._overrides_are_base:
+            self.overrides = resolve_overrides(self.system, self._base_overrides)
+            self._overrides_are_base = True
+        self.instantiate()
+        if self._used:
+            self.reset()
+        self._used = True
+        wall0 = time.perf_counter()
+        t0, h, stop = self.start_time, self.step, self.stop_time
+        n_full = int(math.floor((stop - t0) / h + 1e-9))
+        last = stop - (t0 + n_full * h)
+        tail = last if last > 1e-9 * h else 0.0  # a shorter final step reaches the stop time exactly
+        total = n_full + (1 if tail else 0)
+        sinks: list[Observer] = []
+        if output is not None:
+            sinks.append(CsvObserver(Path(output)))
+        memory = MemoryObserver() if keep else None
+        if memory is not None:
+            sinks.append(memory)
+        if on_row is not None:
+            sinks.append(RowCallback(on_row))
+        sinks.extend(observers)
+        checker = self.checker()
+        slot = {name: 1 + i for i, name in enumerate(self.layout)}  # column 0 is time
+        out_cols = np.array([0] + [slot[n] for n in self.recorded], dtype=np.intp)
+        block = np.empty((block_rows, 1 + len(self.layout)))
+        values = np.frombuffer(self.values, dtype=np.float64, count=len(self.layout))
+        next_flush = [time.perf_counter() + flush_seconds]
+        state: dict[str, Any] = {"rows": 0, "last": None}
+        pending = [0]  # rows filled in the block and not yet drained
+
+        def drain(n: int) -> None:
+            """Check and hand over the first n rows of the block; raise at the first fault."""
+            if n == 0:
+                return
+            pending[0] = 0  # these rows are handled once, even if handling them raises
+            rows = block[:n]
+            fault = checker.first_fault(rows)
+            if fault is not None:
+                rows = rows[:fault[0] + 1]
+            out = rows[:, out_cols]
+            for sink in sinks:
+                sink.rows(out)
+            state["rows"] += len(out)
+            state["last"] = float(out[-1, 0])
+            if fault is not None:
+                raise fault[1]
+            if progress is not None:
+                progress(float(out[-1, 0]))
+
+        jacobi = self.settings.algorithm == "jacobi"
+        step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
+        exchange = self._exchange if jacobi else self.propagate
+        t = t0
+        k = 0
+        error: SimulationError | None = None
+        for sink in sinks:
+            sink.start(self.recorded, total + 1)
+        try:
+            try:
+                self.initialize()
+                if after_initialize is not None:
+                    after_initialize(self)
+                while True:
+                    i = pending[0]
+                    block[i, 0] = t
+                    block[i, 1:] = values
+                    pending[0] = i = i + 1
+                    if i == block_rows or ((k & 63) == 0 and time.perf_counter() >= next_flush[0]):
+                        next_flush[0] = time.perf_counter() + flush_seconds
+                        drain(i)
+                    if k >= total:
+                        break
+                    dt = h if k < n_full else tail
+                    for fn, c, inst in step_fns:
+                        try:
+                            status = fn(c, t, dt, 1)
+                        except Exception as exc:
+                            raise inst.python_error("fmi2DoStep", exc, t) from None
+                        if status > 1:
+                            raise inst.fail("fmi2DoStep", status, t)
+                    k += 1
+                    t = t0 + k * h if k <= n_full else stop
+                    exchange(t)
+                drain(pending[0])
+            except BaseException:
+                drain(pending[0])  # rows before an FMU failure or Ctrl-C; an earlier fault in them comes first
+                raise
+        except SimulationError as exc:
+            error = exc
+            self._broken = True  # the instances may be in an error state
+        except BaseException:
+            self._broken = True
+            for sink in sinks:
+                sink.close()
+            raise
+        for sink in sinks:
+            sink.close()
+        final_time = state["last"] if state["last"] is not None else t0
+        result = SimulationResult(
+            values=structured(memory.array(len(self.recorded)), self.recorded) if memory is not None else None,
+            columns=list(self.recorded), rows=state["rows"], final_time=final_time,
+            wall_seconds=time.perf_counter() - wall0, status=status_of(error), error=error,
+            settings={**self.settings.describe(), "start_time": t0, "stop_time": stop, "step": h,
+                      "overrides": dict(self._base_overrides, **(parameters or {}))},
+            stages=self.stages, csv=None if output is None else Path(output), metrics_function=self.metrics_function)
+        if error is not None:
+            log.debug("run stopped: %s", error.describe())
+            if check:
+                error.result = result  # type: ignore[attr-defined]
+                raise error
+        return result

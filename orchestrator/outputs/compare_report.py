@@ -1,0 +1,323 @@
+"""The report of a comparison of the switching functions: the tables, report.md, summary.csv, and a
+conclusion in which every sentence comes from the numbers of the runs (orchestrator.studies.compare)."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from ..studies.compare import (CHATTER_REVERSALS, CHATTERING_SIGNAL, FUNCTIONS, SIGN, SMOOTH, TIE, TORQUES, Case,
+                               Outcome, Plan, ms, onset_width)
+
+
+def _g(value: float, digits: int = 4) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
+
+
+def _names(names: Sequence[str]) -> str:
+    names = list(names)
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def best_group(values: dict[str, float]) -> list[str]:
+    """The names whose value is within TIE of the smallest."""
+    low = min(values.values())
+    return [n for n, v in values.items() if v <= low * (1.0 + TIE)]
+
+
+def order_of(a: Sequence[float], b: Sequence[float]) -> str:
+    """'lower' if every a is below every b by more than TIE, 'higher' for the reverse, else 'tie'."""
+    if max(a) * (1.0 + TIE) < min(b):
+        return "lower"
+    if min(a) > max(b) * (1.0 + TIE):
+        return "higher"
+    return "tie"
+
+
+def _span(values: Sequence[float], scale: float = 1.0, unit: str = "") -> str:
+    lo, hi = min(values) * scale, max(values) * scale
+    return (f"{lo:.4g}" if f"{lo:.4g}" == f"{hi:.4g}" else f"{lo:.4g}-{hi:.4g}") + (f" {unit}" if unit else "")
+
+
+def conclusion(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
+    """Bullet points computed from the comparison's numbers, one per finding and per claim of Sect. 6."""
+    runs = {c.function: outcomes[c] for c in plan.comparison}
+    ok = {f: o for f, o in runs.items() if o.ok}
+    lines: list[str] = []
+    for f, o in runs.items():
+        if not o.ok:
+            lines.append(f"**{f}** did not finish: {o.describe()}.")
+    if not ok:
+        return lines + ["No run finished: nothing to compare."]
+    track = {f: o.position_rmse_m() for f, o in ok.items()}
+    chatter = {f: o.tv_rate() for f, o in ok.items()}
+
+    def ranked(values: dict[str, float], scale: float, unit: str, what: str) -> str:
+        best = best_group(values)
+        rest = sorted((f for f in values if f not in best), key=values.get)
+        text = (f"{_names(best)} {'is' if len(best) == 1 else 'are'} best "
+                f"({_span([values[f] for f in best], scale, unit)}{', equal within 5 %' if len(best) > 1 else ''})")
+        if rest:
+            low = min(values[f] for f in best)
+            text += "; then " + ", ".join(f"{f} {values[f] * scale:.4g} {unit} ({values[f] / low:.3g}x)" for f in rest)
+        return f"**{what}**: {text}."
+
+    lines.append(ranked(track, 1e3, "mm", "Tracking (3-D position RMSE)"))
+    lines.append(ranked(chatter, 1.0, "N m/s", f"Chattering (TV rate of {CHATTERING_SIGNAL})"))
+    smooth = [f for f in SMOOTH if f in ok]
+    if any(f not in best_group(chatter) for f in smooth):
+        lines[-1] = lines[-1][:-1] + _not_chattering(ok, smooth) + "."
+    inside = [f for f in smooth if math.isfinite(ok[f].max_abs_s_phi) and ok[f].case.width
+              and ok[f].max_abs_s_phi < ok[f].case.width]
+    if len(smooth) > 1 and inside == smooth and len({ok[f].case.width for f in smooth}) == 1:
+        ratios = [ok[f].max_abs_s_phi / ok[f].case.width for f in smooth]
+        lines.append(f"Why the approximations are alike here: the roll sliding variable never left the boundary "
+                     f"layer (max |s_phi|/w = {_span(ratios)}), where each of them is close to its linear part "
+                     f"(slope 1/w, erf 1.128/w), so they act as nearly the same linear law.")
+    if plan.preset_name == "paper-literal":
+        xs = [ok[f].metrics["rmse_x_m"] for f in ok]
+        ys = [ok[f].metrics["rmse_y_m"] for f in ok]
+        zs = [ok[f].metrics["rmse_z_m"] for f in ok]
+        lines.append(f"**Paper-literal PD lag** (SPEC §13 expects about 0.18 m RMSE): per-axis RMSE x {_span(xs, 1, 'm')}, "
+                     f"y {_span(ys, 1, 'm')}, z {_span(zs, 1, 'm')}; 3-D {_span(list(track.values()), 1, 'm')}. "
+                     "Without acceleration feed-forward the PD alone follows the circle with a lag.")
+    lines.append("**The claims of the paper's Sect. 6**, checked on these runs:")
+    lines += [f"{i}. {text}" for i, text in enumerate(_claims(ok, track, chatter), start=1)]
+    return lines
+
+
+def _not_chattering(ok: dict[str, Outcome], names: Sequence[str]) -> str:
+    """A note for TV differences between runs of which none chatters ('' if one does or one is missing)."""
+    runs = [ok[n] for n in names if n in ok]
+    if len(runs) < len(names) or any(o.regime() != "smooth" for o in runs):
+        return ""
+    reversals = [o.metrics[f"{CHATTERING_SIGNAL}_sign_changes_per_s"] for o in runs]
+    high = [100 * o.metrics[f"{CHATTERING_SIGNAL}_power_above_10hz"] for o in runs]
+    return (f"; but none of {_names(names)} chatters ({CHATTERING_SIGNAL}'s increments reverse sign "
+            f"{_span(reversals)} times per second, {_span(high)} % of its power is above 10 Hz): the difference is the "
+            "size of the slow torque swings, not chattering")
+
+
+def _claims(ok: dict[str, Outcome], track: dict[str, float], chatter: dict[str, float]) -> list[str]:
+    def need(*names: str) -> str | None:
+        missing = [n for n in names if n not in ok]
+        return f"not checked: needs {_names(missing)}, which did not run or did not finish" if missing else None
+
+    claims = []
+    quote = '"the sign function presented better trajectory tracking and small error signal"'
+    others = [f for f in SMOOTH if f in ok]
+    if SIGN not in ok or not others:
+        claims.append(f"{quote}: {need(SIGN, *SMOOTH) or 'not checked'}.")
+    else:
+        verdict = order_of([track[SIGN]], [track[f] for f in others])
+        word = {"lower": "holds", "tie": "not distinguishable (within 5 %)", "higher": "does not hold"}[verdict]
+        claims.append(f"{quote}: **{word}**: sign {1e3 * track[SIGN]:.4g} mm, the approximations "
+                      f"{_span([track[f] for f in others], 1e3, 'mm')}.")
+
+    def pairs(quote: str, values: dict[str, float], scale: float, unit: str, better: str, chattering: bool) -> str:
+        missing = need("sat", "quasi", "tanh", "erf")
+        if missing:
+            return f"{quote}: {missing}."
+        a, b = [values["sat"], values["quasi"]], [values["tanh"], values["erf"]]
+        verdict = order_of(a, b)
+        word = {"lower": "holds", "tie": "not distinguishable (within 5 %)", "higher": "does not hold (the reverse)"}[verdict]
+        note = _not_chattering(ok, SMOOTH) if chattering and verdict != "tie" else ""
+        return (f"{quote}: **{word}**: sat and quasi {_span(a, scale, unit)}, tanh and erf {_span(b, scale, unit)} "
+                f"({better}){note}.")
+
+    claims.append(pairs('"saturation and quasi-SMC functions showed better trajectory tracking", tanh and erf only '
+                        '"satisfactory"', track, 1e3, "mm", "position RMSE", False))
+    quote = '"the sign function showed the worst case in terms of chattering"'
+    if SIGN not in ok or not others:
+        claims.append(f"{quote}: {need(SIGN, *SMOOTH) or 'not checked'}.")
+    else:
+        verdict = order_of([chatter[SIGN]], [chatter[f] for f in others])
+        word = {"higher": "holds", "tie": "not distinguishable (within 5 %)", "lower": "does not hold"}[verdict]
+        ratio = chatter[SIGN] / max(chatter[f] for f in others) if max(chatter[f] for f in others) > 0 else math.inf
+        claims.append(f"{quote}: **{word}**: TV({CHATTERING_SIGNAL}) of sign {chatter[SIGN]:.4g} N m/s, "
+                      f"{ratio:.3g}x the largest of the approximations ({_span([chatter[f] for f in others], 1, 'N m/s')}).")
+    claims.append(pairs('"the saturation and quasi-SMC functions showed significant chattering reduction, while tanh '
+                        'and error functions showed satisfactory chattering reduction"', chatter, 1.0, "N m/s",
+                        f"TV rate of {CHATTERING_SIGNAL}", True))
+    quote = '"the saturation and quasi-sliding control functions are the best, considering both"'
+    missing = need(*FUNCTIONS)
+    if missing:
+        claims.append(f"{quote}: {missing}.")
+    else:
+        both = [f for f in FUNCTIONS if f in best_group(track) and f in best_group(chatter)]
+        if "sat" in both and "quasi" in both:
+            word = "holds" if set(both) == {"sat", "quasi"} else f"not distinguishable: {_names(both)} are all best in both"
+        else:
+            word = f"does not hold: best in both is {_names(both) if both else 'no single function'}"
+        split = any(f not in best_group(chatter) for f in SMOOTH)
+        claims.append(f"{quote}: **{word}** (best tracking: {_names(best_group(track))}; "
+                      f"least chattering: {_names(best_group(chatter))}){_not_chattering(ok, SMOOTH) if split else ''}.")
+    return claims
+
+
+def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
+    """Per smooth function and period: where chattering starts, against the onset estimate."""
+    lines = []
+    for f in (f for f in plan.functions if f != SIGN):
+        for p in plan.grid_periods:
+            cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p),
+                           key=lambda o: o.case.width)
+            estimate = onset_width(p, plan.lambda1, plan.lambda2)
+            chat = [o.case.width for o in cells if o.regime() == "chatters"]
+            smooth = [o.case.width for o in cells if o.regime() == "smooth"]
+            bad = [o for o in cells if not o.ok]
+            text = f"**{f}, Tc = {ms(p)}** (onset estimate {estimate:.3g} rad/s): "
+            if chat and smooth:
+                above = [w for w in smooth if w > max(chat)]
+                if above:
+                    lo, hi = max(chat), min(above)
+                    fits = ("consistent with the estimate" if lo < estimate <= hi else
+                            "not consistent with the estimate" if math.isfinite(estimate) else "no estimate to compare")
+                    text += f"chatters up to w = {lo:g}, smooth from w = {hi:g}: {fits}"
+                    if any(w < lo for w in smooth):
+                        text += " (but smooth at some smaller widths, too)"
+                else:
+                    text += f"smooth at w = {_names([f'{w:g}' for w in smooth])} but chatters at the larger w = {max(chat):g}"
+            elif smooth:
+                text += f"smooth at every width tried (w >= {min(smooth):g})"
+                text += "; the estimate lies below the grid" if estimate < min(smooth) else "; the estimate is inside the smooth range, so it is not confirmed here"
+            elif chat:
+                text += f"chatters at every width tried (w <= {max(chat):g})"
+                text += "; the estimate lies above the grid" if estimate > max(chat) else "; the estimate is inside the chattering range, so it is not confirmed here"
+            else:
+                text += "no run finished"
+            calm = [o for o in cells if o.regime() == "smooth"]
+            if len(calm) > 1:
+                best = min(calm, key=Outcome.position_rmse_m)
+                widest = max(calm, key=lambda o: o.case.width)
+                if widest is not best:
+                    text += (f"; among the smooth runs tracking is best at w = {best.case.width:g} "
+                             f"({1e3 * best.position_rmse_m():.4g} mm) and {widest.position_rmse_m() / best.position_rmse_m():.3g}x "
+                             f"worse at w = {widest.case.width:g}")
+            for o in bad:
+                text += f"; w = {o.case.width:g} {o.describe()}"
+            lines.append(text + ".")
+    for p in plan.grid_periods:
+        case = Case(SIGN, None, p)
+        if case in outcomes:
+            lines.append(f"**sign, Tc = {ms(p)}**: {outcomes[case].describe()}.")
+    return lines
+
+
+def comparison_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
+    head = ["function", "w [rad/s]", "position RMSE [mm]", "max \\|e_p\\| [mm]", "roll RMSE [deg]",
+            *(f"TV {u} [N m/s]" for u in TORQUES), f"{CHATTERING_SIGNAL} power > 10 Hz [%]",
+            f"Δ{CHATTERING_SIGNAL} sign changes [1/s]", "max \\|s_phi\\|/w", "regime"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for case in plan.comparison:
+        o = outcomes[case]
+        w = "-" if case.width is None else f"{case.width:g}"
+        if not o.ok:
+            lines.append(f"| {case.function} | {w} | " + " | ".join(["-"] * (len(head) - 3)) + f" | {o.describe()} |")
+            continue
+        m = o.metrics
+        lines.append("| " + " | ".join([
+            case.function, w, _g(1e3 * o.position_rmse_m()), _g(1e3 * m["max_position_error_m"]),
+            _g(math.degrees(m["rmse_phi_rad"])), *(_g(o.tv_rate(u)) for u in TORQUES),
+            _g(100 * m.get(f"{CHATTERING_SIGNAL}_power_above_10hz", math.nan), 3),
+            _g(m.get(f"{CHATTERING_SIGNAL}_sign_changes_per_s", math.nan)),
+            "-" if case.width is None else _g(o.max_abs_s_phi / case.width, 3), o.regime()]) + " |")
+    return lines
+
+
+def grid_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
+    head = ["function", "w [rad/s]", "Tc [ms]", "onset estimate [rad/s]", "position RMSE [mm]",
+            f"TV {CHATTERING_SIGNAL} [N m/s]", f"Δ{CHATTERING_SIGNAL} sign changes [1/s]", "regime"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for case in sorted(plan.grid, key=Case.key):
+        o = outcomes[case]
+        lines.append("| " + " | ".join([
+            case.function, "-" if case.width is None else f"{case.width:g}", f"{1e3 * case.period:g}",
+            _g(onset_width(case.period, plan.lambda1, plan.lambda2), 3), _g(1e3 * o.position_rmse_m()),
+            _g(o.tv_rate()), _g(o.metrics.get(f"{CHATTERING_SIGNAL}_sign_changes_per_s", math.nan)),
+            o.regime() if o.ok else o.describe()]) + " |")
+    return lines
+
+
+def write_summary(path: Path, outcomes: Iterable[Outcome], plan: Plan) -> Path:
+    """Every run's case, status and metrics, one row per run (the numbers behind the report)."""
+    outcomes = sorted(outcomes, key=lambda o: o.case.key())
+    metric_names: list[str] = []
+    for o in outcomes:
+        metric_names += [k for k in o.metrics if k not in metric_names]
+    head = ["function", "width", "period_s", "status", "regime", "failed_at_s", "message", "position_rmse_m",
+            "max_abs_s_phi", "onset_width", "rows", "wall_s", "results"]
+    head += [m for m in metric_names if m not in head]
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(head)
+        for o in outcomes:
+            c = o.case
+            writer.writerow([c.function, "" if c.width is None else repr(c.width), repr(c.period), o.status, o.regime(),
+                             "" if o.failed_at_s is None else repr(o.failed_at_s), o.message,
+                             repr(o.position_rmse_m()), repr(o.max_abs_s_phi),
+                             repr(onset_width(c.period, plan.lambda1, plan.lambda2)), o.rows, f"{o.wall_s:.3f}", o.csv,
+                             *(repr(o.metrics.get(k, math.nan)) for k in head[13:])])
+    return path
+
+
+def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, figures: dict[str, Path]) -> Path:
+    p = plan
+    lines = [
+        "# The ISMC's switching functions compared",
+        "",
+        "Written by `quadcosim compare`; every number below is computed from the runs' own results files.",
+        "",
+        "```text",
+        p.command(),
+        "```",
+        "",
+        f"System `{p.path}`, {p.stop_time:g} s of the SPEC §10 helix per run, control period {ms(p.period)} "
+        f"(both controllers' `Tc` and the communication step), boundary-layer width {p.width:g} rad/s"
+        + (f" ({', '.join(f'{f} {w:g}' for f, w in p.preset.widths.items())} by the preset)" if p.preset.widths else "")
+        + f"; preset `{p.preset_name}`: {p.preset.description}. Chattering is measured on the realised torques "
+        f"(SPEC §12): TV rate = sum \\|Δu\\| / T; a run *chatters* when a torque's increments reverse sign more than "
+        f"{CHATTER_REVERSALS:g} times per sample. Results of each run: `{Path(plan.csv(p.comparison[0])).parent.parent}/<function>/results.csv`.",
+        "",
+        "## Comparison",
+        "",
+        *comparison_table(p, outcomes),
+        "",
+    ]
+    captions = [("summary", "Position RMSE and chattering per function"),
+                ("tracking_3d", "3-D trajectory tracking (cf. the paper's Fig. 5)"),
+                ("tracking", "X-Y trajectory and position error (cf. Fig. 6)"),
+                ("attitude", "Attitude against the desired angles, with a 0.1 s zoom (cf. Fig. 7)"),
+                ("attitude_errors", "Attitude errors (cf. Fig. 8)"),
+                ("sliding_surfaces", "Sliding surfaces (cf. Fig. 9)"),
+                ("controls", f"Roll torque {CHATTERING_SIGNAL} of each function (whole run and a 0.1 s zoom)")]
+    captions += [(f"controls_{f}", f"Control signals u1-u4 with {f} (cf. Figs 10-14)") for f in p.functions]
+    for key, caption in captions:
+        if key in figures:
+            lines += [f"![{caption}]({os.path.relpath(figures[key], report_dir)})", ""]
+    lines += ["## Conclusion", "", *(f"   {line}" if line[0].isdigit() else f"* {line}" for line in conclusion(p, outcomes)),
+              ""]
+    if p.grid:
+        lines += [
+            "## Sensitivity to the width and the control period",
+            "",
+            f"Every smooth function of the comparison at w = {', '.join(f'{w:g}' for w in p.grid_widths)} rad/s and "
+            f"Tc = {', '.join(ms(q) for q in p.grid_periods)}; sign once per period. Onset estimate (SPEC §13): "
+            f"w = lambda1 Tc / (2 - lambda2 Tc) with lambda1 = {p.lambda1:g}, lambda2 = {p.lambda2:g}. "
+            f"Results of each run: `{Path(plan.csv(p.comparison[0])).parent.parent}/grid/<case>/results.csv` "
+            "(the points shared with the comparison are its runs).",
+            "",
+            *grid_table(p, outcomes),
+            "",
+        ]
+        if "sensitivity" in figures:
+            lines += [f"![Chattering against width]({os.path.relpath(figures['sensitivity'], report_dir)})", ""]
+        lines += [*(f"* {line}" for line in grid_findings(p, outcomes)), ""]
+    path = report_dir / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+

@@ -1,0 +1,159 @@
+"""Figures of a closed-loop run: tracking (3-D and X-Y), attitude and its errors, sliding variables, controls.
+
+Each function returns a matplotlib `Figure` (None when the recorded columns do not allow it), built
+without pyplot: no global backend or state is changed, so a notebook's own plots stay as they are.
+`run_figures` saves every figure of `quadcosim run`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..studies.metrics import column, realised, wrap
+
+AXES = ("x", "y", "z")
+ANGLES = (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw"))
+
+
+def save(fig: Figure, path: Path, tight: bool = True) -> Path:
+    """Write `fig` to `path` (the format from its suffix) at the reports' resolution."""
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def tracking_3d(results: Mapping[str, np.ndarray], title: str = "3-D trajectory tracking") -> Figure | None:
+    p = [column(results, a, ("Plant",)) for a in AXES]
+    r = [column(results, a + "_d", ("Reference",)) for a in AXES]
+    if any(v is None for v in p + r):
+        return None
+    fig = Figure(figsize=(6.4, 5.2))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*r, "k--", lw=1.2, label="desired")
+    ax.plot(*p, lw=1.0, label="quadrotor")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title=title)
+    ax.legend()
+    return fig
+
+
+def tracking_xy(results: Mapping[str, np.ndarray], title: str = "X-Y trajectory tracking") -> Figure | None:
+    x, y = column(results, "x", ("Plant",)), column(results, "y", ("Plant",))
+    xd, yd = column(results, "x_d", ("Reference",)), column(results, "y_d", ("Reference",))
+    if any(v is None for v in (x, y, xd, yd)):
+        return None
+    t = results["time"]
+    fig = Figure(figsize=(10, 4.4))
+    (a, b) = fig.subplots(1, 2)
+    a.plot(xd, yd, "k--", lw=1.2, label="desired")
+    a.plot(x, y, lw=1.0, label="quadrotor")
+    a.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
+    a.legend()
+    for name, actual, desired in (("x", x, xd), ("y", y, yd), ("z", column(results, "z", ("Plant",)),
+                                                               column(results, "z_d", ("Reference",)))):
+        if actual is not None and desired is not None:
+            b.plot(t, 1e3 * (actual - desired), lw=0.9, label=f"e_{name}")
+    b.set(xlabel="time [s]", ylabel="position error [mm]", title="position errors")
+    b.legend()
+    b.grid(alpha=0.3)
+    return fig
+
+
+def attitude(results: Mapping[str, np.ndarray]) -> Figure | None:
+    t = results["time"]
+    fig = Figure(figsize=(11, 7.5))
+    axes = fig.subplots(3, 2, sharex=True)
+    found = False
+    for i, (a, label) in enumerate(ANGLES):
+        actual = column(results, a, ("Plant",))
+        desired = column(results, a + "_d", ("PositionController", "Reference"))
+        if actual is None or desired is None:
+            continue
+        found = True
+        axes[i, 0].plot(t, np.degrees(desired), "k--", lw=1.1, label=f"{a}_d")
+        axes[i, 0].plot(t, np.degrees(actual), lw=0.9, label=a)
+        axes[i, 0].set(ylabel=f"{label} [deg]")
+        axes[i, 0].legend(loc="upper right")
+        axes[i, 1].plot(t, np.degrees(wrap(actual - desired)), lw=0.8, color="tab:red")
+        axes[i, 1].set(ylabel=f"e_{a} [deg]")
+        for ax in axes[i]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_title("attitude")
+    axes[0, 1].set_title("attitude errors")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    if not found:
+        return None
+    return fig
+
+
+def sliding_variables(results: Mapping[str, np.ndarray]) -> Figure | None:
+    t = results["time"]
+    series = [(a, column(results, f"s_{a}")) for a, _ in ANGLES]
+    series = [(a, s) for a, s in series if s is not None]
+    if not series:
+        return None
+    fig = Figure(figsize=(9, 2.3 * len(series)))
+    axes = fig.subplots(len(series), 1, sharex=True, squeeze=False)
+    for ax, (a, s) in zip(axes[:, 0], series):
+        ax.plot(t, s, lw=0.8)
+        ax.set(ylabel=f"s_{a} [rad/s]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title("sliding variables")
+    axes[-1, 0].set_xlabel("time [s]")
+    return fig
+
+
+def controls(results: Mapping[str, np.ndarray], title: str = "control signals",
+             zoom: tuple[float, float] | None = None) -> Figure | None:
+    """u1..u4 as realised by the rotors (commanded where no realised value is recorded), with a zoom column."""
+    t = results["time"]
+    names = ("u1", "u2", "u3", "u4")
+    units = ("N", "N m", "N m", "N m")
+    series = [realised(results, n) for n in names]
+    if all(s is None for s in series):
+        return None
+    if zoom is None and len(t) > 1:
+        mid = t[0] + 0.5 * (t[-1] - t[0])
+        zoom = (mid, min(t[-1], mid + 0.1))
+    fig = Figure(figsize=(11, 8))
+    axes = fig.subplots(4, 2, sharex="col", gridspec_kw={"width_ratios": [3, 1]})
+    for i, (n, u, s) in enumerate(zip(names, units, series)):
+        if s is None:
+            continue
+        axes[i, 0].plot(t, s, lw=0.6)
+        axes[i, 0].set(ylabel=f"{n} [{u}]")
+        if zoom is not None:
+            m = (t >= zoom[0]) & (t <= zoom[1])
+            axes[i, 1].plot(t[m], s[m], lw=0.8, marker=".", ms=2)
+        for ax in axes[i]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_title(title)
+    if zoom is not None:
+        axes[0, 1].set_title(f"zoom {zoom[0]:.2f}-{zoom[1]:.2f} s")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    for ax in axes[:, 1]:
+        ax.locator_params(axis="x", nbins=3)  # a narrow panel: few ticks that do not overlap
+    return fig
+
+
+#: the figures of `quadcosim run`, by file name
+RUN_FIGURES = {"tracking_3d.png": tracking_3d, "tracking_xy.png": tracking_xy, "attitude.png": attitude,
+               "sliding_variables.png": sliding_variables, "controls.png": controls}
+
+
+def run_figures(results: Mapping[str, np.ndarray], out_dir: Path) -> list[Path]:
+    """Save every figure of `quadcosim run` that the recorded columns allow into `out_dir`; their paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    made = []
+    for name, figure in RUN_FIGURES.items():
+        fig = figure(results)
+        if fig is not None:
+            made.append(save(fig, out_dir / name))
+    return made

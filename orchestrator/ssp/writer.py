@@ -1,0 +1,135 @@
+"""Writing SSP 1.0 files: parameter sets (.ssv) from a block's declarations, system structures (.ssd)
+from a wiring list, and self-contained .ssp archives from any .ssd.
+
+The project's own files in ssp/ are made from these by `orchestrator.project.write_project_files`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from lxml import etree
+
+from fmus.fmi.build import write_zip
+from fmus.fmi.variables import UNITS
+
+from ..errors import SspError
+from .literals import format_literal
+from .model import NS, OSP_ANNOTATION
+from .reader import exists, read_system
+from .safety import parse_xml
+
+SSC, SSD, SSV, OSP = (f"{{{NS[p]}}}" for p in ("ssc", "ssd", "ssv", "osp"))
+NSMAP_SSD = {"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "osp": NS["osp"]}
+NSMAP_SSV = {"ssv": NS["ssv"], "ssc": NS["ssc"]}
+
+
+def _units_element(parent: etree._Element, tag: str, units: Iterable[str]) -> None:
+    el = etree.SubElement(parent, tag)
+    for name in sorted(set(units)):
+        u = etree.SubElement(el, f"{SSC}Unit", name=name)
+        etree.SubElement(u, f"{SSC}BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+
+
+def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] | None = None,
+                  description: str | None = None) -> bytes:
+    """An .ssv with every parameter of a block (name, type, start value, unit)."""
+    overrides = overrides or {}
+    root = etree.Element(f"{SSV}ParameterSet", nsmap=NSMAP_SSV, version="1.0", name=name)
+    if description:
+        root.set("description", description)
+    params = etree.SubElement(root, f"{SSV}Parameters")
+    units = []
+    for v in variables:
+        if v.causality != "parameter":
+            continue
+        p = etree.SubElement(params, f"{SSV}Parameter", name=v.name)
+        attrs = {"value": format_literal(overrides.get(v.name, v.start), v.type)}
+        if v.type == "Real":
+            attrs["unit"] = v.unit
+            units.append(v.unit)
+        etree.SubElement(p, f"{SSV}{v.type}", attrs)
+    if units:
+        _units_element(root, f"{SSV}Units", units)
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    name: str
+    block: type  # the Block class (for connector types and units)
+    source: str  # FMU path relative to the .ssd
+    parameters: str | None  # .ssv path relative to the .ssd
+    inputs: tuple[str, ...]  # input connectors to declare
+
+
+def system_structure(name: str, description: str, components: Sequence[ComponentSpec],
+                     connections: Sequence[tuple[str, str, str, str]], stop_time: float, step: float) -> bytes:
+    """An .ssd: components with typed connectors (declared inputs, every output), connections, units."""
+    root = etree.Element(f"{SSD}SystemStructureDescription", nsmap=NSMAP_SSD, version="1.0", name=name)
+    system = etree.SubElement(root, f"{SSD}System", name=name, description=description)
+    elements = etree.SubElement(system, f"{SSD}Elements")
+    units = []
+    for spec in components:
+        comp = etree.SubElement(elements, f"{SSD}Component", name=spec.name,
+                                type="application/x-fmu-sharedlibrary", source=spec.source)
+        connectors = etree.SubElement(comp, f"{SSD}Connectors")
+        declared = {v.name: v for v in spec.block.VARIABLES}
+        names = list(spec.inputs) + [v.name for v in spec.block.VARIABLES if v.causality == "output"]
+        for cname in names:
+            v = declared[cname]
+            c = etree.SubElement(connectors, f"{SSD}Connector", name=cname, kind=v.causality)
+            if v.type == "Real":
+                etree.SubElement(c, f"{SSC}Real", unit=v.unit)
+                units.append(v.unit)
+            else:
+                etree.SubElement(c, f"{SSC}{v.type}")
+        if spec.parameters:
+            bindings = etree.SubElement(comp, f"{SSD}ParameterBindings")
+            etree.SubElement(bindings, f"{SSD}ParameterBinding", source=spec.parameters)
+    conns = etree.SubElement(system, f"{SSD}Connections")
+    for se, sc, ee, ec in connections:
+        etree.SubElement(conns, f"{SSD}Connection", startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
+    _units_element(root, f"{SSD}Units", units)
+    ex = etree.SubElement(root, f"{SSD}DefaultExperiment", startTime="0.0", stopTime=repr(float(stop_time)))
+    ann = etree.SubElement(etree.SubElement(ex, f"{SSD}Annotations"), f"{SSC}Annotation", type=OSP_ANNOTATION)
+    etree.SubElement(etree.SubElement(ann, f"{OSP}Algorithm"), f"{OSP}FixedStepAlgorithm", baseStepSize=repr(float(step)))
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+# ---- packing ---------------------------------------------------------------------------------------
+def pack(ssd_path: Path, out: Path, fmu_dir: Path | None = None) -> Path:
+    """A self-contained .ssp: SystemStructure.ssd at the root, FMUs and .ssv files under resources/.
+
+    The .ssd is checked first (every file it references must exist); sources are rewritten to the
+    archive's layout; with `fmu_dir`, the FMUs are taken from there by file name. The archive is
+    byte-reproducible (sorted entries, fixed time stamps).
+    """
+    ssd_path = Path(ssd_path)
+    tree = parse_xml(ssd_path)
+    root = tree.getroot()
+    base = ssd_path.parent
+    files: dict[str, bytes] = {}
+
+    def take(rel: str, fmu: bool = False) -> str:
+        src = (Path(fmu_dir) / Path(rel).name) if (fmu and fmu_dir is not None) else (base / rel)
+        if not exists(src):
+            raise SspError(f"referenced file {rel!r} not found (run `quadcosim build` first?)", file=ssd_path)
+        arc = f"resources/{src.name}"
+        data = src.read_bytes()
+        if arc in files and files[arc] != data:
+            raise SspError(f"two different files are both named {src.name!r}", file=ssd_path)
+        files[arc] = data
+        return arc
+
+    for comp in root.iter(f"{SSD}Component"):
+        comp.set("source", take(comp.get("source"), fmu=True))
+    for binding in root.iter(f"{SSD}ParameterBinding"):
+        if binding.get("source"):
+            binding.set("source", take(binding.get("source")))
+    files["SystemStructure.ssd"] = etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+    out = write_zip(Path(out), files)
+    read_system(out)  # the packed archive must read back without problems
+    return out

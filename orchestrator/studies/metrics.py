@@ -1,0 +1,228 @@
+"""Tracking and chattering metrics of a closed-loop run (SPEC §12), from the recorded results.
+
+Signals are found by variable name among the recorded `Component.variable` columns (e.g. the one
+column ending in '.phi'), so a swapped block with the same interface names is measured the same way.
+`loop_metrics` is what `quadcosim run` prints and writes to metrics.json; `metrics_row` adds the norms
+over the axes and the steady-state errors that the studies (sweeps, compare) tabulate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+ATTITUDE = ("phi", "theta", "psi")
+TORQUES = ("u2", "u3", "u4")
+
+
+def column(results: Mapping[str, np.ndarray], variable: str, prefer: tuple[str, ...] = ()) -> np.ndarray | None:
+    """The recorded column of output `variable` (a component in `prefer` wins when several have it)."""
+    matches = [name for name in results if name.endswith("." + variable)]
+    if not matches:
+        return None
+    for comp in prefer:
+        if f"{comp}.{variable}" in matches:
+            return results[f"{comp}.{variable}"]
+    return results[sorted(matches)[0]]
+
+
+def realised(results: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
+    """Input `name` (u1..u4) as the rotors realised it, else as commanded when no realised value is recorded."""
+    u = column(results, f"{name}_realised", ("Plant",))
+    return u if u is not None else column(results, name)
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    return np.remainder(angle + np.pi, 2 * np.pi) - np.pi
+
+
+# ---- chattering (SPEC §12) -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Chattering:
+    tv_rate: float  # N m / s: sum |du| / T
+    power_above_10hz: float  # share of the detrended signal's power above 10 Hz
+    power_above_quarter_fs: float  # share above fs/4
+    rms_above_10hz: float  # N m, RMS of the part above 10 Hz
+    sign_changes_per_s: float  # of du, counting steps with |du| > 1e-10
+
+
+def total_variation_rate(u: np.ndarray, duration: float) -> float:
+    return float(np.sum(np.abs(np.diff(u))) / duration) if duration > 0 else 0.0
+
+
+#: a detrended signal below this fraction of the signal's peak is taken as zero (rounding of the fit)
+_ROUNDING = 1e-12
+
+
+def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided power per rfft bin of u minus its least-squares line, scaled so that sum = mean square."""
+    n = len(u)
+    t = np.arange(n)
+    A = np.vstack([t, np.ones(n)]).T
+    coef, *_ = np.linalg.lstsq(A, u, rcond=None)
+    x = u - A @ coef
+    if n == 0 or np.max(np.abs(x)) <= _ROUNDING * np.max(np.abs(u)):
+        # a line (or a constant): what is left is rounding noise, whose shares would be arbitrary
+        return np.fft.rfftfreq(n, dt), np.zeros(n // 2 + 1)
+    X = np.fft.rfft(x)
+    p = np.abs(X) ** 2 / n**2
+    p[1:] *= 2.0
+    if n % 2 == 0:
+        p[-1] /= 2.0  # the Nyquist bin is not mirrored
+    return np.fft.rfftfreq(n, dt), p
+
+
+def power_share_above(u: np.ndarray, dt: float, f0: float) -> float:
+    f, p = _power_spectrum(u, dt)
+    total = p.sum()
+    return float(p[f > f0].sum() / total) if total > 0 else 0.0
+
+
+def rms_above(u: np.ndarray, dt: float, f0: float) -> float:
+    f, p = _power_spectrum(u, dt)
+    return float(math.sqrt(p[f > f0].sum()))
+
+
+def sign_changes_per_second(u: np.ndarray, duration: float, threshold: float = 1e-10) -> float:
+    du = np.diff(u)
+    du = du[np.abs(du) > threshold]
+    if len(du) < 2 or duration <= 0:
+        return 0.0
+    return float(np.count_nonzero(np.signbit(du[1:]) != np.signbit(du[:-1])) / duration)
+
+
+def chattering(u: np.ndarray, dt: float) -> Chattering:
+    duration = dt * (len(u) - 1)
+    return Chattering(
+        tv_rate=total_variation_rate(u, duration),
+        power_above_10hz=power_share_above(u, dt, 10.0),
+        power_above_quarter_fs=power_share_above(u, dt, 0.25 / dt),
+        rms_above_10hz=rms_above(u, dt, 10.0),
+        sign_changes_per_s=sign_changes_per_second(u, duration),
+    )
+
+
+# ---- tracking --------------------------------------------------------------------------------------
+@dataclass
+class LoopMetrics:
+    duration_s: float
+    rmse_x_m: float
+    rmse_y_m: float
+    rmse_z_m: float
+    max_position_error_m: float
+    rmse_phi_rad: float
+    rmse_theta_rad: float
+    rmse_psi_rad: float
+    max_attitude_error_rad: float
+    chattering: dict[str, Chattering]
+
+    def as_row(self) -> dict[str, float]:
+        row = {k: v for k, v in asdict(self).items() if k != "chattering"}
+        for name, c in self.chattering.items():
+            for field_name, value in asdict(c).items():
+                row[f"{name}_{field_name}"] = value
+        return row
+
+
+def _rmse(e: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(e * e))) if len(e) else float("nan")
+
+
+def loop_metrics(results: Mapping[str, np.ndarray]) -> LoopMetrics:
+    """Position and attitude errors and the chattering of the realised torques."""
+    t = results["time"]
+    nan = float("nan")
+    pos = [column(results, a, ("Plant",)) for a in ("x", "y", "z")]
+    ref = [column(results, a + "_d", ("Reference",)) for a in ("x", "y", "z")]
+    if all(v is not None for v in pos + ref):
+        errors = [p - r for p, r in zip(pos, ref)]
+        rmse_xyz = [_rmse(e) for e in errors]
+        max_pos = float(np.max(np.sqrt(sum(e * e for e in errors)))) if len(t) else nan
+    else:
+        rmse_xyz, max_pos = [nan] * 3, nan
+    att = []
+    for a in ATTITUDE:
+        actual = column(results, a, ("Plant",))
+        desired = column(results, a + "_d", ("PositionController", "Reference"))
+        att.append(wrap(actual - desired) if actual is not None and desired is not None else None)
+    rmse_att = [_rmse(e) if e is not None else nan for e in att]
+    present = [np.abs(e) for e in att if e is not None]
+    max_att = float(np.max(np.max(present, axis=0))) if present and len(t) else nan
+    chat = {}
+    if len(t) > 2:
+        dt = float(np.median(np.diff(t)))
+        for name in TORQUES:
+            u = realised(results, name)
+            if u is not None:
+                chat[name] = chattering(u, dt)
+    return LoopMetrics(float(t[-1] - t[0]) if len(t) else 0.0, *rmse_xyz, max_pos, *rmse_att, max_att, chat)
+
+
+def summary_text(m: LoopMetrics) -> str:
+    lines = [
+        f"position RMSE  x {1e3 * m.rmse_x_m:8.3f} mm   y {1e3 * m.rmse_y_m:8.3f} mm   z {1e3 * m.rmse_z_m:8.3f} mm"
+        f"   max |e_p| {1e3 * m.max_position_error_m:8.3f} mm",
+        f"attitude RMSE  phi {math.degrees(m.rmse_phi_rad):7.4f} deg  theta {math.degrees(m.rmse_theta_rad):7.4f} deg"
+        f"  psi {math.degrees(m.rmse_psi_rad):7.4f} deg   max |e_att| {math.degrees(m.max_attitude_error_rad):7.4f} deg",
+    ]
+    for name, c in m.chattering.items():
+        lines.append(f"chattering {name}  TV rate {c.tv_rate:10.4g} N m/s   power > 10 Hz {100 * c.power_above_10hz:6.2f} %"
+                     f"   RMS > 10 Hz {c.rms_above_10hz:9.3g} N m   {c.sign_changes_per_s:7.1f} du sign changes/s")
+    return "\n".join(lines)
+
+
+# ---- what the studies tabulate ---------------------------------------------------------------------
+#: metrics the studies add to LoopMetrics: norms over the three axes, the error once transients are over,
+#: and the peak of the roll sliding variable
+STUDY_METRICS: dict[str, str] = {
+    "rmse_position_m": "RMS over the run of the position error vector, sqrt(rmse_x^2 + rmse_y^2 + rmse_z^2)",
+    "rmse_attitude_rad": "RMS over the run of the attitude error vector (phi, theta, psi)",
+    "rmse_position_last_quarter_m": "RMS of the position error vector over the last quarter of the run (steady state)",
+    "rmse_z_last_quarter_m": "RMS of the height error over the last quarter of the run (steady state)",
+    "max_abs_s_phi": "peak of |s_phi|, the roll sliding variable [rad/s] (NaN without a sliding variable)",
+}
+
+#: output variables the metrics read (recording only these keeps the workers fast)
+METRIC_VARIABLES = frozenset({"x", "y", "z", "x_d", "y_d", "z_d", "phi", "theta", "psi", "phi_d", "theta_d",
+                              "psi_d", "u2", "u3", "u4", "u2_realised", "u3_realised", "u4_realised", "s_phi"})
+
+
+def metric_names() -> list[str]:
+    """Every metric a study can collect: the columns of LoopMetrics.as_row() plus the STUDY_METRICS."""
+    names = [f.name for f in dataclasses.fields(LoopMetrics) if f.name != "chattering"]
+    names += [f"{u}_{f.name}" for u in TORQUES for f in dataclasses.fields(Chattering)]
+    return names + list(STUDY_METRICS)
+
+
+def norm3(a: float, b: float, c: float) -> float:
+    """The RMS of an error vector from the RMS of its three components."""
+    return math.sqrt(a * a + b * b + c * c)
+
+
+def metrics_row(results: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """LoopMetrics.as_row() and the STUDY_METRICS of one run's results ({column: array} with 'time')."""
+    row: dict[str, Any] = loop_metrics(results).as_row()
+    row["rmse_position_m"] = norm3(row["rmse_x_m"], row["rmse_y_m"], row["rmse_z_m"])
+    row["rmse_attitude_rad"] = norm3(row["rmse_phi_rad"], row["rmse_theta_rad"], row["rmse_psi_rad"])
+    t = results["time"]
+    late = t >= t[0] + 0.75 * (t[-1] - t[0]) if len(t) else np.zeros(0, bool)
+    errors = []
+    for axis in ("x", "y", "z"):
+        actual, desired = column(results, axis, ("Plant",)), column(results, axis + "_d", ("Reference",))
+        errors.append(None if actual is None or desired is None else (actual - desired)[late])
+    known = all(e is not None for e in errors) and late.any()
+    row["rmse_position_last_quarter_m"] = (float(np.sqrt(np.mean(sum(e * e for e in errors)))) if known
+                                           else float("nan"))
+    row["rmse_z_last_quarter_m"] = float(np.sqrt(np.mean(errors[2] ** 2))) if known else float("nan")
+    s_phi = column(results, "s_phi")
+    row["max_abs_s_phi"] = float(np.max(np.abs(s_phi))) if s_phi is not None and len(s_phi) else float("nan")
+    return row
+
+
+def result_metrics(result: Any) -> LoopMetrics:
+    """The metrics of a SimulationResult (its kept rows): what `SimulationResult.metrics()` returns here."""
+    return loop_metrics(result.data)

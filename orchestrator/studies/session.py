@@ -1,0 +1,177 @@
+"""The worker side of every study: a system packed once, loaded once per process, its FMU instances kept
+between cases; one case in, one row of metrics out.
+
+The same `WorkerSession` serves the serial executor (this process), process pools and Dask workers. Only
+case dicts go to the workers and only rows come back; FMU objects never leave their process. A case that
+fails (a bad name or value, an FMU error, a diverging flight) is a row with its status and message.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import json
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..engine.result import SimulationResult, status_of
+from ..engine.simulation import Simulation
+from ..engine.system import load_system
+from ..errors import QuadcosimError, SimulationError
+from ..project import run_settings
+from ..ssp.writer import pack
+from ..workfolder import WorkFolder
+from .cases import resolve_assignments
+from .metrics import METRIC_VARIABLES, metrics_row, result_metrics
+
+
+@dataclass(frozen=True)
+class SystemArchive:
+    """A system packed into one self-contained .ssp, as bytes: what every worker receives once."""
+
+    name: str
+    digest: str
+    data: bytes
+
+
+def pack_system(path: Path) -> SystemArchive:
+    """The .ssp of an .ssd (packed with everything it references) or the bytes of an .ssp."""
+    path = Path(path)
+    if path.suffix.lower() == ".ssp":
+        data = path.read_bytes()
+    else:
+        with WorkFolder("pack") as work:
+            data = pack(path, work.path / "system.ssp").read_bytes()
+    return SystemArchive(path.name, hashlib.sha256(data).hexdigest(), data)
+
+
+class WorkerSession:
+    """One loaded system in one process, with its FMU instances kept between cases (one Simulation per
+    distinct run settings)."""
+
+    def __init__(self, archive: SystemArchive, parent: Path | None = None) -> None:
+        self.folder = WorkFolder("worker", parent)
+        ssp = self.folder.path / "system.ssp"
+        ssp.write_bytes(archive.data)
+        self.bound = load_system(ssp, self.folder.path / "fmus")
+        self.sims: dict[tuple, Simulation] = {}
+        self.lock = threading.Lock()  # the instances serve one case at a time
+        self.metric_record = [name for name in self.bound.output_names() if name.split(".", 1)[1] in METRIC_VARIABLES]
+
+    def simulation(self, settings: dict[str, Any], overrides: dict[str, Any] | None = None) -> Simulation:
+        """The kept Simulation for these settings (stop time, step, algorithm, record, limits); a new one starts
+        with `overrides` (its sample periods are checked against the step with them)."""
+        record = settings.get("record", "metrics")
+        patterns = (self.metric_record or None) if record == "metrics" else record
+        limits = settings.get("limits")
+        key = (settings["stop_time"], settings["step"], settings["algorithm"],
+               None if patterns is None else tuple(patterns),
+               None if limits is None else tuple(sorted((k, tuple(v)) for k, v in limits.items())))
+        if key not in self.sims:
+            self.sims[key] = Simulation(self.bound, run_settings(
+                stop_time=settings["stop_time"], step=settings["step"], algorithm=settings["algorithm"],
+                record=None if patterns is None else list(patterns), limits=limits, overrides=dict(overrides or {})),
+                metrics=result_metrics)
+        return self.sims[key]
+
+    def simulate(self, assignments: dict[str, Any], settings: dict[str, Any], origin: str = "sweep",
+                 output: Path | None = None) -> SimulationResult:
+        """Run one case on the kept instances (reset first when they ran before); a run that fails or
+        diverges is a result with that status. Raises InputError for a bad name or value."""
+        with self.lock:
+            overrides = resolve_assignments(self.bound, assignments)
+            sim = self.simulation(settings, overrides)
+            sim.set_overrides(overrides, what=origin)  # instances untouched
+            return sim.run(output=output, check=False)
+
+    def close(self) -> None:
+        for sim in self.sims.values():
+            try:
+                sim.close()
+            except Exception:  # closing is best effort: the process is going away
+                pass
+        self.sims.clear()
+        self.bound.close()
+        self.folder.close()
+
+
+_SESSIONS: "OrderedDict[str, WorkerSession]" = OrderedDict()
+_SESSIONS_LOCK = threading.Lock()
+_MAX_SESSIONS = 4  # systems kept per process (a long-lived cluster may serve several sweeps)
+
+
+def session_for(archive: SystemArchive, parent: Path | None = None) -> WorkerSession:
+    """This process's session of `archive`, loaded on first use (the FMUs are extracted once per process)."""
+    with _SESSIONS_LOCK:
+        if archive.digest in _SESSIONS:
+            _SESSIONS.move_to_end(archive.digest)
+            return _SESSIONS[archive.digest]
+        session = WorkerSession(archive, parent)
+        _SESSIONS[archive.digest] = session
+        while len(_SESSIONS) > _MAX_SESSIONS:
+            _, old = _SESSIONS.popitem(last=False)
+            old.close()
+        return session
+
+
+def close_sessions() -> None:
+    """Close every session of this process (its instances, FMUs and work folder)."""
+    with _SESSIONS_LOCK:
+        while _SESSIONS:
+            _, session = _SESSIONS.popitem()
+            session.close()
+
+
+atexit.register(close_sessions)  # a worker process that ends normally leaves no folder behind
+
+
+def run_case(archive: SystemArchive, case: dict[str, Any], settings: dict[str, Any],
+             parent: Path | None = None) -> dict[str, Any]:
+    """Run one case where this function executes (a worker or this process): a row of metrics.
+
+    `case` has 'index', 'id', 'assignments' and optionally 'output' (write results.csv there, and
+    metrics.json beside it, labelled with case['label']) and 'settings' (its own, e.g. its step). `settings` has 'stop_time', 'step', 'algorithm',
+    'metrics' (names to return), and optionally 'record' ('metrics' | None for every output | patterns),
+    'limits' (None: the project's) and 'origin' (names the values in messages).
+    Never raises for a failing case: the row then has status 'diverged' or 'failed' and the message.
+    """
+    wall0 = time.perf_counter()
+    settings = {**settings, **case.get("settings", {})}  # a case may have its own step
+    row: dict[str, Any] = {"case": case["index"], "case_id": case["id"]}
+    output = Path(case["output"]) if case.get("output") else None
+    if output is not None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+    metrics: dict[str, float] = {}
+    try:
+        result = session_for(archive, parent).simulate(case["assignments"], settings, settings.get("origin", "sweep"),
+                                                       output)
+        error = result.error
+        row.update(status=result.status, rows=result.rows)
+        if error is None:
+            metrics = metrics_row(result.data)
+            row.update(message="", **{m: metrics[m] for m in settings["metrics"]})
+        else:
+            row.update(message=error.describe(), reason=_where(error), failed_at_s=error.time)
+    except QuadcosimError as error:
+        row.update(status=status_of(error) if isinstance(error, SimulationError) else "failed",
+                   message=error.describe(), reason=_where(error),
+                   failed_at_s=getattr(error, "time", None))
+    except Exception as error:  # an FMU or library error: recorded, not fatal to the study
+        row.update(status="failed", message=f"{type(error).__name__}: {error}", reason=f"{type(error).__name__}: {error}")
+    row["wall_s"] = time.perf_counter() - wall0
+    if output is not None and output.exists():
+        (output.parent / "metrics.json").write_text(json.dumps(
+            {"case": case.get("label", case["index"]), "status": row["status"], "message": row.get("reason", ""),
+             "failed_at_s": row.get("failed_at_s"), **metrics}, indent=2) + "\n")
+    return row
+
+
+def _where(error: QuadcosimError) -> str:
+    """'Component.variable reason' of a run's error (its time is reported on its own)."""
+    if isinstance(error, SimulationError):
+        return f"{'.'.join(p for p in (error.component, error.variable) if p)} {error.reason}".strip()
+    return error.describe()
