@@ -31,7 +31,7 @@ sys.path.insert(0, str(REPO))
 from fmus.core.closed_loop import LoopConfig, run  # noqa: E402
 from fmus.core.parameters import QuadrotorParameters  # noqa: E402
 from fmus.core.plant import Forcing, _advance_paper, initial_state, plant_model, rk4_step  # noqa: E402
-from orchestrator.engine.settings import RunSettings
+from orchestrator.engine.settings import RunSettings  # noqa: E402
 from orchestrator.engine.simulation import Simulation  # noqa: E402
 from orchestrator.engine.system import load_system as load  # noqa: E402
 
@@ -109,7 +109,7 @@ def breakdown(stop: float) -> dict[str, float]:
                 inst.do_step_fn(inst.c, t, 1e-3, 1)
                 steps[name] += clock() - c0
             t = (k + 1) * 1e-3
-            for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in sim.plan:
+            for kind, inst, fn, vrs, n, buf, buf_np, sources, _scaled, stage in sim.plan:
                 c0 = clock()
                 if kind == 0:
                     values.take(sources, out=buf_np)
@@ -179,7 +179,7 @@ def call_floor(sim: Simulation, bound) -> dict:
         for n in (1, len(refs)):
             vr, buf = (ctypes.c_uint * n)(*refs[:n]), (ctypes.c_double * n)()
             vr_at, buf_at = ctypes.addressof(vr), ctypes.addressof(buf)
-            cost.append(best(lambda: fn(inst.c, vr_at, n, buf_at)))
+            cost.append(best(lambda vr_at=vr_at, n=n, buf_at=buf_at: fn(inst.c, vr_at, n, buf_at)))
         per_value = (cost[1] - cost[0]) / (len(refs) - 1)
         return cost[0] - per_value, per_value
 

@@ -145,8 +145,13 @@ def _simulate(system: System, stop_time, step, start_time, parameters, record, a
 
 
 def validate(path: str | Path | None = None) -> list[str]:
-    """Every problem of a system file and its FMUs (XSD, structure, FMU validity, names, types, units,
-    algebraic loops), as messages; [] when there are none. None: the default system."""
+    """Every problem of a system file and its FMUs at once: XSD, structure, FMU validity (fmpy's), names,
+    kinds, types, units, parameter values, algebraic loops.
+
+    Parameters: `path` an .ssd, .ssp or folder; None: the default system.
+    Returns: one message per problem, each naming the file, line and element; [] when there are none.
+    Never raises for a bad file: that is what the messages are for.
+    """
     return problems_of(Path(path) if path is not None else project.default_system())
 
 

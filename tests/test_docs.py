@@ -53,3 +53,31 @@ def test_readme_command_runs(built, command):
         if arg in ("--out", "--output-file") and i + 1 < len(argv):
             out = REPO / argv[i + 1]
             assert out.exists() and (out.is_dir() or out.stat().st_size > 0), out
+
+
+def test_the_readme_python_example_runs(built, monkeypatch):
+    """The README's Python block, as written, from the repository root."""
+    blocks = re.findall(r"```python\n(.*?)```", README, flags=re.S)
+    assert blocks, "the README has no Python example"
+    monkeypatch.chdir(REPO)
+    for block in blocks:
+        namespace: dict = {}
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - the documented example itself
+        r = namespace["r"]
+        assert r.status == "ok" and r.rows == 5001 and r.metrics().rmse_x_m > 0
+
+
+def test_the_quickstart_notebook_runs(built):
+    """docs/quickstart.ipynb executed in a fresh kernel (nbclient): every cell runs, its asserts hold."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(REPO / "docs" / "quickstart.ipynb", as_version=4)
+    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(REPO / "docs")}}).execute()
+    outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    assert "ok 5001 rows" in text and "sign " in text and "sat " in text
+    shown = [o for o in outputs if o.output_type in ("display_data", "execute_result")]
+    assert sum("image/png" in o.data for o in shown) >= 2  # the 3-D tracking and the torques (Figure objects)
+    assert any("application/vnd.plotly.v1+json" in o.data for o in shown)  # fmpy's plot_result of r.values

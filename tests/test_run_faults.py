@@ -198,13 +198,13 @@ def test_after_an_error_a_reset_runs_again_and_after_fatal_it_is_refused(faulty_
             try:
                 sim.instantiate()
                 with pytest.raises(SimulationError, match=f"t = 0.05 s Faulty: fmi2DoStep returned {name}"):
-                    sim.run(on_row=lambda t, row: times.append(t))
+                    sim.run(on_row=lambda t, row, times=times: times.append(t))
                 assert times[-1] == pytest.approx(0.05)
                 if status == 3:
                     sim.reset()
                     times.clear()
                     with pytest.raises(SimulationError, match="t = 0.05 s Faulty: fmi2DoStep returned Error"):
-                        sim.run(on_row=lambda t, row: times.append(t))
+                        sim.run(on_row=lambda t, row, times=times: times.append(t))
                     assert len(times) == 51  # the same run again, from the start
                 else:
                     with pytest.raises(SimulationError, match="Faulty.fmu returned Fatal before: it cannot be reset"):
@@ -240,7 +240,7 @@ def test_a_python_exception_left_by_an_fmi_call_stops_the_run_naming_the_compone
             sim._compile()  # the plan takes the instances' call entries when it is laid out
             times: list[float] = []
             with pytest.raises(SimulationError) as caught:
-                sim.run(on_row=lambda t, row: times.append(t))
+                sim.run(on_row=lambda t, row, times=times: times.append(t))
             assert re.fullmatch(r"t = 0\.03 s Plant: fmi2GetReal left a Python exception: TypeError: must be real "
                                 r"number, not NoneType", str(caught.value)), str(caught.value)
             assert caught.value.component == "Plant" and caught.value.time == pytest.approx(0.03)

@@ -77,7 +77,7 @@ def test_the_fmu_refuses_a_bad_gust_time_constant_without_a_fatal_error(fmu_path
     from orchestrator.engine.fmu import FmuModel
 
     model = FmuModel.load(fmu_paths["WindDisturbance"], tmp_path / "wind")
-    for attempt in range(3):  # the same process goes on instantiating, failing and freeing
+    for _attempt in range(3):  # the same process goes on instantiating, failing and freeing
         with fmu_alone(model, "wind", {"gust_time_constant": 0.0}) as inst:
             assert inst.do_step_fn(inst.c, 0.0, 1e-2, 1) == 2  # discard
             assert "invalid parameters: the gust time constant must be > 0 s (got 0.0)" in inst.last_messages()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Sequence
@@ -100,8 +101,6 @@ def rows_so_far(csv: Path) -> tuple[int, float | None]:
 
 def stopped_run(error: BaseException, csv: Path, prefix: str = "") -> int:
     """A run that failed or was interrupted: say where its rows are; 130 for Ctrl-C, else raise."""
-    import sys
-
     rows, last = rows_so_far(csv)
     where = f"; the {rows} rows computed so far are in {csv}"
     if isinstance(error, KeyboardInterrupt):

@@ -93,7 +93,7 @@ def schedule(bound: System, needed_outputs: dict[str, list[str]]) -> list[Stage]
 
     # Kahn's algorithm, taking all ready nodes of one component at a time to batch FMI calls
     indegree = {n: 0 for n in nodes}
-    for src, dsts in edges.items():
+    for dsts in edges.values():
         for d in dsts:
             indegree[d] += 1
     ready = [n for n in nodes if indegree[n] == 0]

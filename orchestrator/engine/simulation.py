@@ -270,7 +270,7 @@ class Simulation:
         """Execute every stage: set inputs from the outputs read so far, then read the stage's outputs."""
         values = self.values_np
         take = values.take
-        for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, stage in (self.plan if plan is None else plan):
+        for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, _stage in (self.plan if plan is None else plan):
             if kind == 1:
                 try:
                     status = fn(inst.c, vrs, n, buf)

@@ -94,7 +94,7 @@ def tracking_3d(series: dict[str, Series], path: Path) -> Path | None:
     fig = Figure(figsize=(7.0, 5.6))
     ax = fig.add_subplot(projection="3d")
     drawn = False
-    for f, r, p, d in _paths(series):
+    for f, _r, p, d in _paths(series):
         if not drawn:
             ax.plot(*d, "k--", lw=1.4, label="desired")
         drawn = True

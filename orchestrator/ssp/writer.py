@@ -93,9 +93,9 @@ def system_structure(name: str, description: str, components: Sequence[Component
     for se, sc, ee, ec in connections:
         etree.SubElement(conns, f"{SSD}Connection", startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
     _units_element(root, f"{SSD}Units", units)
-    ex = etree.SubElement(root, f"{SSD}DefaultExperiment", startTime="0.0", stopTime=repr(float(stop_time)))
+    ex = etree.SubElement(root, f"{SSD}DefaultExperiment", startTime="0.0", stopTime=format_literal(stop_time, "Real"))
     ann = etree.SubElement(etree.SubElement(ex, f"{SSD}Annotations"), f"{SSC}Annotation", type=OSP_ANNOTATION)
-    etree.SubElement(etree.SubElement(ann, f"{OSP}Algorithm"), f"{OSP}FixedStepAlgorithm", baseStepSize=repr(float(step)))
+    etree.SubElement(etree.SubElement(ann, f"{OSP}Algorithm"), f"{OSP}FixedStepAlgorithm", baseStepSize=format_literal(step, "Real"))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 

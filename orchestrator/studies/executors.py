@@ -126,11 +126,16 @@ def connect(scheduler: str | None, workers: int | None, local_directory: Path | 
             client.close()
             raise InputError(f"--scheduler {scheduler}: the cluster has no workers ({error})") from None
         return client, None
-    # no dashboard, and the scheduler's HTTP endpoints on a free port (8787 may be taken by another cluster)
-    cluster = LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
-                           dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
-                           silence_logs=logging.ERROR,
-                           local_directory=None if local_directory is None else str(local_directory))
+    import dask
+
+    # the scheduler's and nannies' scratch space (their lock files) too, not only the workers', in our folder
+    scratch = {} if local_directory is None else {"temporary-directory": str(local_directory)}
+    with dask.config.set(scratch):
+        # no dashboard, and the scheduler's HTTP endpoints on a free port (8787 may be taken by another cluster)
+        cluster = LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
+                               dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
+                               silence_logs=logging.ERROR,
+                               local_directory=None if local_directory is None else str(local_directory))
     return Client(cluster), cluster
 
 
