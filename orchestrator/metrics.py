@@ -55,8 +55,9 @@ def total_variation_rate(u: np.ndarray, duration: float) -> float:
 _ROUNDING = 1e-12
 
 
-def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided power per rfft bin of u minus its least-squares line, scaled so that sum = mean square."""
+def power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies [Hz], one-sided power per rfft bin) of u sampled every dt [s] minus its least-squares
+    line, scaled so that the powers sum to the detrended signal's mean square."""
     n = len(u)
     t = np.arange(n)
     A = np.vstack([t, np.ones(n)]).T
@@ -74,13 +75,13 @@ def _power_spectrum(u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def power_share_above(u: np.ndarray, dt: float, f0: float) -> float:
-    f, p = _power_spectrum(u, dt)
+    f, p = power_spectrum(u, dt)
     total = p.sum()
     return float(p[f > f0].sum() / total) if total > 0 else 0.0
 
 
 def rms_above(u: np.ndarray, dt: float, f0: float) -> float:
-    f, p = _power_spectrum(u, dt)
+    f, p = power_spectrum(u, dt)
     return float(math.sqrt(p[f > f0].sum()))
 
 
