@@ -604,11 +604,11 @@ def reaching_time_bound(s0: float, gains: AxisIsmcGains) -> float:
 class LimitCycle:
     """A predicted oscillation of s under sign."""
 
-    amplitude_rad_s: float  # of s (the peak of the fundamental for the describing function)
+    amplitude_rad_s: float  # of s: the peak over the cycle (the fundamental's, for the describing function)
     frequency_hz: float
     period_samples: float  # (1 / f) / Tc; nan for a continuous loop
     torque_amplitude_Nm: float  # the relay's +-I lambda1
-    method: str  # "describing function" | "sampled relay"
+    method: str  # "describing function" | "sampled relay" (exact periodic solution) | "sampled run"
 
 
 def relay_linear_part(loop: AxisLoop) -> control.StateSpace:
@@ -743,8 +743,11 @@ def margins_row(loop: AxisLoop, *, parameters: QuadrotorParameters = TABLE1,
                 initial_error_rad: float = 0.1) -> dict[str, object]:
     """One row of margins.csv (the keys of MARGINS_COLUMNS) for `loop`.
 
-    Linear figures are nan for sign, whose row carries the limit cycle (describing function and exact);
-    the limit-cycle figures are nan for the smooth functions. The reaching time is for an initial attitude
+    Linear figures are nan for sign, whose row carries the limit cycle (describing function, the cycle the
+    sampled loop reaches, the range of the exact family); the limit-cycle figures are nan for the smooth
+    functions. `regime` is "stable", "unstable" (inside the layer: with `stable_outside_layer` the flight
+    chatters in a bounded band, as the switching functions saturate; without it, it diverges) or
+    "limit cycle" (sign). The reaching time is for an initial attitude
     error `initial_error_rad` at rest, s(0) = k1 e(0).
     """
     nan = math.nan
