@@ -84,7 +84,7 @@ def test_fmu_instances_are_reused_between_cases_and_reset_restores_the_initial_s
             assert np.array_equal(first[name], again[name]), name  # bit for bit
         assert np.max(np.abs(other["Plant.x"] - first["Plant.x"])) > 1e-3  # b really was different
         fresh = simulate(WIND, stop_time=1.0, step=1e-3, record=sim.settings.record,
-                         parameters=resolve_assignments(session.bound, a))
+                         parameters=resolve_assignments(session.system, a))
         for name in first:
             assert np.array_equal(first[name], fresh[name]), name  # reused instances = newly instantiated ones
     finally:
@@ -232,7 +232,7 @@ seed = 5
 def test_patterns_set_every_matching_parameter(built):
     session = WorkerSession(pack_system(WIND))
     try:
-        resolved = resolve_assignments(session.bound, {"PositionController.kI_*": 0.5,
+        resolved = resolve_assignments(session.system, {"PositionController.kI_*": 0.5,
                                                        "AttitudeController.switching": "erf"})
         assert resolved == {"PositionController.kI_x": 0.5, "PositionController.kI_y": 0.5,
                             "PositionController.kI_z": 0.5, "AttitudeController.switching": 4}

@@ -103,10 +103,6 @@ class Simulation:
         self._used = False  # the instances have run: reset them before the next run
         self._broken = False  # a run failed: new instances before the next run
 
-    @property
-    def bound(self) -> System:  # the name the tests and the benchmark knew
-        return self.system
-
     # ---- names -------------------------------------------------------------------------------
     def set_overrides(self, overrides: dict[str, object], what: str = "--set") -> None:
         """Replace the values applied by the next runs (e.g. the next case of a sweep); `what` names their

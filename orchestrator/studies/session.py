@@ -57,10 +57,10 @@ class WorkerSession:
         self.folder = WorkFolder("worker", parent)
         ssp = self.folder.path / "system.ssp"
         ssp.write_bytes(archive.data)
-        self.bound = load_system(ssp, self.folder.path / "fmus")
+        self.system = load_system(ssp, self.folder.path / "fmus")
         self.sims: dict[tuple, Simulation] = {}
         self.lock = threading.Lock()  # the instances serve one case at a time
-        self.metric_record = [name for name in self.bound.output_names() if name.split(".", 1)[1] in METRIC_VARIABLES]
+        self.metric_record = [name for name in self.system.output_names() if name.split(".", 1)[1] in METRIC_VARIABLES]
 
     def simulation(self, settings: dict[str, Any], overrides: dict[str, Any] | None = None) -> Simulation:
         """The kept Simulation for these settings (stop time, step, algorithm, record, limits); a new one starts
@@ -72,7 +72,7 @@ class WorkerSession:
                None if patterns is None else tuple(patterns),
                None if limits is None else tuple(sorted((k, tuple(v)) for k, v in limits.items())))
         if key not in self.sims:
-            self.sims[key] = Simulation(self.bound, run_settings(
+            self.sims[key] = Simulation(self.system, run_settings(
                 stop_time=settings["stop_time"], step=settings["step"], algorithm=settings["algorithm"],
                 record=None if patterns is None else list(patterns), limits=limits, overrides=dict(overrides or {})),
                 metrics=result_metrics)
@@ -83,7 +83,7 @@ class WorkerSession:
         """Run one case on the kept instances (reset first when they ran before); a run that fails or
         diverges is a result with that status. Raises InputError for a bad name or value."""
         with self.lock:
-            overrides = resolve_assignments(self.bound, assignments)
+            overrides = resolve_assignments(self.system, assignments)
             sim = self.simulation(settings, overrides)
             sim.set_overrides(overrides, what=origin)  # instances untouched
             return sim.run(output=output, check=False)
@@ -95,7 +95,7 @@ class WorkerSession:
             except Exception:  # closing is best effort: the process is going away
                 pass
         self.sims.clear()
-        self.bound.close()
+        self.system.close()
         self.folder.close()
 
 
