@@ -46,14 +46,24 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from matplotlib.figure import Figure
 from scipy import integrate, optimize
 
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
 from fmus.core.switching import FUNCTIONS, NAMES, code_of
+
+if TYPE_CHECKING:
+    import control
+
+
+def _control():
+    """python-control, imported on first use: it imports matplotlib.pyplot, which importing our library must not."""
+    import control
+
+    return control
 
 log = logging.getLogger(__name__)
 
@@ -260,7 +270,7 @@ def _augmented_model(g: float, tau: float, T: float, d: int, motor_held: bool) -
     if not discrete:
         A, B = Ac, Bc
     else:
-        held = control.c2d(control.ss(Ac, Bc, np.eye(len(Ac)), np.zeros((len(Ac), 1))), T, "zoh")
+        held = _control().c2d(_control().ss(Ac, Bc, np.eye(len(Ac)), np.zeros((len(Ac), 1))), T, "zoh")
         A, B = np.asarray(held.A), np.asarray(held.B)
         if tau > 0.0 and motor_held:
             # the motor block: m[k+1] = alpha m[k] + (1 - alpha) a[k] (exact), m[k] held at the plant's input
@@ -305,7 +315,7 @@ def open_loop(loop: AxisLoop) -> control.StateSpace:
     """L, the loop broken at the actuator: input the injected command [rad/s^2], output what the law commands
     back (with the sign flipped, so the closed loop is 1 + L = 0). Discrete with dt = Tc when period_s > 0."""
     aug = _augmented(loop)
-    return control.ss(aug.A, aug.B, _law_row(aug, loop.pid), np.zeros((1, 1)), _dt(aug))
+    return _control().ss(aug.A, aug.B, _law_row(aug, loop.pid), np.zeros((1, 1)), _dt(aug))
 
 
 def closed_loop_matrix(loop: AxisLoop, lam: float | None = None) -> np.ndarray:
@@ -351,7 +361,7 @@ def is_stable_outside_layer(loop: AxisLoop) -> bool:
 def frequency_response(system: control.LTI, omega: Sequence[float] | np.ndarray) -> np.ndarray:
     """system(jw), or system(e^{jwT}) for a sampled one, of a SISO system at the frequencies `omega` [rad/s]:
     C (xI - A)^-1 B + D by one batched linear solve (python-control's evaluation solves point by point)."""
-    ss = control.ss(system)
+    ss = _control().ss(system)
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     x = np.exp(1j * omega * ss.dt) if ss.isdtime(strict=True) else 1j * omega
     A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
@@ -466,7 +476,7 @@ def system_margins(L: control.LTI, points: int = SWEEP_POINTS) -> LoopMargins:
     Raises:
         ValueError: for a loop with direct feedthrough or more than one input or output.
     """
-    ss = control.ss(L)
+    ss = _control().ss(L)
     A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
     if B.shape[1] != 1 or C.shape[0] != 1 or np.any(D != 0.0):
         raise ValueError("system_margins needs a strictly proper SISO loop")
@@ -618,7 +628,7 @@ def relay_linear_part(loop: AxisLoop) -> control.StateSpace:
     A = aug.A - aug.B @ _law_row(aug, matched_pid(loop.gains, loop.gains.lambda2))
     g = loop.gains
     C = np.array([[g.k1, 1.0, g.k2]]) @ aug.C
-    return control.ss(A, aug.B, C, np.zeros((1, 1)), _dt(aug))
+    return _control().ss(A, aug.B, C, np.zeros((1, 1)), _dt(aug))
 
 
 def describing_function_limit_cycle(loop: AxisLoop, points: int = SWEEP_POINTS) -> LimitCycle | None:
