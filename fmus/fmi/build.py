@@ -1,24 +1,36 @@
 """Reproducible FMU builder on top of pythonfmu's runtime.
 
 pythonfmu 0.7 writes no units, no output dependencies, no InitialUnknowns, a random GUID and
-time-stamped zip entries. This builder keeps pythonfmu's runtime (its binaries and its Python
-package, bundled as pythonfmu's own builder does) and writes:
+time-stamped zip entries, and its linux64 binary runs only in a process that has loaded libpython.
+This builder keeps pythonfmu's runtime (its binaries and its Python package, bundled as pythonfmu's
+own builder does) and writes:
 
 * a complete modelDescription.xml generated from the block's declared Variables;
 * only the modules the block imports (its import closure inside the `fmus` package), under a
   package name derived from their content hash, so FMUs of different builds can share one process;
+* as the linux64 binary, the launcher (fmus/fmi/launcher/launcher.c, compiled here with the C
+  compiler): it brings the Python runtime up in any host and forwards FMI to pythonfmu's library,
+  which sits beside it; resources/python_runtime.txt records the libpython it loads;
 * a zip with sorted entries and fixed time stamps: the same sources give the same bytes.
 """
 
 from __future__ import annotations
 
 import ast
+import errno
+import functools
 import hashlib
 import html
-import os
-import stat
-import tempfile
 import importlib
+import logging
+import os
+import shlex
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+import tempfile
 import uuid
 import zipfile
 from pathlib import Path
@@ -31,8 +43,17 @@ from .. import __version__
 from ..blocks import BLOCKS, block_class
 from .variables import UNITS, Variable
 
+log = logging.getLogger(__name__)
+
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the `fmus` package directory
 PACKAGE_NAME = "fmus"
+LAUNCHER_SOURCE = Path(__file__).resolve().parent / "launcher" / "launcher.c"
+#: pythonfmu's linux64 library, beside the launcher in binaries/linux64/ (the launcher loads it by this name)
+PYTHONFMU_LIBRARY = "libpythonfmu-export.so"
+#: the Python runtime the FMU was built with, read by the launcher (resources/<this>)
+RUNTIME_RECORD = "python_runtime.txt"
+#: reproducible: no debug information, no symbol table (only the exported FMI functions), no paths
+LAUNCHER_FLAGS = ("-std=c11", "-O2", "-fPIC", "-shared", "-s", "-fvisibility=hidden")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _GUID_NAMESPACE = uuid.UUID("5b2f1d0e-8c7a-4a53-9a0e-7f3c2b6d9e11")
 _LOG_CATEGORIES = {
@@ -109,7 +130,8 @@ def model_description(cls: type, guid: str) -> bytes:
         "modelName": cls.__name__,
         "guid": guid,
         "description": (cls.__doc__ or "").strip().splitlines()[0]
-        + " Runs Python in the host process (pythonfmu): the importer needs a Python 3 interpreter.",
+        + f" Runs Python in the host process (pythonfmu): needs a CPython {sysconfig.get_config_var('VERSION')}"
+          " shared library (libpython), which the FMU loads itself.",
         "author": "quadcosim",
         "version": __version__,
         "license": "MIT",
@@ -119,15 +141,16 @@ def model_description(cls: type, guid: str) -> bytes:
     })
     etree.SubElement(root, "CoSimulation", {
         "modelIdentifier": cls.__name__,
-        "needsExecutionTool": "true",  # a Python interpreter must be present in the host process
+        # the FMU contains the model and loads the interpreter as a library (docs/interop.md)
+        "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true",
         "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0",
         "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",
         "canNotUseMemoryManagementFunctions": "true",
-        "canGetAndSetFMUstate": "false",
-        "canSerializeFMUstate": "false",
+        "canGetAndSetFMUstate": "true",  # Block._get_fmu_state (fmus/fmi/slave.py)
+        "canSerializeFMUstate": "true",
         "providesDirectionalDerivative": "false",
     })
     units = etree.SubElement(root, "UnitDefinitions")
@@ -208,19 +231,103 @@ def documentation_html(cls: type) -> bytes:
             f"<h1>{cls.__name__}</h1>\n<pre>{doc}</pre>\n"
             "<table border=\"1\"><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>"
             f"<th>description</th></tr>\n{rows}\n</table>\n"
-            "<p>Runtime: pythonfmu; the host process must provide a Python 3 interpreter.</p>\n"
+            "<p>Runtime: pythonfmu, started by the FMU's own binary: the machine needs the CPython shared library "
+            f"recorded in resources/{RUNTIME_RECORD}, or <code>QUADCOSIM_LIBPYTHON</code> naming another "
+            "(a Python host's own interpreter is used as it is).</p>\n"
             "</body></html>\n").encode("utf-8")
+
+
+# ---- the launcher -------------------------------------------------------------------------------
+class BuildError(OSError):
+    """The machine lacks what the build needs (a C compiler); the CLI prints the message."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(errno.ENOENT, message)
+
+
+def c_compiler() -> list[str]:
+    """The C compiler command: $CC, else cc, else gcc. Raises BuildError if there is none."""
+    if os.environ.get("CC"):
+        return shlex.split(os.environ["CC"])
+    for name in ("cc", "gcc"):
+        found = shutil.which(name)
+        if found:
+            return [found]
+    raise BuildError("quadcosim build compiles the FMUs' launcher (fmus/fmi/launcher/launcher.c) and needs a C "
+                     "compiler: none found (no cc or gcc on PATH, no $CC). Install one (Debian/Ubuntu: "
+                     "apt-get install gcc; Fedora: dnf install gcc) or set CC")
+
+
+@functools.lru_cache(maxsize=4)
+def _compile_launcher(compiler: tuple[str, ...], source: bytes) -> bytes:
+    with tempfile.TemporaryDirectory(prefix="quadcosim-launcher-") as tmp:
+        (Path(tmp) / "launcher.c").write_bytes(source)
+        command = [*compiler, *LAUNCHER_FLAGS, "-o", "launcher.so", "launcher.c", "-ldl", "-lpthread"]
+        try:
+            done = subprocess.run(command, cwd=tmp, capture_output=True, text=True, timeout=300)
+        except OSError as error:
+            raise BuildError(f"cannot run the C compiler {compiler[0]!r} to build the FMUs' launcher: "
+                             f"{error.strerror or error}") from None
+        if done.returncode != 0:
+            raise BuildError(f"the C compiler failed on the FMUs' launcher ({shlex.join(command)}):\n"
+                             f"{done.stderr.strip()[-3000:]}")
+        return (Path(tmp) / "launcher.so").read_bytes()
+
+
+def launcher_binary() -> bytes:
+    """The launcher compiled for this machine (linux64): the same source and compiler give the same bytes."""
+    return _compile_launcher(tuple(c_compiler()), LAUNCHER_SOURCE.read_bytes())
+
+
+def libpython_path() -> Path | None:
+    """The shared library of the Python running the build, or None (a Python built without one)."""
+    soname = sysconfig.get_config_var("INSTSONAME")
+    if not soname or not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        return None
+    directories = [sysconfig.get_config_var(k) for k in ("LIBDIR", "LIBPL")]
+    multiarch = sysconfig.get_config_var("MULTIARCH")
+    if multiarch and directories[0]:
+        directories.insert(1, os.path.join(directories[0], multiarch))
+    for directory in directories:
+        if directory and (Path(directory) / soname).is_file():
+            return Path(directory) / soname
+    return None
+
+
+def runtime_record() -> bytes:
+    """resources/python_runtime.txt: the libpython the launcher loads in a host without Python."""
+    version = sysconfig.get_config_var("VERSION") or f"{sys.version_info[0]}.{sys.version_info[1]}"
+    library = libpython_path()
+    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{version}.so.1.0"
+    if library is None:
+        log.warning("this Python (%s) has no shared library: the FMUs will run in Python hosts, but a C/C++ host "
+                    "needs QUADCOSIM_LIBPYTHON naming a CPython %s libpython (or %s on the library path)",
+                    sys.executable, version, soname)
+    return ("# The Python runtime this FMU was built with, read by its linux64 binary (the quadcosim launcher)\n"
+            "# in a host without Python; QUADCOSIM_LIBPYTHON overrides libpython.\n"
+            f"python_version={version}\n"
+            f"libpython={library or ''}\n"
+            f"libpython_soname={soname}\n"
+            f"python_home={sys.base_prefix}\n").encode()
 
 
 # ---- packaging -----------------------------------------------------------------------------------
 def _pythonfmu_runtime() -> dict[str, bytes]:
-    """pythonfmu's Python package (bundled as pythonfmu's own builder does) and its binaries."""
+    """pythonfmu's Python package (bundled as pythonfmu's own builder does), its binaries and the launcher.
+
+    linux64: the launcher is the FMU's binary and pythonfmu's library sits beside it. win64: pythonfmu's
+    DLL as it is (the host must provide python3x.dll; untested here).
+    """
     here = Path(pythonfmu.__file__).parent
     files = {f"resources/pythonfmu/{f.name}": f.read_bytes() for f in sorted(here.glob("*.py"))}
     binaries = here / "resources" / "binaries"
     for lib in sorted(binaries.rglob("*")):
-        if lib.suffix in (".so", ".dll", ".dylib"):
+        if lib.parent.name == "linux64" and lib.suffix == ".so":
+            files[f"binaries/linux64/{PYTHONFMU_LIBRARY}"] = lib.read_bytes()
+        elif lib.suffix in (".so", ".dll", ".dylib"):
             files[f"binaries/{lib.parent.name}/{{model}}{lib.suffix}"] = lib.read_bytes()
+    files["binaries/linux64/{model}.so"] = launcher_binary()
+    files[f"resources/{RUNTIME_RECORD}"] = runtime_record()
     return files
 
 
