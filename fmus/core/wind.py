@@ -90,6 +90,30 @@ class Gust:
         self._x0 = first
         self._x1 = gust_next(first, self._rng.normalvariate(0.0, 1.0), self.a, self.sigma)
 
+    def state(self) -> dict:
+        """What changes as the gust is sampled (the noise generator and the samples around the current
+        time), as plain data that JSON round-trips exactly; `restore` takes it back."""
+        version, words, gauss_next = self._rng.getstate()
+        return {"k": self._k, "x0": self._x0, "x1": self._x1, "rng": [version, list(words), gauss_next]}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a `state()` of a gust with the same seed, channel and parameters.
+
+        Raises:
+            ValueError: `state` is not what `state()` writes.
+        """
+        try:
+            version, words, gauss_next = state["rng"]
+            k, x0, x1 = state["k"], float(state["x0"]), float(state["x1"])
+            if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+                raise ValueError(f"sample index {k!r}")
+            rng = random.Random()
+            rng.setstate((int(version), tuple(int(w) for w in words),
+                          None if gauss_next is None else float(gauss_next)))
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"not a saved state of the {self.channel} gust: {error}") from None
+        self._rng, self._k, self._x0, self._x1 = rng, k, x0, x1
+
     def sample(self, k: int) -> float:
         """x[k], the value at t0 + k Ts."""
         if k < self._k:

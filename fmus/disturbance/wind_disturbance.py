@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..core.wind import CHANNELS, ChannelSpec, WindParameters, disturbance, wind_gusts
-from ..fmi.slave import Block, DefaultExperiment
+from ..fmi.slave import Block, DefaultExperiment, StateError, rebuild
 from ..fmi.variables import integer_parameter, output, parameter
 
 _UNIT = {"Fx": "N", "Fy": "N", "Fz": "N", "tau_x": "N.m", "tau_y": "N.m", "tau_z": "N.m"}
@@ -62,6 +62,21 @@ class WindDisturbance(Block):
         super().setup_experiment(start_time, stop_time, tolerance)
         self._t = start_time
         self._config = None  # the gusts start at the start time
+
+    def state_values(self) -> dict:
+        gusts = self._config[1] if self._config is not None else ()
+        return {"t": self._t, "gusts": [None if g is None else g.state() for g in gusts]}
+
+    def restore_values(self, values: dict) -> None:
+        self._t = rebuild(0.0, values["t"], "t")
+        gusts, saved = (self._config[1] if self._config is not None else ()), values["gusts"]
+        if not isinstance(saved, list) or len(saved) != len(gusts) or any(
+                (g is None) != (s is None) for g, s in zip(gusts, saved)):
+            raise StateError("the saved gusts are not those of these parameters (a channel with a gust and "
+                             "one without)")
+        for gust, state in zip(gusts, saved):
+            if gust is not None:
+                gust.restore(state)
 
     def compute_outputs(self) -> None:
         p, gusts = self._config

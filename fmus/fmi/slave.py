@@ -7,11 +7,20 @@ feedthrough) and several gets cost one evaluation.
 `SampledBlock` is a discrete-time system y_k = g(x_k, u_k), x_k+1 = f(x_k, u_k) with sample period
 Tc: at a sample instant its outputs follow the inputs at once; doStep commits x_k+1 and the outputs
 are held until the next sample. A communication step that would skip a sample is refused.
+
+FMU state (fmi2GetFMUstate/fmi2SetFMUstate, serialized by fmi2SerializeFMUstate): every Variable
+(parameters, inputs, outputs), Block's bookkeeping (initialized, lazy-output flag, failure, start
+time) and what each block adds through `state_values()`/`restore_values()`, as plain data that JSON
+round-trips exactly (floats by their repr). pythonfmu keeps the Python object as the FMU state and
+serializes it with `_fmu_state_to_bytes`; the FMU's launcher checks that a state is the FMU's own
+(its GUID) and turns an error logged while setting one into fmi2Error. No exception may leave these
+methods (pythonfmu would make it fmi2Fatal): a bad state is logged and leaves the instance as it was.
 """
 
 from __future__ import annotations
 
 import ctypes
+import json
 from typing import Any, ClassVar, NamedTuple
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -41,6 +50,53 @@ def compensate_pythonfmu_decref(namespace: dict, local_namespace: dict) -> None:
 
 class BlockError(Exception):
     """A refusal the block reports to the importer as a logged error with a discard status."""
+
+
+class StateError(ValueError):
+    """An FMU state that this block cannot restore (another block's, another format, malformed)."""
+
+
+#: version of the state layout written by Block._get_fmu_state
+STATE_FORMAT = 1
+_SCALARS = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,)}
+
+
+def plain(value: Any) -> Any:
+    """A state value as JSON-ready data: tuples and NamedTuples (recursively) become lists."""
+    if isinstance(value, (tuple, list)):
+        return [plain(v) for v in value]
+    return value
+
+
+def rebuild(template: Any, data: Any, what: str) -> Any:
+    """The inverse of `plain` for a value shaped like `template` (its NamedTuple types, tuple lengths and
+    scalar types). Raises StateError naming `what` when `data` does not have that shape."""
+    if isinstance(template, tuple):
+        if not isinstance(data, list) or len(data) != len(template):
+            raise StateError(f"{what}: expected {len(template)} values, got {data!r:.80}")
+        items = [rebuild(t, d, f"{what}[{i}]") for i, (t, d) in enumerate(zip(template, data))]
+        return type(template)(*items) if hasattr(template, "_fields") else tuple(items)
+    if template is None:
+        if data is not None:
+            raise StateError(f"{what}: expected null, got {data!r:.80}")
+        return None
+    if isinstance(template, bool):
+        if not isinstance(data, bool):
+            raise StateError(f"{what}: expected a Boolean, got {data!r:.80}")
+        return data
+    if isinstance(template, int):
+        if isinstance(data, bool) or not isinstance(data, int):
+            raise StateError(f"{what}: expected an integer, got {data!r:.80}")
+        return data
+    if isinstance(template, float):
+        if isinstance(data, bool) or not isinstance(data, (float, int)):
+            raise StateError(f"{what}: expected a number, got {data!r:.80}")
+        return float(data)
+    if isinstance(template, str):
+        if not isinstance(data, str):
+            raise StateError(f"{what}: expected a string, got {data!r:.80}")
+        return data
+    raise TypeError(f"{what}: no rule to rebuild a {type(template).__name__}")
 
 
 class DefaultExperiment(NamedTuple):
@@ -218,6 +274,103 @@ class Block(Fmi2Slave):
         """Copy a tuple of output values to the output attributes `names` (same order)."""
         self.__dict__.update(zip(names, values))
 
+    # ---- FMU state --------------------------------------------------------------------------------
+    def state_values(self) -> dict[str, Any]:
+        """Hook: what changes in a run beyond the Variables and Block's bookkeeping, as plain data
+        (numbers, bools, strings, None, lists, dicts with string keys)."""
+        return {}
+
+    def restore_values(self, values: dict[str, Any]) -> None:
+        """Hook: the inverse of `state_values`; raise StateError (or KeyError, TypeError, ValueError) if
+        `values` is not what it wrote. Called after the Variables, the bookkeeping and the constants
+        derived from the parameters (`configure`) are restored."""
+
+    def _state_snapshot(self) -> dict[str, Any]:
+        return {
+            "format": STATE_FORMAT,
+            "model": self.modelName,
+            "variables": {v.name: self.__dict__[v.name] for v in self.VARIABLES},
+            "block": {"initialized": self._initialized, "configured": self._config is not None,
+                      "failure": self._failure, "outputs_valid": self._outputs_valid, "start_time": self.start_time},
+            "own": self.state_values(),
+        }
+
+    def _checked(self, state: Any) -> dict[str, Any]:
+        """`state` if it is a state of this block that can be applied; raises StateError otherwise."""
+        if not isinstance(state, dict):
+            raise StateError(f"not an FMU state of a quadcosim block ({type(state).__name__})")
+        if "error" in state:
+            raise StateError(str(state["error"]))
+        if state.get("format") != STATE_FORMAT:
+            raise StateError(f"state format {state.get('format')!r}; this FMU reads format {STATE_FORMAT}")
+        if state.get("model") != self.modelName:
+            raise StateError(f"a state of {state.get('model')!r}; this FMU is {self.modelName}")
+        variables, block, own = state.get("variables"), state.get("block"), state.get("own")
+        if not isinstance(variables, dict) or not isinstance(block, dict) or not isinstance(own, dict):
+            raise StateError("the state lacks its variables, bookkeeping or block values")
+        names = {v.name for v in self.VARIABLES}
+        if set(variables) != names:
+            odd = sorted(set(variables) ^ names)
+            raise StateError(f"the state's variables differ from this FMU's: {', '.join(odd[:5])}")
+        for v in self.VARIABLES:
+            value = variables[v.name]
+            if not isinstance(value, _SCALARS[v.type]) or (v.type != "Boolean" and isinstance(value, bool)):
+                raise StateError(f"variable {v.name}: expected a {v.type}, got {value!r:.80}")
+        expected = {"initialized": bool, "configured": bool, "outputs_valid": bool, "failure": (str, type(None)),
+                    "start_time": (float, int)}
+        if set(block) != set(expected) or not all(isinstance(block[k], t) for k, t in expected.items()):
+            raise StateError(f"the state's bookkeeping is malformed: {block!r:.120}")
+        return state
+
+    def _apply(self, state: dict[str, Any]) -> None:
+        casts = {v.name: _CAST[v.type] for v in self.VARIABLES}
+        self.__dict__.update({name: casts[name](value) for name, value in state["variables"].items()})
+        block = state["block"]
+        self._initialized = block["initialized"]
+        self.start_time = float(block["start_time"])
+        self._failure = None
+        self._config = self.configure() if block["configured"] else None  # the same parameters, the same constants
+        self.restore_values(state["own"])
+        self._failure = block["failure"]
+        self._outputs_valid = block["outputs_valid"]
+
+    # pythonfmu's state hooks (called by fmi2GetFMUstate, fmi2SetFMUstate and the serialization)
+    def _get_fmu_state(self) -> dict[str, Any]:
+        try:
+            return self._state_snapshot()
+        except Exception as error:  # never into pythonfmu (fmi2Fatal); the logged error makes it fmi2Error
+            message = f"cannot save the state: {type(error).__name__}: {error}"
+            self.log(f"{self.instance_name}: fmi2GetFMUstate: {message}", Fmi2Status.error)
+            return {"error": message}
+
+    def _set_fmu_state(self, state: Any) -> None:
+        try:
+            checked = self._checked(state)
+        except StateError as error:
+            self.log(f"{self.instance_name}: fmi2SetFMUstate refused the state: {error}", Fmi2Status.error)
+            return
+        saved = self._state_snapshot()
+        try:
+            self._apply(checked)
+        except Exception as error:  # a malformed block part: back to the state before the call
+            self._apply(saved)
+            self.log(f"{self.instance_name}: fmi2SetFMUstate refused the state: {type(error).__name__}: {error}",
+                     Fmi2Status.error)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: Any) -> bytes:
+        try:
+            return json.dumps(state, sort_keys=True, separators=(",", ":")).encode("utf-8")
+        except (TypeError, ValueError) as error:  # not plain data: a bug in a block's state_values
+            return json.dumps({"error": f"the state could not be serialized: {error}"}).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> Any:
+        try:
+            return json.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as error:  # reported when the state is set
+            return {"error": f"the serialized state is not valid JSON: {error}"}
+
 
 class SampledBlock(Block):
     """A discrete-time controller with sample period `Tc` (a parameter of the block).
@@ -239,6 +392,19 @@ class SampledBlock(Block):
 
     def initial_state(self) -> Any:
         return None
+
+    def state_values(self) -> dict[str, Any]:
+        return {"t": self._t, "sample": self._sample, "on_sample": self._on_sample,
+                "state": plain(self._state), "next_state": plain(self._next_state)}
+
+    def restore_values(self, values: dict[str, Any]) -> None:
+        template = self.initial_state()  # the shape (NamedTuple types) of the block's state
+        self._t = rebuild(0.0, values["t"], "t")
+        self._sample = rebuild(0, values["sample"], "sample")
+        self._on_sample = rebuild(True, values["on_sample"], "on_sample")
+        self._state = rebuild(template, values["state"], "state")
+        nxt = values["next_state"]
+        self._next_state = None if nxt is None else rebuild(template, nxt, "next_state")
 
     def sample(self, state: Any) -> tuple[tuple, Any]:
         raise NotImplementedError

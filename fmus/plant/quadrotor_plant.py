@@ -8,13 +8,15 @@ from typing import NamedTuple
 from ..core import mixer
 from ..core.parameters import QuadrotorParameters
 from ..core.plant import Forcing, PlantModel, advance, body_rates, euler_rates, initial_state, plant_model
-from ..fmi.slave import Block, BlockError, DefaultExperiment
+from ..fmi.slave import Block, BlockError, DefaultExperiment, plain, rebuild
 from ..fmi.variables import integer_parameter, input, output, parameter
 
 _P = QuadrotorParameters()
 _STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")
 _ROTOR_NAMES = ("u1_realised", "u2_realised", "u3_realised", "u4_realised",
                 "Omega1", "Omega2", "Omega3", "Omega4", "Omega_d")
+_STATE_TEMPLATE = initial_state()  # the shape of a saved state: 12 floats
+_ROTOR_TEMPLATE = mixer.RotorCommand(*(0.0,) * len(mixer.RotorCommand._fields))
 
 
 class PlantConfig(NamedTuple):
@@ -122,6 +124,14 @@ class QuadrotorPlant(Block):
             p = physical
             self._rotor = mixer.realise(p.m * p.g, 0.0, 0.0, 0.0, p.b, p.d, p.l, p.Omega_max)
         return config
+
+    def state_values(self) -> dict:
+        return {"state": plain(self._state), "rotor": plain(self._rotor)}
+
+    def restore_values(self, values: dict) -> None:
+        state, rotor = values["state"], values["rotor"]
+        self._state = None if state is None else rebuild(_STATE_TEMPLATE, state, "state")
+        self._rotor = None if rotor is None else rebuild(_ROTOR_TEMPLATE, rotor, "rotor")
 
     def compute_outputs(self) -> None:
         c = self._config.model

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..core.parameters import HelixParameters
 from ..core.reference import helix
-from ..fmi.slave import Block, DefaultExperiment
+from ..fmi.slave import Block, DefaultExperiment, rebuild
 from ..fmi.variables import output, parameter
 
 _H = HelixParameters()
@@ -55,6 +55,12 @@ class ReferenceTrajectory(Block):
     def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None) -> None:
         super().setup_experiment(start_time, stop_time, tolerance)
         self._t = start_time
+
+    def state_values(self) -> dict:
+        return {"t": self._t}
+
+    def restore_values(self, values: dict) -> None:
+        self._t = rebuild(0.0, values["t"], "t")
 
     def compute_outputs(self) -> None:
         self.write(OUTPUT_NAMES, helix(self._t, self._config))
