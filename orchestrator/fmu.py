@@ -23,7 +23,6 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelDescription, read_model_description
 
-from . import runtime  # noqa: F401  (releases pythonfmu's runtimes before the process exits)
 from .errors import SimulationError, SspError
 from .safety import parse_xml, safe_extract
 from .ssd import BASE_UNITS

@@ -43,7 +43,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
-from . import runtime  # noqa: F401  (the engines load pythonfmu binaries too: released before exit)
 from .errors import InputError, SimulationError, SspError
 from .recorder import CsvRecorder
 

@@ -1,8 +1,8 @@
-/* A plain C FMI 2.0 co-simulation importer, as small as one can be: it loads an FMU's binary, steps it
- * and prints one Real variable. tests/test_interop.py compiles it to show what a non-Python host needs
- * to run our pythonfmu FMUs (libpython loaded with global symbols).
+/* A plain C FMI 2.0 co-simulation importer, as small as one can be: it loads an FMU's binary, sets Real
+ * start values, steps it and prints one Real variable. No Python anywhere in the program: the FMU brings
+ * its runtime up. tests/test_hosts.py compiles it and runs every FMU we build with it.
  *
- * usage: fmi2_host BINARY GUID RESOURCE_URI VALUE_REFERENCE STEPS STEP_SIZE
+ * usage: fmi2_host BINARY GUID RESOURCE_URI VALUE_REFERENCE STEPS STEP_SIZE [VR=VALUE ...]
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -33,8 +33,9 @@ static void *symbol(void *lib, const char *name) {
 }
 
 int main(int argc, char **argv) {
-    if (argc != 7) {
-        fprintf(stderr, "usage: %s BINARY GUID RESOURCE_URI VALUE_REFERENCE STEPS STEP_SIZE\n", argv[0]);
+    if (argc < 7) {
+        fprintf(stderr, "usage: %s BINARY GUID RESOURCE_URI VALUE_REFERENCE STEPS STEP_SIZE [VR=VALUE ...]\n",
+                argv[0]);
         return 1;
     }
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
@@ -48,6 +49,7 @@ int main(int argc, char **argv) {
     fmi2ExitInitializationModeTYPE *leave = (fmi2ExitInitializationModeTYPE *)symbol(lib, "fmi2ExitInitializationMode");
     fmi2DoStepTYPE *do_step = (fmi2DoStepTYPE *)symbol(lib, "fmi2DoStep");
     fmi2GetRealTYPE *get_real = (fmi2GetRealTYPE *)symbol(lib, "fmi2GetReal");
+    fmi2SetRealTYPE *set_real = (fmi2SetRealTYPE *)symbol(lib, "fmi2SetReal");
     fmi2TerminateTYPE *terminate = (fmi2TerminateTYPE *)symbol(lib, "fmi2Terminate");
     fmi2FreeInstanceTYPE *free_instance = (fmi2FreeInstanceTYPE *)symbol(lib, "fmi2FreeInstance");
 
@@ -56,6 +58,15 @@ int main(int argc, char **argv) {
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 3;
+    }
+    for (int i = 7; i < argc; i++) { /* start values */
+        char *end;
+        fmi2ValueReference start_vr = (fmi2ValueReference)strtoul(argv[i], &end, 10);
+        fmi2Real start = strtod(end + 1, NULL);
+        if (*end != '=' || set_real(c, &start_vr, 1, &start) > fmi2Warning) {
+            fprintf(stderr, "setting %s failed\n", argv[i]);
+            return 8;
+        }
     }
     fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[4], NULL, 10);
     long steps = strtol(argv[5], NULL, 10);

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
 import zipfile
 
 import numpy as np
@@ -20,7 +19,7 @@ from fmus.fmi.build import build_fmu, import_closure
 
 from orchestrator.fmu import FmuInstance, FmuModel
 
-from .conftest import FMU_NAMES, REPO
+from .conftest import FMU_NAMES
 from .helpers import fmu_alone, initialize_alone
 
 P = QuadrotorParameters()
@@ -195,53 +194,3 @@ def test_repeated_instantiation_keeps_the_entry_modules_refcount_balanced(fmu_pa
         else:
             held += 1
     assert sys.getrefcount(namespace) - 1 >= held  # never fewer counted references than held ones
-
-
-_EXIT_SCRIPT = """
-import atexit, sys, tempfile
-from pathlib import Path
-sys.path.insert(0, {repo!r})
-from orchestrator.fmu import FmuInstance, FmuModel
-from orchestrator.runtime import release_pythonfmu_runtimes
-if {disable!r}:
-    atexit.unregister(release_pythonfmu_runtimes)
-model = FmuModel.load(Path({fmu!r}), Path(tempfile.mkdtemp(dir={tmp!r})))
-inst = FmuInstance(model, "ref")
-inst.setup_experiment(0.0, 1.0)
-inst.enter_initialization_mode(0.0)
-inst.exit_initialization_mode(0.0)
-inst.check(inst.do_step_fn(inst.c, 0.0, 1e-3, 1), "fmi2DoStep")
-inst.terminate()
-inst.free()
-print("stepped")
-"""
-
-
-def _memcheck_exit(fmu: Path, tmp_path: Path, disable: bool) -> str:
-    """valgrind memcheck's report of a process that instantiates, steps and frees one FMU, then exits."""
-    import shutil
-    import subprocess
-    import sys
-
-    valgrind = shutil.which("valgrind")
-    assert valgrind, "valgrind is needed for this check (Debian package valgrind)"
-    script = _EXIT_SCRIPT.format(repo=str(REPO), fmu=str(fmu), tmp=str(tmp_path), disable=disable)
-    log = tmp_path / f"memcheck-{disable}.log"
-    done = subprocess.run([valgrind, "--num-callers=6", f"--log-file={log}", sys.executable, "-c", script],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0 and "stepped" in done.stdout, done.stderr[-2000:]
-    return log.read_text()
-
-
-def test_no_fmu_binary_touches_freed_memory_at_exit(fmu_paths, tmp_path):
-    """pythonfmu 0.7's library destructor assigns to its global PyState shared_ptr after the exit handlers
-    destroyed it: valgrind sees the read of the freed block in every process, and with more than 7
-    loaded copies it corrupted glibc's lists (the benchmark aborted after its work in 3 of 7 runs).
-    quadcosim resets the shared_ptr before exit (orchestrator.runtime); the control run without that
-    shows the check detects the fault."""
-    fmu = fmu_paths["ReferenceTrajectory"]
-    with_release = _memcheck_exit(fmu, tmp_path, disable=False)
-    without = _memcheck_exit(fmu, tmp_path, disable=True)
-    fault = re.compile(r"Invalid (read|write) of size \d+\n==\d+==\s+at 0x[0-9A-F]+: finalizePythonInterpreter")
-    assert fault.search(without), "the control run should show pythonfmu's exit-time fault"
-    assert not fault.search(with_release), with_release[-3000:]

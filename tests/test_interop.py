@@ -285,7 +285,7 @@ def test_container_fmu_exposes_parameters_disturbances_and_units(built):
     assert by_name["Plant.x"].causality == "output" and by_name["Plant.x"].unit == "m"
     assert by_name["Plant.m"].causality == "parameter" and float(by_name["Plant.m"].start) == 0.65
     assert by_name["Plant.Fx"].causality == "input" and by_name["Plant.Fx"].unit == "N"
-    assert md.coSimulation.needsExecutionTool  # the inner pythonfmu FMUs need Python in the host
+    assert not md.coSimulation.needsExecutionTool  # the inner FMUs bring their Python runtime up themselves
     # no output feeds through from a container input (the plant integrates its disturbances)
     assert all(u.dependencies == [] for u in md.outputs)
 
@@ -347,39 +347,3 @@ def test_metrics_of_an_engine_run_are_those_of_its_results(built, tmp_path):
     assert (tmp_path / "tracking_3d.png").stat().st_size > 0
     header = (tmp_path / "results.csv").read_text().splitlines()[0]
     assert header.startswith('"time","Reference.x_d",')
-
-
-# ---- a non-Python host ----------------------------------------------------------------------------------
-def test_a_plain_c_importer_runs_the_container_only_with_libpython_loaded(built, jacobi, tmp_path):
-    """The README's limit, checked: pythonfmu FMUs need libpython's symbols in the host process."""
-    import os
-    import shutil
-    import sysconfig
-
-    import fmu_manipulation_toolbox
-    from fmpy import read_model_description
-
-    cc = shutil.which("cc")
-    assert cc, "a C compiler (cc) is needed for this test: apt-get install gcc"
-    headers = Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"  # FMI 2.0 headers
-    host = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O1", "-I", str(headers), "-o", str(host), str(REPO / "tests" / "fmi2_host.c"), "-ldl"],
-                   check=True, capture_output=True, text=True)
-    unzipped = tmp_path / "container"
-    with zipfile.ZipFile(CONTAINER) as zf:
-        zf.extractall(unzipped)
-    md = read_model_description(str(CONTAINER))
-    vr = next(v.valueReference for v in md.modelVariables if v.name == "Plant.x")
-    binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    argv = [str(host), str(binary), md.guid, unzipped.joinpath("resources").as_uri(), str(vr), "1000", "0.001"]
-    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME")}
-
-    plain = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
-    assert plain.returncode != 0 and "undefined symbol: _Py" in plain.stderr, plain.stderr
-
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
-    assert libpython.exists(), f"{libpython}: this Python has no shared library to preload"
-    loaded = subprocess.run(argv, capture_output=True, text=True, env={**env, "LD_PRELOAD": str(libpython)},
-                            timeout=300)
-    assert loaded.returncode == 0, loaded.stderr
-    assert float(loaded.stdout) == pytest.approx(jacobi["Plant.x"][1000], abs=1e-12)  # x at t = 1 s
