@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +16,8 @@ from fmus.blocks import BLOCKS, block_class
 from fmus.core import mixer
 from fmus.core.parameters import QuadrotorParameters
 from fmus.core.reference import helix
-from fmus.fmi.build import build_fmu, import_closure
+from fmus.fmi.build import (PYTHONFMU_LIBRARY, RUNTIME_RECORD, _compile_launcher, build_fmu, import_closure,
+                             launcher_binary, libpython_path)
 
 from orchestrator.fmu import FmuInstance, FmuModel
 
@@ -55,9 +57,45 @@ def test_declared_output_dependencies_match_the_block(fmu_paths, name):
 
 
 def test_builds_are_byte_reproducible(tmp_path, fmu_paths):
+    _compile_launcher.cache_clear()  # compile the launcher again, not the bytes this process kept
     for name in FMU_NAMES:
         again = build_fmu(name, tmp_path)
         assert hashlib.sha256(again.read_bytes()).digest() == hashlib.sha256(fmu_paths[name].read_bytes()).digest()
+
+
+def test_every_fmu_carries_the_launcher_and_the_runtime_it_loads(fmu_paths):
+    import sysconfig
+
+    with zipfile.ZipFile(fmu_paths["QuadrotorPlant"]) as zf:
+        launcher = zf.read("binaries/linux64/QuadrotorPlant.so")
+        pythonfmu_library = zf.read(f"binaries/linux64/{PYTHONFMU_LIBRARY}")
+        record = zf.read(f"resources/{RUNTIME_RECORD}").decode()
+    assert launcher == launcher_binary() and launcher != pythonfmu_library
+    assert b"_Py_NoneStruct" not in launcher and b"_Py_NoneStruct" in pythonfmu_library  # no libpython link
+    assert f"python_version={sysconfig.get_config_var('VERSION')}\n" in record
+    assert f"libpython={libpython_path()}\n" in record and libpython_path().is_file()
+    md = read_model_description(fmu_paths["QuadrotorPlant"])
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert not md.coSimulation.needsExecutionTool
+
+
+@pytest.mark.parametrize("how", ["no compiler on PATH", "CC names no program"])
+def test_a_build_without_a_c_compiler_says_what_is_missing(tmp_path, how):
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    if how == "no compiler on PATH":
+        env["PATH"] = str(tmp_path / "empty")
+        expected = "needs a C compiler: none found (no cc or gcc on PATH, no $CC)"
+    else:
+        env["CC"] = "/opt/none/cc"
+        expected = "cannot run the C compiler '/opt/none/cc' to build the FMUs' launcher"
+    done = subprocess.run([str(Path(sys.executable).with_name("quadcosim")), "build", "--out-dir", str(tmp_path / "b")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 2 and expected in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not list((tmp_path / "b").rglob("*.fmu"))
 
 
 def test_an_fmu_bundles_exactly_the_modules_it_imports(fmu_paths):
