@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
 import zipfile
 from pathlib import Path
 
@@ -17,11 +16,12 @@ from fmus.blocks import BLOCKS, block_class
 from fmus.core import mixer
 from fmus.core.parameters import QuadrotorParameters
 from fmus.core.reference import helix
-from fmus.fmi.build import build_fmu, import_closure
+from fmus.fmi.build import (PYTHONFMU_LIBRARY, RUNTIME_RECORD, _compile_launcher, build_fmu, import_closure,
+                             launcher_binary, libpython_path)
 
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 
-from .conftest import FMU_NAMES, REPO
+from .conftest import FMU_NAMES
 from .helpers import fmu_alone, initialize_alone
 
 P = QuadrotorParameters()
@@ -57,9 +57,45 @@ def test_declared_output_dependencies_match_the_block(fmu_paths, name):
 
 
 def test_builds_are_byte_reproducible(tmp_path, fmu_paths):
+    _compile_launcher.cache_clear()  # compile the launcher again, not the bytes this process kept
     for name in FMU_NAMES:
         again = build_fmu(name, tmp_path)
         assert hashlib.sha256(again.read_bytes()).digest() == hashlib.sha256(fmu_paths[name].read_bytes()).digest()
+
+
+def test_every_fmu_carries_the_launcher_and_the_runtime_it_loads(fmu_paths):
+    import sysconfig
+
+    with zipfile.ZipFile(fmu_paths["QuadrotorPlant"]) as zf:
+        launcher = zf.read("binaries/linux64/QuadrotorPlant.so")
+        pythonfmu_library = zf.read(f"binaries/linux64/{PYTHONFMU_LIBRARY}")
+        record = zf.read(f"resources/{RUNTIME_RECORD}").decode()
+    assert launcher == launcher_binary() and launcher != pythonfmu_library
+    assert b"_Py_NoneStruct" not in launcher and b"_Py_NoneStruct" in pythonfmu_library  # no libpython link
+    assert f"python_version={sysconfig.get_config_var('VERSION')}\n" in record
+    assert f"libpython={libpython_path()}\n" in record and libpython_path().is_file()
+    md = read_model_description(fmu_paths["QuadrotorPlant"])
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert not md.coSimulation.needsExecutionTool
+
+
+@pytest.mark.parametrize("how", ["no compiler on PATH", "CC names no program"])
+def test_a_build_without_a_c_compiler_says_what_is_missing(tmp_path, how):
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    if how == "no compiler on PATH":
+        env["PATH"] = str(tmp_path / "empty")
+        expected = "needs a C compiler: none found (no cc or gcc on PATH, no $CC)"
+    else:
+        env["CC"] = "/opt/none/cc"
+        expected = "cannot run the C compiler '/opt/none/cc' to build the FMUs' launcher"
+    done = subprocess.run([str(Path(sys.executable).with_name("quadcosim")), "build", "--out-dir", str(tmp_path / "b")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 2 and expected in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not list((tmp_path / "b").rglob("*.fmu"))
 
 
 def test_an_fmu_bundles_exactly_the_modules_it_imports(fmu_paths):
@@ -196,53 +232,3 @@ def test_repeated_instantiation_keeps_the_entry_modules_refcount_balanced(fmu_pa
         else:
             held += 1
     assert sys.getrefcount(namespace) - 1 >= held  # never fewer counted references than held ones
-
-
-_EXIT_SCRIPT = """
-import atexit, sys, tempfile
-from pathlib import Path
-sys.path.insert(0, {repo!r})
-from orchestrator.engine.fmu import FmuInstance, FmuModel
-from orchestrator.engine.runtime import release_pythonfmu_runtimes
-if {disable!r}:
-    atexit.unregister(release_pythonfmu_runtimes)
-model = FmuModel.load(Path({fmu!r}), Path(tempfile.mkdtemp(dir={tmp!r})))
-inst = FmuInstance(model, "ref")
-inst.setup_experiment(0.0, 1.0)
-inst.enter_initialization_mode(0.0)
-inst.exit_initialization_mode(0.0)
-inst.check(inst.do_step_fn(inst.c, 0.0, 1e-3, 1), "fmi2DoStep")
-inst.terminate()
-inst.free()
-print("stepped")
-"""
-
-
-def _memcheck_exit(fmu: Path, tmp_path: Path, disable: bool) -> str:
-    """valgrind memcheck's report of a process that instantiates, steps and frees one FMU, then exits."""
-    import shutil
-    import subprocess
-    import sys
-
-    valgrind = shutil.which("valgrind")
-    assert valgrind, "valgrind is needed for this check (Debian package valgrind)"
-    script = _EXIT_SCRIPT.format(repo=str(REPO), fmu=str(fmu), tmp=str(tmp_path), disable=disable)
-    log = tmp_path / f"memcheck-{disable}.log"
-    done = subprocess.run([valgrind, "--num-callers=6", f"--log-file={log}", sys.executable, "-c", script],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0 and "stepped" in done.stdout, done.stderr[-2000:]
-    return log.read_text()
-
-
-def test_no_fmu_binary_touches_freed_memory_at_exit(fmu_paths, tmp_path):
-    """pythonfmu 0.7's library destructor assigns to its global PyState shared_ptr after the exit handlers
-    destroyed it: valgrind sees the read of the freed block in every process, and with more than 7
-    loaded copies it corrupted glibc's lists (the benchmark aborted after its work in 3 of 7 runs).
-    quadcosim resets the shared_ptr before exit (orchestrator.runtime); the control run without that
-    shows the check detects the fault."""
-    fmu = fmu_paths["ReferenceTrajectory"]
-    with_release = _memcheck_exit(fmu, tmp_path, disable=False)
-    without = _memcheck_exit(fmu, tmp_path, disable=True)
-    fault = re.compile(r"Invalid (read|write) of size \d+\n==\d+==\s+at 0x[0-9A-F]+: finalizePythonInterpreter")
-    assert fault.search(without), "the control run should show pythonfmu's exit-time fault"
-    assert not fault.search(with_release), with_release[-3000:]

@@ -27,7 +27,6 @@ from ..errors import FmuError, SspError
 from ..ssp.model import BASE_UNITS
 from ..ssp.reader import exists
 from ..ssp.safety import parse_xml, safe_extract
-from . import runtime  # noqa: F401  (releases pythonfmu's runtimes before the process exits)
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
