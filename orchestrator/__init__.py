@@ -15,11 +15,13 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["simulate", "load_system", "Simulation", "SimulationResult", "run_sweep", "SweepResult", "validate",
+__all__ = ["simulate", "load_system", "Simulation", "SimulationResult", "SavedState", "run_sweep", "SweepResult",
+           "validate",
            "compare", "CompareResult", "QuadcosimError", "InputError", "SimulationError", "DivergedError",
            "FmuError"]
 
 _FROM = {"SimulationResult": "orchestrator.engine.result", "SweepResult": "orchestrator.studies.sweep",
+         "SavedState": "orchestrator.engine.state",
          **{name: "orchestrator.errors" for name in ("QuadcosimError", "InputError", "SimulationError",
                                                      "DivergedError", "FmuError")}}
 

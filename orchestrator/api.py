@@ -21,6 +21,7 @@ from .engine.progress import Progress
 from .engine.recorder import read_results
 from .engine.result import SimulationResult
 from .engine.simulation import Simulation as EngineSimulation
+from .engine.state import SavedState
 from .engine.system import System
 from .engine.system import load_system as _load_system
 from .engine.validate import problems_of
@@ -83,7 +84,9 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
              step: float | None = None, start_time: float | None = None, parameters: dict[str, object] | None = None,
              record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
              output: str | Path | None = None, engine: str = "quadcosim",
-             progress: bool | Callable[[float], None] = False, check: bool = True) -> SimulationResult:
+             progress: bool | Callable[[float], None] = False, check: bool = True,
+             start_from: str | Path | SavedState | None = None, save_state: str | Path | None = None
+             ) -> SimulationResult:
     """Run a system once and return its result, as `fmpy.simulate_fmu` does for one FMU.
 
     Parameters:
@@ -100,6 +103,9 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
         progress: True for a progress report on stderr, or a callable taking the simulated time.
         check: raise the run's SimulationError (it carries the result as `error.result`); False: return
             the result with status 'diverged' or 'failed' and its `error`.
+        start_from: a saved state (or its file, from `save_state`): the run goes on from its time, every FMU
+            restored (parameters included), to `stop_time`.
+        save_state: write every FMU's state at the stop time to this file (our master only).
     Returns: a SimulationResult: `values` (structured array: 'time', then 'Component.variable', as
         fmpy.util.plot_result and write_csv take), status, error, settings, wall time, metrics().
     Raises: InputError/SspError for bad input (before anything runs); SimulationError (with check) when an
@@ -107,18 +113,39 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
     """
     if engine not in ENGINES:
         raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
+    if engine != "quadcosim" and (start_from is not None or save_state is not None):
+        raise InputError(f"saved states are our master's: --engine {engine} runs without them")
+    run = dict(stop_time=stop_time, step=step, start_time=start_time, parameters=parameters, record=record,
+               algorithm=algorithm, limits=limits, output=output, engine=engine, progress=progress, check=check,
+               start_from=start_from, save_state=save_state)
     if isinstance(system_or_path, System):
-        return _simulate(system_or_path, stop_time, step, start_time, parameters, record, algorithm, limits,
-                         output, engine, progress, check)
+        return _simulate(system_or_path, **run)
     with load_system(system_or_path) as system:
-        return _simulate(system, stop_time, step, start_time, parameters, record, algorithm, limits, output,
-                         engine, progress, check)
+        return _simulate(system, **run)
 
 
-def _simulate(system: System, stop_time, step, start_time, parameters, record, algorithm, limits, output, engine,
-              progress, check) -> SimulationResult:
+def prepared(system: System, *, stop_time: float | None = None, step: float | None = None,
+             start_time: float | None = None, parameters: dict[str, object] | None = None,
+             record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
+             start_from: str | Path | SavedState | None = None) -> Simulation:
+    """The Simulation a run of simulate() would make, every input checked (nothing instantiated or written)."""
     sim = Simulation(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
-                     record=record, algorithm=algorithm, limits=limits)  # every input checked first
+                     record=record, algorithm=algorithm, limits=limits)
+    if start_from is not None:
+        fixed = [f"{comp}.{var.name}" for comp, items in sim.overrides.items() for var, _ in items
+                 if var.causality == "parameter"]
+        if fixed:
+            raise InputError(f"--set {fixed[0]}: a saved state holds every FMU's parameters (fixed after "
+                             "initialization); run without --start-from to change them")
+        saved = start_from if isinstance(start_from, SavedState) else SavedState.read(Path(start_from))
+        sim.restore(saved)
+    return sim
+
+
+def _simulate(system: System, *, stop_time, step, start_time, parameters, record, algorithm, limits, output, engine,
+              progress, check, start_from, save_state) -> SimulationResult:
+    sim = prepared(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
+                   record=record, algorithm=algorithm, limits=limits, start_from=start_from)  # every input checked
     label = f"run {system.origin.name}" if engine == "quadcosim" else f"{engine} {system.origin.name}"
     meter = Progress(sim.start_time, sim.stop_time, label) if progress is True else None
     report = meter if meter is not None else (progress if callable(progress) else None)
@@ -133,7 +160,11 @@ def _simulate(system: System, stop_time, step, start_time, parameters, record, a
         with interrupt:
             if engine == "quadcosim":
                 with sim:
-                    return sim.run(output=None if output is None else Path(output), progress=on_progress, check=check)
+                    result = sim.run(output=None if output is None else Path(output), progress=on_progress,
+                                     check=check)
+                    if save_state is not None and result.ok:
+                        result.settings["saved_state"] = str(sim.checkpoint().write(Path(save_state)))
+                    return result
             settings = dataclasses.replace(sim.settings, algorithm="jacobi")
             result = run_engine(engine, system.origin, settings, output=None if output is None else Path(output),
                                 progress=on_progress, check=check)

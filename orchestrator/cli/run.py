@@ -53,10 +53,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         options = dict(stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
                        record=args.record or None, algorithm=args.algorithm,
                        limits=parse_limits(args.limit or (), args.no_limits, system.output_names()))
-        api.Simulation(system, **options)  # every input checked before anything is written
+        if args.engine != "quadcosim" and (args.start_from or args.save_state):
+            raise InputError(f"--start-from and --save-state are our master's: --engine {args.engine} runs without them")
+        start_from = api.SavedState.read(Path(args.start_from)) if args.start_from else None
+        api.prepared(system, **options, start_from=start_from)  # every input checked before anything is written
         make_out_dir(out)
         try:
-            result = api.simulate(system, **options, output=csv, engine=args.engine, progress=not args.quiet)
+            result = api.simulate(system, **options, output=csv, engine=args.engine, progress=not args.quiet,
+                                  start_from=start_from, save_state=args.save_state)
         except (SimulationError, KeyboardInterrupt) as error:
             return stopped_run(error, csv, "" if args.engine == "quadcosim" else f"{args.engine}: ")
     if args.engine == "quadcosim":
@@ -67,6 +71,8 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"step {result.step:g} s, {result.wall_seconds:.2f} s wall")
         for note in result.settings.get("notes", ()):
             print(f"  note: {note}")
+    if result.settings.get("saved_state"):
+        print(f"saved every FMU's state at t = {result.final_time:g} s in {result.settings['saved_state']}")
     results = result.data
     metrics = loop_metrics(results)
     print(summary_text(metrics))
@@ -128,6 +134,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-limits", action="store_true", help="do not check flight limits")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress report")
+    p.add_argument("--save-state", metavar="FILE",
+                   help="write every FMU's state at the stop time to FILE (go on from it with --start-from)")
+    p.add_argument("--start-from", metavar="FILE",
+                   help="go on from a state saved by --save-state: its time, every FMU restored, to --stop-time "
+                        "(the same system and FMU builds; parameters come from the state)")
     p.add_argument("--engine", default="quadcosim", choices=("quadcosim", "libcosim", "fmpy-ssp"),
                    help="master that runs the file, with the same results.csv layout: quadcosim (ours), libcosim "
                         "(Open Simulation Platform) or fmpy-ssp (fmpy's SSP runner); the other two always step "

@@ -238,6 +238,50 @@ class FmuInstance:
             raise self.fail(f"reading {var.name}", status, time, var.name)
         return out[0]
 
+    # ---- FMU state (fmi2GetFMUstate and friends) ---------------------------------------------------
+    @property
+    def can_save_state(self) -> bool:
+        """The FMU declares canGetAndSetFMUstate and canSerializeFMUstate."""
+        cs = self.model.md.coSimulation
+        return bool(cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+
+    def save_state(self, time: float | None = None) -> bytes:
+        """The FMU's state, serialized (fmi2GetFMUstate + fmi2SerializeFMUstate)."""
+        if not self.can_save_state:
+            raise FmuError(f"{self.model.path.name} cannot save its state (canGetAndSetFMUstate/"
+                           "canSerializeFMUstate are not declared)", component=self.name, time=time)
+        state = None
+        try:
+            state = self.fmu.getFMUstate()
+            return self.fmu.serializeFMUstate(state)
+        except fmpy.fmi1.FMICallException as error:
+            raise self.fail("saving the FMU state", error.status, time) from None
+        finally:
+            if state is not None:
+                try:
+                    self.fmu.freeFMUstate(state)
+                except fmpy.fmi1.FMICallException:
+                    pass
+
+    def restore_state(self, data: bytes, time: float | None = None) -> None:
+        """Set the FMU's state from `data` (fmi2DeSerializeFMUstate + fmi2SetFMUstate); the FMU refuses a state
+        of another FMU or build (its message is in the error)."""
+        if not self.can_save_state:
+            raise FmuError(f"{self.model.path.name} cannot restore a state (canGetAndSetFMUstate/"
+                           "canSerializeFMUstate are not declared)", component=self.name, time=time)
+        state = None
+        try:
+            state = self.fmu.deSerializeFMUstate(data)
+            self.fmu.setFMUstate(state)
+        except fmpy.fmi1.FMICallException as error:
+            raise self.fail("restoring the FMU state", error.status, time) from None
+        finally:
+            if state is not None:
+                try:
+                    self.fmu.freeFMUstate(state)
+                except fmpy.fmi1.FMICallException:
+                    pass
+
     def terminate(self) -> None:
         # after Error only fmi2FreeInstance/fmi2Reset may follow, after Fatal nothing (FMI 2.0 §2.1.3)
         if self.freed or self.worst_status >= 3 or self.model.fatal:

@@ -34,6 +34,7 @@ from .overrides import Resolved, parameter_value, resolve_overrides
 from .result import SimulationResult, status_of, structured
 from .schedule import Stage, schedule
 from .settings import ALGORITHMS, DEFAULT_STEP, DEFAULT_STOP_TIME, RunSettings
+from .state import ComponentState, SavedState
 from .system import System
 
 log = logging.getLogger(__name__)
@@ -98,10 +99,15 @@ class Simulation:
             comp, var = name.split(".", 1)
             needed.setdefault(comp, []).append(var)
         self.stages = schedule(system, needed)
+        #: the Real outputs read at each communication point, in propagation order (the master's row)
+        self.layout = [f"{st.component}.{o}" for st in self.stages for o in st.outputs
+                       if system.models[st.component].variables[o].type == "Real"]
         self.instances: dict[str, FmuInstance] = {}
         self._plan_ready = False
         self._used = False  # the instances have run: reset them before the next run
         self._broken = False  # a run failed: new instances before the next run
+        self._resume: SavedState | None = None  # the next run goes on from this saved state
+        self._position: tuple[int, float] | None = None  # (step index, time) where the instances stand
 
     # ---- names -------------------------------------------------------------------------------
     def set_overrides(self, overrides: dict[str, object], what: str = "--set") -> None:
@@ -176,10 +182,7 @@ class Simulation:
         def is_real(comp: str, var: str) -> bool:
             return system.models[comp].variables[var].type == "Real"
 
-        layout: list[str] = []  # Real outputs only; others are read where an Integer/Boolean input needs them
-        for stage in self.stages:
-            layout.extend(f"{stage.component}.{o}" for o in stage.outputs if is_real(stage.component, o))
-        self.layout = layout
+        layout = self.layout  # Real outputs only; others are read where an Integer/Boolean input needs them
         self.slot = {name: i for i, name in enumerate(layout)}
         n = len(layout)
         self.values = (ctypes.c_double * max(n, 1))()
@@ -261,6 +264,52 @@ class Simulation:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    # ---- saved states ------------------------------------------------------------------------
+    def checkpoint(self) -> SavedState:
+        """Every FMU's state where the last run ended (a communication point), to go on from later.
+
+        Raises: SimulationError when no run ended on a communication point of the grid here, or an FMU
+            cannot save its state.
+        """
+        if self._position is None or not self.instances or self._broken:
+            raise SimulationError("no state to save: the instances did not end a run on a communication point")
+        k, t = self._position
+        components = {name: ComponentState(inst.model.md.guid, inst.model.name, inst.save_state(t))
+                      for name, inst in self.instances.items()}
+        outputs = {name: float(v) for name, v in zip(self.layout, self.values_np[:len(self.layout)].tolist())}
+        return SavedState(self.system.structure.name or self.system.origin.name, t, self.start_time, self.step, k,
+                          components, outputs)
+
+    def restore(self, saved: SavedState) -> None:
+        """Make the next run go on from `saved` (its time, every FMU's state, the outputs read there) to the
+        stop time. The state must come from this system, built from the same FMUs, on the same grid.
+
+        Raises: InputError naming what does not match (nothing is changed then).
+        """
+        where = f"the state saved at t = {saved.time:g} s (system {saved.system})"
+        if set(saved.components) != set(self.system.components):
+            raise InputError(f"{where} has components {', '.join(sorted(saved.components))}; "
+                             f"{self.system.origin} has {', '.join(self.system.components)}")
+        for name, c in saved.components.items():
+            model = self.system.models[name]
+            if c.model != model.name:
+                raise InputError(f"{where}: component {name!r} was {c.model}; in {self.system.origin} it is "
+                                 f"{model.name} ({model.path.name}): a state of another system")
+            if c.guid != model.md.guid:
+                raise InputError(f"{where}: component {name!r} was {c.model} with GUID {c.guid}; {model.path} is "
+                                 f"GUID {model.md.guid} (another build of the FMU): run the system the state came from")
+        if saved.step != self.step or saved.start_time != self.start_time:
+            raise InputError(f"{where} is on the grid {saved.start_time:g} s + k * {saved.step:g} s; this run's grid "
+                             f"is {self.start_time:g} s + k * {self.step:g} s")
+        if saved.start_time + saved.step_index * saved.step != saved.time:
+            raise InputError(f"{where} is between two communication points (a run that ended with a shorter step)")
+        if saved.time >= self.stop_time:
+            raise InputError(f"{where}: the stop time {self.stop_time:g} s is not after it")
+        missing = [name for name in self.layout if name not in saved.outputs]
+        if missing:
+            raise InputError(f"{where} has no value of {', '.join(missing[:3])} (saved with other outputs recorded)")
+        self._resume = saved
+
     # ---- hot path ----------------------------------------------------------------------------
     def propagate(self, t: float, plan: list[Call] | None = None) -> None:
         """Execute every stage: set inputs from the outputs read so far, then read the stage's outputs."""
@@ -290,6 +339,13 @@ class Simulation:
                 src = self.instances[c.start_element]
                 value = src.get_value(self.system.variable(c.start_element, c.start_connector), t)
                 inst.set_value(self.system.variable(c.end_element, c.end_connector), value, t)
+
+    def _restore_instances(self, saved: SavedState) -> None:
+        """After initialization: every FMU's saved state, and the outputs the master had read there."""
+        for name, inst in self.instances.items():
+            inst.restore_state(saved.components[name].data, saved.time)
+        for i, name in enumerate(self.layout):
+            self.values_np[i] = saved.outputs[name]
 
     def _exchange(self, t: float) -> None:
         """Jacobi exchange: read every output first, then set every input from those values."""
@@ -338,6 +394,8 @@ class Simulation:
         self._used = True
         wall0 = time.perf_counter()
         t0, h, stop = self.start_time, self.step, self.stop_time
+        resume, self._resume = self._resume, None
+        self._position = None
         n_full = int(math.floor((stop - t0) / h + 1e-9))
         last = stop - (t0 + n_full * h)
         tail = last if last > 1e-9 * h else 0.0  # a shorter final step reaches the stop time exactly
@@ -382,14 +440,16 @@ class Simulation:
         jacobi = self.settings.algorithm == "jacobi"
         step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
         exchange = self._exchange if jacobi else self.propagate
-        t = t0
-        k = 0
+        k = 0 if resume is None else resume.step_index
+        t = t0 + k * h  # the grid of the first run, so that a resumed run is bit-identical to one that went on
         error: SimulationError | None = None
         for sink in sinks:
             sink.start(self.recorded, total + 1)
         try:
             try:
                 self.initialize()
+                if resume is not None:
+                    self._restore_instances(resume)
                 if after_initialize is not None:
                     after_initialize(self)
                 while True:
@@ -401,6 +461,7 @@ class Simulation:
                         next_flush[0] = time.perf_counter() + flush_seconds
                         drain(i)
                     if k >= total:
+                        self._position = (k, t) if k <= n_full else None  # a final shorter step is off the grid
                         break
                     dt = h if k < n_full else tail
                     for fn, c, inst in step_fns:
