@@ -71,10 +71,12 @@ class Simulation(EngineSimulation):
 
     def __init__(self, system: System, *, stop_time: float | None = None, step: float | None = None,
                  start_time: float | None = None, parameters: dict[str, object] | None = None,
-                 record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None) -> None:
+                 record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
+                 output_interval: float | None = None) -> None:
         super().__init__(system, project.run_settings(
             start_time=start_time, stop_time=stop_time, step=step, algorithm=algorithm,
-            overrides=named_parameters(parameters), record=record, limits=limits), metrics=result_metrics)
+            overrides=named_parameters(parameters), record=record, limits=limits, output_interval=output_interval),
+            metrics=result_metrics)
 
     def run(self, parameters: dict[str, object] | None = None, **options: Any) -> SimulationResult:
         return super().run(named_parameters(parameters) if parameters else parameters, **options)
@@ -83,7 +85,7 @@ class Simulation(EngineSimulation):
 def simulate(system_or_path: System | str | Path | None = None, *, stop_time: float | None = None,
              step: float | None = None, start_time: float | None = None, parameters: dict[str, object] | None = None,
              record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-             output: str | Path | None = None, engine: str = "quadcosim",
+             output: str | Path | None = None, output_interval: float | None = None, engine: str = "quadcosim",
              progress: bool | Callable[[float], None] = False, check: bool = True,
              start_from: str | Path | SavedState | None = None, save_state: str | Path | None = None
              ) -> SimulationResult:
@@ -99,6 +101,8 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
         limits: 'pattern' -> (min, max) that stop a diverging run; None: the project's flight limits
             (|phi|, |theta| < 90 deg, |x|, |y|, |z| < 1 km); {}: none.
         output: a results.csv to write as the run goes.
+        output_interval: record only the communication points that are whole multiples of this interval [s]
+            from the start (it must be a whole number of steps); None: every one.
         engine: 'quadcosim' (our master), 'libcosim' or 'fmpy-ssp' (Jacobi-type engines).
         progress: True for a progress report on stderr, or a callable taking the simulated time.
         check: raise the run's SimulationError (it carries the result as `error.result`); False: return
@@ -116,8 +120,8 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
     if engine != "quadcosim" and (start_from is not None or save_state is not None):
         raise InputError(f"saved states are our master's: --engine {engine} runs without them")
     run = dict(stop_time=stop_time, step=step, start_time=start_time, parameters=parameters, record=record,
-               algorithm=algorithm, limits=limits, output=output, engine=engine, progress=progress, check=check,
-               start_from=start_from, save_state=save_state)
+               algorithm=algorithm, limits=limits, output=output, output_interval=output_interval, engine=engine,
+               progress=progress, check=check, start_from=start_from, save_state=save_state)
     if isinstance(system_or_path, System):
         return _simulate(system_or_path, **run)
     with load_system(system_or_path) as system:
@@ -127,10 +131,10 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
 def prepared(system: System, *, stop_time: float | None = None, step: float | None = None,
              start_time: float | None = None, parameters: dict[str, object] | None = None,
              record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-             start_from: str | Path | SavedState | None = None) -> Simulation:
+             output_interval: float | None = None, start_from: str | Path | SavedState | None = None) -> Simulation:
     """The Simulation a run of simulate() would make, every input checked (nothing instantiated or written)."""
     sim = Simulation(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
-                     record=record, algorithm=algorithm, limits=limits)
+                     record=record, algorithm=algorithm, limits=limits, output_interval=output_interval)
     if start_from is not None:
         fixed = [f"{comp}.{var.name}" for comp, items in sim.overrides.items() for var, _ in items
                  if var.causality == "parameter"]
@@ -142,10 +146,11 @@ def prepared(system: System, *, stop_time: float | None = None, step: float | No
     return sim
 
 
-def _simulate(system: System, *, stop_time, step, start_time, parameters, record, algorithm, limits, output, engine,
-              progress, check, start_from, save_state) -> SimulationResult:
+def _simulate(system: System, *, stop_time, step, start_time, parameters, record, algorithm, limits, output,
+              output_interval, engine, progress, check, start_from, save_state) -> SimulationResult:
     sim = prepared(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
-                   record=record, algorithm=algorithm, limits=limits, start_from=start_from)  # every input checked
+                   record=record, algorithm=algorithm, limits=limits, output_interval=output_interval,
+                   start_from=start_from)  # every input checked
     label = f"run {system.origin.name}" if engine == "quadcosim" else f"{engine} {system.origin.name}"
     meter = Progress(sim.start_time, sim.stop_time, label) if progress is True else None
     report = meter if meter is not None else (progress if callable(progress) else None)

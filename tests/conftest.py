@@ -48,3 +48,41 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600):
 
     exe = Path(sys.executable).with_name("quadcosim")
     return subprocess.run([str(exe), *args], cwd=cwd or REPO, capture_output=True, text=True, timeout=timeout)
+
+
+REFERENCE_FMUS_SOURCE = REPO.parent / "shared" / "third_party" / "Reference-FMUs"
+
+
+def _build_reference_fmus(fmi_version: int) -> Path:
+    """The Modelica Reference FMUs of one FMI version, built with CMake once (cached by the source's hash)."""
+    import hashlib
+    import shutil
+    import subprocess
+
+    source = REFERENCE_FMUS_SOURCE
+    assert source.is_dir(), f"the Reference FMUs' source is missing: {source}"
+    digest = hashlib.sha256()
+    for path in sorted(p for p in source.rglob("*") if p.is_file() and "build" not in p.relative_to(source).parts):
+        digest.update(path.relative_to(source).as_posix().encode() + path.read_bytes())
+    out = BUILD / "reference-fmus" / f"fmi{fmi_version}"
+    stamp = out / "source.sha256"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.parent / f".fmi{fmi_version}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # xdist workers build one at a time
+        if stamp.exists() and stamp.read_text() == digest.hexdigest() and (out / "fmus").is_dir():
+            return out / "fmus"
+        shutil.rmtree(out, ignore_errors=True)
+        cmake = shutil.which("cmake")
+        assert cmake, "cmake is needed to build the Reference FMUs (Debian package cmake)"
+        flags = ["-DCMAKE_C_FLAGS=-Wno-error=stringop-truncation"] if fmi_version == 3 else []
+        subprocess.run([cmake, "-S", str(source), "-B", str(out), f"-DFMI_VERSION={fmi_version}",
+                        "-DCMAKE_BUILD_TYPE=Release", *flags], check=True, capture_output=True, timeout=600)
+        subprocess.run([cmake, "--build", str(out), "-j2"], check=True, capture_output=True, timeout=900)
+        stamp.write_text(digest.hexdigest())
+    return out / "fmus"
+
+
+@pytest.fixture(scope="session")
+def reference_fmus() -> dict[str, Path]:
+    """name -> .fmu of the FMI 2.0 Reference FMUs (BouncingBall, Dahlquist, Feedthrough, Resource, Stair, VanDerPol)."""
+    return {p.stem: p for p in sorted(_build_reference_fmus(2).glob("*.fmu"))}

@@ -172,3 +172,57 @@ class Sandbox:
         code = main(list(args))
         captured = capsys.readouterr()
         return self._outcome(before, code, captured.out, captured.err)
+
+
+# ---- systems of any FMUs (third-party ones included) -----------------------------------------------------
+def system_of(path: Path, components: dict[str, Path], connections: list[tuple[str, str]] = (),
+              parameters: dict[str, object] | None = None, stop_time: float = 1.0, step: float = 1e-2,
+              enumerations_as: str = "Enumeration") -> Path:
+    """Write an .ssd at `path` with `components` (name -> FMU; every input and output of each FMU becomes a
+    connector, typed as in its modelDescription), `connections` ('A.y' -> 'B.u') and inline start values
+    (`parameters`, 'Component.variable' -> value, typed by the FMU). `enumerations_as="Integer"` declares
+    Enumeration connectors as ssc:Integer (what libcosim reads)."""
+    from fmpy import read_model_description
+
+    from orchestrator.ssp.literals import format_literal
+
+    ssd, ssc, ssv, osp = (f"{{{NS[p]}}}" for p in ("ssd", "ssc", "ssv", "osp"))
+    root = etree.Element(f"{ssd}SystemStructureDescription", nsmap={k: NS[k] for k in ("ssd", "ssc", "ssv", "osp")},
+                         version="1.0", name=path.stem)
+    system = etree.SubElement(root, f"{ssd}System", name=path.stem)
+    elements = etree.SubElement(system, f"{ssd}Elements")
+    parameters = parameters or {}
+    for name, fmu in components.items():
+        md = read_model_description(str(fmu))
+        comp = etree.SubElement(elements, f"{ssd}Component", name=name, type="application/x-fmu-sharedlibrary",
+                                source=str(Path(fmu).resolve()))
+        connectors = etree.SubElement(comp, f"{ssd}Connectors")
+        types = {}
+        for v in md.modelVariables:
+            types[v.name] = v
+            if v.causality in ("input", "output"):
+                c = etree.SubElement(connectors, f"{ssd}Connector", name=v.name, kind=v.causality)
+                kind = etree.SubElement(c, f"{ssc}{enumerations_as if v.type == 'Enumeration' else v.type}")
+                if v.type == "Enumeration" and enumerations_as == "Enumeration":
+                    kind.set("name", v.declaredType.name)
+        mine = {k.split(".", 1)[1]: value for k, value in parameters.items() if k.split(".", 1)[0] == name}
+        if mine:
+            binding = etree.SubElement(etree.SubElement(comp, f"{ssd}ParameterBindings"), f"{ssd}ParameterBinding")
+            pset = etree.SubElement(etree.SubElement(binding, f"{ssd}ParameterValues"), f"{ssv}ParameterSet",
+                                    version="1.0", name="start values")
+            plist = etree.SubElement(pset, f"{ssv}Parameters")
+            for var, value in mine.items():
+                type_ = types[var].type
+                p = etree.SubElement(plist, f"{ssv}Parameter", name=var)
+                etree.SubElement(p, f"{ssv}{type_}", value=value if type_ in ("String", "Enumeration") and isinstance(value, str)
+                                 else format_literal(value, type_))
+    conns = etree.SubElement(system, f"{ssd}Connections") if connections else None
+    for start, end in connections:
+        (se, sc), (ee, ec) = start.split(".", 1), end.split(".", 1)
+        etree.SubElement(conns, f"{ssd}Connection", startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
+    ex = etree.SubElement(root, f"{ssd}DefaultExperiment", startTime="0.0", stopTime=repr(float(stop_time)))
+    ann = etree.SubElement(etree.SubElement(ex, f"{ssd}Annotations"), f"{ssc}Annotation", type="com.opensimulationplatform")
+    etree.SubElement(etree.SubElement(ann, f"{osp}Algorithm"), f"{osp}FixedStepAlgorithm", baseStepSize=repr(float(step)))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    etree.ElementTree(root).write(str(path), xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    return path

@@ -13,8 +13,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..engine.limits import LimitChecker
-from ..engine.observers import CsvObserver, MemoryObserver, Observer
-from ..engine.result import SimulationResult, status_of, structured
+from ..engine.observers import MemoryObserver, Observer, observer_for
+from ..engine.result import SimulationResult, status_of
 from ..engine.settings import RunSettings
 from ..engine.simulation import Simulation
 from ..engine.system import load_system
@@ -33,7 +33,9 @@ class EnginePlan:
     steps: int
     step_from_file: bool  # the step is the .ssd's (libcosim reads it itself)
     columns: list[str]  # recorded outputs, in our master's order
+    types: list[str]  # their FMI types
     observed: list[str]  # columns + outputs only needed for the limit checks
+    observed_types: list[str]
     limits: list[tuple[str, float, float]]
     units: dict[str, str | None]
     parameters: dict[str, list[tuple[str, str, object]]]  # component -> (name, type, value) from .ssv files
@@ -41,6 +43,8 @@ class EnginePlan:
     scaled: list[str]  # connections with a LinearTransformation or a unit conversion
     unit_scaled: list[str]  # ... of which the unit conversion part (SSP §5.3.3)
     component_names: list[str]
+    every: int = 1  # record every n-th communication point
+    connector_types: set[str] = field(default_factory=set)  # the types the .ssd's connectors declare
 
 
 def plan_run(path: Path, settings: RunSettings) -> EnginePlan:
@@ -57,6 +61,7 @@ def plan_run(path: Path, settings: RunSettings) -> EnginePlan:
                              f"{sim.step:g} s steps: other engines step on a fixed grid (change --stop-time)")
         columns = list(sim.recorded)
         observed = columns + [name for name, _, _ in sim.limits if name not in columns]
+        types = [system.variable(*name.split(".", 1)).type for name in observed]
         units = {name: system.variable(*name.split(".", 1)).unit for name in observed}
         parameters = {c: [(p.name, p.type, p.value) for p in comp.parameters]
                       for c, comp in system.components.items()}
@@ -70,8 +75,10 @@ def plan_run(path: Path, settings: RunSettings) -> EnginePlan:
                 if (conv.factor, conv.offset) != (c.factor, c.offset):
                     unit_scaled.append(f"{c.start} -> {c.end}")
         return EnginePlan(Path(path), settings, sim.start_time, sim.stop_time, sim.step, n,
-                          settings.step is None and system.structure.step_size is not None, columns, observed,
-                          list(sim.limits), units, parameters, resolved, scaled, unit_scaled, list(system.components))
+                          settings.step is None and system.structure.step_size is not None, columns,
+                          types[:len(columns)], observed, types,
+                          list(sim.limits), units, parameters, resolved, scaled, unit_scaled, list(system.components),
+                          sim.output_every, {c.type for comp in system.components.values() for c in comp.connectors.values() if c.type})
 
 
 @dataclass
@@ -90,10 +97,12 @@ class Rows:
     def __post_init__(self) -> None:
         self.checker = LimitChecker(self.plan.observed, self.plan.limits, self.plan.units)
         self.memory = MemoryObserver() if self.keep else None
-        self.sinks = ([CsvObserver(self.csv)] if self.csv is not None else []) + (
+        self.every = self.plan.every
+        self.index = 0  # the step index of the next row handed to write()
+        self.sinks = ([observer_for(self.csv)] if self.csv is not None else []) + (
             [self.memory] if self.memory is not None else []) + list(self.observers)
         for sink in self.sinks:
-            sink.start(self.plan.columns, self.plan.steps + 1)
+            sink.start(self.plan.columns, self.plan.steps + 1, self.plan.types)
 
     def write(self, times: Sequence[float], values: np.ndarray) -> None:
         """Rows at `times` with `values` (shape (n, observed)); raises DivergedError after writing the faulty row."""
@@ -103,11 +112,18 @@ class Rows:
         fault = self.checker.first_fault(block)
         if fault is not None:
             block = block[:fault[0] + 1]
+        first, self.index = self.index, self.index + len(times)
+        if self.every > 1:  # every n-th communication point from the start (and a faulty row), as our master
+            keep = (np.arange(first, first + len(block)) % self.every) == 0
+            if fault is not None:
+                keep[-1] = True
+            block = block[keep]
         out = np.ascontiguousarray(block[:, :1 + len(self.plan.columns)])
-        for sink in self.sinks:
-            sink.rows(out)
-        self.count += len(out)
-        self.last_time = float(out[-1, 0])
+        if len(out):
+            for sink in self.sinks:
+                sink.rows(out)
+            self.count += len(out)
+            self.last_time = float(out[-1, 0])
         if fault is not None:
             raise fault[1]
         if self.progress is not None:
@@ -118,7 +134,7 @@ class Rows:
             sink.close()
 
     def result(self, engine: str, wall0: float, error: SimulationError | None, notes: list[str]) -> SimulationResult:
-        values = structured(self.memory.array(len(self.plan.columns)), self.plan.columns) if self.memory else None
+        values = self.memory.structured(self.plan.columns, self.plan.types) if self.memory else None
         s = self.plan.settings
         return SimulationResult(
             values=values, columns=list(self.plan.columns), rows=self.count,

@@ -33,6 +33,10 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
         raise InputError(f"{plan.path}: fmpy's SSP runner copies connector values unchanged, but connection "
                          f"{plan.scaled[0]} has a LinearTransformation or a unit conversion "
                          "(use --engine quadcosim or libcosim)")
+    for name, type_ in zip(plan.observed, plan.observed_types):
+        if type_ != "Real":
+            raise InputError(f"{plan.path}: this adapter reads fmpy's SSP runner's Real results only; {name} is "
+                             f"{type_} (leave it out with --record, or use --engine quadcosim)")
     names = plan.component_names
     for a in names:  # fmpy assigns 'A.x' to every component whose name 'A.x' starts with
         for b in names:
@@ -77,7 +81,8 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
     if len(wrong):
         k = int(wrong[0])
         raise SimulationError(f"fmpy's SSP runner's row {k} is at t = {labels[k]!r} s, not {starts[k]!r} s")
-    # the values after the step that starts at each label
+    # the values after the step that starts at each label: its first row is at step 1
+    rows.index = 1
     rows.write(plan.start + np.arange(1, plan.steps + 1) * plan.step, np.column_stack([np.asarray(result[name], dtype=np.float64)
                                                     for name in plan.observed]))
     notes = ["fmpy's SSP runner steps Jacobi-type and starts every connector at 0.0 (the plant flies the first "

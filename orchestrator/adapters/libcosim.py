@@ -21,6 +21,10 @@ from ..errors import InputError, SimulationError, SspError
 from .common import EnginePlan, Rows
 
 _LIBCOSIM_CHUNK = 500  # steps per libcosim call; rows are read and written after each chunk
+#: what libcosim's time-series observer records: the C function and the sample type, per FMI type
+_SAMPLES = {"Real": ("cosim_observer_slave_get_real_samples", ctypes.c_double),
+            "Integer": ("cosim_observer_slave_get_integer_samples", ctypes.c_int),
+            "Enumeration": ("cosim_observer_slave_get_integer_samples", ctypes.c_int)}
 
 
 class _ObserverGap(Exception):
@@ -29,6 +33,9 @@ class _ObserverGap(Exception):
 
 def run(plan: EnginePlan, rows: Rows) -> list[str]:
     """Run the plan on libcosim, handing its rows to `rows`; returns the notes on how libcosim differs."""
+    if "Enumeration" in plan.connector_types:  # libcosim 0.11's SSP parser aborts the process on them
+        raise InputError(f"{plan.path}: libcosim cannot read ssc:Enumeration connectors (its SSP parser stops the "
+                         "process); use --engine quadcosim, or declare them as ssc:Integer for libcosim")
     if plan.unit_scaled:
         raise InputError(f"{plan.path}: libcosim applies LinearTransformations but no unit conversion; connection "
                          f"{plan.unit_scaled[0]} needs one (use --engine quadcosim, or make the units equal)")
@@ -65,31 +72,37 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
     observer = CosimObserver.create_time_series(buffer_size=2 * _LIBCOSIM_CHUNK + 2)
     execution.add_observer(observer)
     observed = []
-    for name in plan.observed:
+    for name, type_ in zip(plan.observed, plan.observed_types):
+        if type_ not in _SAMPLES:
+            raise InputError(f"{plan.path}: libcosim's observer records Real and Integer values only; {name} is "
+                             f"{type_} (leave it out with --record, or use --engine quadcosim)")
         comp, var = name.split(".", 1)
         index = slaves[comp]
         vr = references[(index, var)]
-        observer.start_time_series(index, vr, CosimVariableType.REAL)
-        observed.append((index, vr))
+        kind = CosimVariableType.REAL if type_ == "Real" else CosimVariableType.INTEGER
+        observer.start_time_series(index, vr, kind)
+        observed.append((index, vr, type_))
 
     # libcosimpy's own sample reader drops the sample of step 0 (it counts step numbers equal to 0 as
-    # empty slots), so the C function is called directly.
-    read = libcosimc()["cosim_observer_slave_get_real_samples"]
-    read.restype = ctypes.c_int64
-    read.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
-                     ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64),
-                     ctypes.POINTER(ctypes.c_int64)]
+    # empty slots), so the C functions are called directly.
+    readers = {}
+    for type_, (function, ctype) in _SAMPLES.items():
+        read = libcosimc()[function]
+        read.restype = ctypes.c_int64
+        read.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
+                         ctypes.POINTER(ctype), ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_int64)]
+        readers[type_] = read
     observer_ptr = ctypes.cast(observer.ptr(), ctypes.c_void_p)
     size = 2 * _LIBCOSIM_CHUNK + 2
-    values = [(ctypes.c_double * size)() for _ in observed]
+    values = [(_SAMPLES[type_][1] * size)() for _, _, type_ in observed]
     step_numbers = (ctypes.c_int64 * size)()
     times_ns = (ctypes.c_int64 * size)()
 
     def write_rows(first: int, last: int) -> float:
         """Rows of steps first..last from the observer; returns the time of the last one."""
         count = last - first + 1
-        for (index, vr), buf in zip(observed, values):
-            got = read(observer_ptr, index, vr, first, count, buf, step_numbers, times_ns)
+        for (index, vr, type_), buf in zip(observed, values):
+            got = readers[type_](observer_ptr, index, vr, first, count, buf, step_numbers, times_ns)
             if got != count or step_numbers[0] != first:
                 raise _ObserverGap(f"libcosim's observer returned {got} samples from step {step_numbers[0]} "
                                    f"where {count} from step {first} were expected")
@@ -97,7 +110,7 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
             raise SimulationError(f"libcosim stepped {(times_ns[1] - times_ns[0]) * 1e-9!r} s, not the file's "
                                   f"{plan.step!r} s")
         times = np.array(times_ns[:count], dtype=np.float64) / 1e9
-        rows.write(times, np.column_stack([np.frombuffer(buf, dtype=np.float64, count=count) for buf in values]))
+        rows.write(times, np.column_stack([np.ctypeslib.as_array(buf)[:count].astype(np.float64) for buf in values]))
         return float(times[-1])
 
     done = 0

@@ -13,7 +13,7 @@ import os
 import sys
 from typing import Sequence
 
-from ..errors import QuadcosimError
+from ..errors import InputError, QuadcosimError
 from . import compare, run, sweep
 
 
@@ -31,24 +31,60 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_parsers(sub)
     compare.add_parser(sub)
     sweep.add_parser(sub)
+    for verb in sub.choices.values():  # every verb takes the log options
+        add_log_options(verb)
     return parser
 
 
-def _configure_logging() -> logging.Handler:
-    """The library's messages (INFO and up) on stderr, as lines of text."""
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(_MessageOnly())
+LOG_LEVELS = ("debug", "info", "warning", "error")
+
+
+class _NotFmus(logging.Filter):
+    """Leaves the FMUs' own messages out (by default they go to the run's fmu.log, and a failure names them)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.name.startswith("orchestrator.fmu")
+
+
+def _configure_logging(level: str | None = None, log_file: str | None = None) -> list[logging.Handler]:
+    """The library's messages at `level` and up on stderr, as lines of text (without a level: the master's at
+    info, the FMUs' not), and with `log_file` into that file too (with time stamps)."""
     logger = logging.getLogger("orchestrator")
-    logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
-    return handler
+    logger.setLevel(logging.DEBUG)  # the handlers choose; a run's fmu.log takes the FMUs' messages of any level
+    console = logging.StreamHandler(sys.stderr)
+    console.setFormatter(_MessageOnly())
+    if level is None:
+        level = "info"
+        console.addFilter(_NotFmus())
+    console.setLevel(level.upper())
+    handlers: list[logging.Handler] = [console]
+    if log_file:
+        try:
+            to_file = logging.FileHandler(log_file, encoding="utf-8")
+        except OSError as error:
+            raise InputError(f"--log-file {log_file}: cannot write it ({error.strerror or error})") from None
+        to_file.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        to_file.setLevel(level.upper())
+        handlers.append(to_file)
+    for handler in handlers:
+        logger.addHandler(handler)
+    return handlers
+
+
+def add_log_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--log-level", choices=LOG_LEVELS,
+                   help="show the messages of the master and of the FMUs (FMI logger) from this level up; debug "
+                        "shows the FMUs' OK messages too (default: the master's from info, the FMUs' only in the "
+                        "run's fmu.log)")
+    p.add_argument("--log-file", metavar="FILE", help="also write the messages at --log-level to FILE")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    handler = _configure_logging()
+    handlers: list[logging.Handler] = []
     try:
+        handlers = _configure_logging(args.log_level, args.log_file)
         return int(args.func(args) or 0)
     except QuadcosimError as error:
         print(f"quadcosim: error: {error.describe()}", file=sys.stderr)
@@ -67,4 +103,6 @@ def main(argv: Sequence[str] | None = None) -> int:
               "(please report it; QUADCOSIM_DEBUG=1 shows the traceback)", file=sys.stderr)
         return 3
     finally:
-        logging.getLogger("orchestrator").removeHandler(handler)
+        for handler in handlers:
+            logging.getLogger("orchestrator").removeHandler(handler)
+            handler.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 from pathlib import Path
 
 from fmus.fmi.build import build_all
@@ -14,7 +15,7 @@ from ..errors import InputError, SimulationError
 from ..outputs.diagram import draw
 from ..outputs.figures import run_figures
 from ..ssp.writer import pack
-from ..studies.metrics import loop_metrics, summary_text
+from ..studies.metrics import metrics_text
 from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
 
 EPILOG = """examples:
@@ -48,21 +49,24 @@ def cmd_build(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     path = Path(args.path) if args.path else project.default_system()
     out = Path(args.out)
-    csv = out / "results.csv"
+    csv = out / ("results.parquet" if args.format == "parquet" else "results.csv")
     with api.load_system(path) as system:
         options = dict(stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
-                       record=args.record or None, algorithm=args.algorithm,
+                       record=args.record or None, algorithm=args.algorithm, output_interval=args.output_interval,
                        limits=parse_limits(args.limit or (), args.no_limits, system.output_names()))
         if args.engine != "quadcosim" and (args.start_from or args.save_state):
             raise InputError(f"--start-from and --save-state are our master's: --engine {args.engine} runs without them")
         start_from = api.SavedState.read(Path(args.start_from)) if args.start_from else None
         api.prepared(system, **options, start_from=start_from)  # every input checked before anything is written
         make_out_dir(out)
+        fmu_messages = fmu_log_file(out / "fmu.log")  # every FMU message of the run, whatever --log-level says
         try:
             result = api.simulate(system, **options, output=csv, engine=args.engine, progress=not args.quiet,
                                   start_from=start_from, save_state=args.save_state)
         except (SimulationError, KeyboardInterrupt) as error:
             return stopped_run(error, csv, "" if args.engine == "quadcosim" else f"{args.engine}: ")
+        finally:
+            fmu_messages.close()
     if args.engine == "quadcosim":
         print(f"{path}: {result.rows} rows, t = {result.final_time:g} s, algorithm {result.algorithm}, "
               f"step {result.step:g} s, {result.wall_seconds:.2f} s wall")
@@ -74,15 +78,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     if result.settings.get("saved_state"):
         print(f"saved every FMU's state at t = {result.final_time:g} s in {result.settings['saved_state']}")
     results = result.data
-    metrics = loop_metrics(results)
-    print(summary_text(metrics))
+    metrics = result.metrics()  # a flight's tracking and chattering, else every output's final value and range
+    print(metrics_text(metrics))
     (out / "metrics.json").write_text(json.dumps(metrics.as_row(), indent=2) + "\n")
     if not args.no_plots:
         figures = run_figures(results, out)
-        print(f"wrote {csv}, {out / 'metrics.json'} and {len(figures)} figures in {out}/")
+        print(f"wrote {csv}, {out / 'metrics.json'} and {len(figures)} figure{'s' if len(figures) != 1 else ''} in {out}/")
     else:
         print(f"wrote {csv} and {out / 'metrics.json'}")
+    if (out / "fmu.log").exists():
+        print(f"the FMUs' messages are in {out / 'fmu.log'}")
     return 0
+
+
+class fmu_log_file:
+    """The FMUs' messages (logger orchestrator.fmu, every level) in a file, created at the first message."""
+
+    def __init__(self, path: Path) -> None:
+        self.handler = logging.FileHandler(path, encoding="utf-8", delay=True)
+        self.handler.setFormatter(logging.Formatter("%(levelname)s %(message)s"))
+        self.handler.setLevel(logging.DEBUG)
+        logging.getLogger("orchestrator.fmu").addHandler(self.handler)
+
+    def close(self) -> None:
+        logging.getLogger("orchestrator.fmu").removeHandler(self.handler)
+        self.handler.close()
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -134,6 +154,12 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-limits", action="store_true", help="do not check flight limits")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress report")
+    p.add_argument("--output-interval", type=float, metavar="S",
+                   help="record only every S seconds of the communication points (a whole number of steps; "
+                        "default: every step)")
+    p.add_argument("--format", default="csv", choices=("csv", "parquet"),
+                   help="results.csv (default) or results.parquet (column types and a provenance block; the "
+                        "'parquet' extra)")
     p.add_argument("--save-state", metavar="FILE",
                    help="write every FMU's state at the stop time to FILE (go on from it with --start-from)")
     p.add_argument("--start-from", metavar="FILE",

@@ -8,6 +8,7 @@ FMU's last messages so that a failure can be reported with its cause.
 from __future__ import annotations
 
 import ctypes
+import logging
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,8 @@ from pathlib import Path
 import fmpy
 from fmpy.fmi2 import (
     FMU2Slave,
+    fmi2LastSuccessfulTime,
+    fmi2Terminated,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
@@ -29,6 +32,15 @@ from ..ssp.reader import exists
 from ..ssp.safety import parse_xml, safe_extract
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+#: the FMUs' own messages (FMI logger) go to this logger, at the level of their status
+fmu_log = logging.getLogger("orchestrator.fmu")
+_LEVEL = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL,
+          5: logging.INFO}
+
+
+#: how each FMI 2.0 type travels: Real as fmi2Real (double), Integer and Enumeration as fmi2Integer (int),
+#: Boolean as fmi2Boolean (int), String as fmi2String
+BINARY_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
 
 
 @dataclass(frozen=True)
@@ -41,6 +53,24 @@ class FmuVariable:
     unit: str | None
     start: str | None
     description: str
+    #: an Enumeration's items, name -> value (None for other types)
+    items: tuple[tuple[str, int], ...] | None = None
+    declared_type: str | None = None
+
+    def enumeration_value(self, value: object) -> int:
+        """An Enumeration's value from an item name or number; raises ValueError naming the items."""
+        assert self.items is not None
+        names = dict(self.items)
+        if isinstance(value, str) and value in names:
+            return names[value]
+        try:
+            number = int(value)  # type: ignore[call-overload]
+        except (TypeError, ValueError):
+            number = None
+        if number is None or number not in names.values() or isinstance(value, float) and value != number:
+            listed = ", ".join(f"{n} = {v}" for n, v in self.items)
+            raise ValueError(f"{value!r} is not an item of {self.declared_type or 'the enumeration'} ({listed})")
+        return number
 
 
 class FmuModel:
@@ -58,8 +88,12 @@ class FmuModel:
         self.unit_exponents: dict[str, tuple[int, ...]] = {}
         for v in md.modelVariables:
             unit = v.unit if v.unit is not None else (v.declaredType.unit if v.declaredType is not None else None)
+            items = None
+            if v.type == "Enumeration" and v.declaredType is not None:
+                items = tuple((i.name, int(i.value)) for i in v.declaredType.items)
             self.variables[v.name] = FmuVariable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                                                 unit, v.start, v.description or "")
+                                                 unit, v.start, v.description or "", items,
+                                                 v.declaredType.name if v.declaredType is not None else None)
         for u in md.unitDefinitions:
             b = u.baseUnit
             if b is not None:
@@ -124,6 +158,11 @@ class FmuInstance:
         def log(env, inst, status, category, message):  # FMI logger callback
             text = message.decode("utf-8", "replace") if message else ""
             self.messages.append((status, text))
+            level = _LEVEL.get(status, logging.ERROR)
+            if fmu_log.isEnabledFor(level):
+                kind = category.decode("utf-8", "replace") if category else ""
+                fmu_log.log(level, "%s [%s] %s: %s", instance_name, kind, STATUS.get(status, status), text,
+                            extra={"component": instance_name, "category": kind})
 
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
@@ -140,10 +179,6 @@ class FmuInstance:
                                   component=instance_name) from None
         f = self.fmu._functions
         self.c = self.fmu.component
-        self.get_integer_fn = f["fmi2GetInteger"]
-        self.set_integer_fn = f["fmi2SetInteger"]
-        self.get_boolean_fn = f["fmi2GetBoolean"]
-        self.set_boolean_fn = f["fmi2SetBoolean"]
         # getReal/setReal/doStep, the step loop's calls: every pointer a void* (ctypes converts integer
         # addresses fastest; arrays are accepted too). A pythonfmu binary takes the GIL back at once, so it
         # is called holding it (PYFUNCTYPE): no hand-over to another Python thread on every call. Other FMUs
@@ -156,6 +191,10 @@ class FmuInstance:
 
         self.get_real_fn = void_pointers("fmi2GetReal", vp, vp, size, vp)
         self.set_real_fn = void_pointers("fmi2SetReal", vp, vp, size, vp)
+        self.get_integer_fn = void_pointers("fmi2GetInteger", vp, vp, size, vp)
+        self.set_integer_fn = void_pointers("fmi2SetInteger", vp, vp, size, vp)
+        self.get_boolean_fn = void_pointers("fmi2GetBoolean", vp, vp, size, vp)
+        self.set_boolean_fn = void_pointers("fmi2SetBoolean", vp, vp, size, vp)
         self.do_step_fn = void_pointers("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
         self.freed = False
 
@@ -218,10 +257,25 @@ class FmuInstance:
         elif var.type == "Boolean":
             status = self.set_boolean_fn(self.c, vr, 1, (ctypes.c_int * 1)(1 if value else 0))
         else:
-            self.fmu.setString([var.vr], [str(value).encode()])
+            self.set_strings([var.vr], [str(value)], time)
             return
         if status > 1:
             raise self.fail(f"setting {var.name} = {value!r}", status, time, var.name)
+
+    def get_strings(self, vrs: list[int], time: float | None = None) -> list[str]:
+        """fmi2GetString of `vrs` (decoded as UTF-8; NULL as '')."""
+        try:
+            values = self.fmu.getString(vrs)
+        except fmpy.fmi1.FMICallException as error:
+            raise self.fail("fmi2GetString", error.status, time) from None
+        return [v.decode("utf-8", "replace") if v is not None else "" for v in values]
+
+    def set_strings(self, vrs: list[int], values: list[str], time: float | None = None) -> None:
+        """fmi2SetString of `vrs` to `values`."""
+        try:
+            self.fmu.setString(vrs, values)
+        except fmpy.fmi1.FMICallException as error:
+            raise self.fail("fmi2SetString", error.status, time) from None
 
     def get_value(self, var: FmuVariable, time: float | None = None):
         vr = (ctypes.c_uint * 1)(var.vr)
@@ -233,10 +287,26 @@ class FmuInstance:
             fn = self.get_boolean_fn if var.type == "Boolean" else self.get_integer_fn
             status = fn(self.c, vr, 1, out)
         else:
-            return self.fmu.getString([var.vr])[0]
+            return self.get_strings([var.vr], time)[0]
         if status > 1:
             raise self.fail(f"reading {var.name}", status, time, var.name)
-        return out[0]
+        return bool(out[0]) if var.type == "Boolean" else out[0]
+
+    def termination_requested(self, time: float) -> float | None:
+        """After a doStep from `time` returned Discard: the last successful time if the FMU asks to end the
+        simulation there (fmi2GetBooleanStatus(fmi2Terminated), FMI 2.0 §4.2.3), else None (a failure).
+
+        pythonfmu binaries do not implement the status functions (their answer is not a value): a Discard of
+        theirs is always a refusal, which the FMU has logged."""
+        if self.runs_python:
+            return None
+        try:
+            if not self.fmu.getBooleanStatus(fmi2Terminated):
+                return None
+            ended = float(self.fmu.getRealStatus(fmi2LastSuccessfulTime))
+        except Exception:  # an FMU without the status functions: a failure
+            return None
+        return ended if ended > time else None
 
     # ---- FMU state (fmi2GetFMUstate and friends) ---------------------------------------------------
     @property

@@ -1,7 +1,9 @@
 """Receivers of a run's rows, on one protocol: results.csv as the run goes, the rows in memory, a callback.
 
-The master hands each observer blocks of rows (float64, shape (n, 1 + columns), time in column 0) after
-checking them, so a failed or interrupted run has handed over every row computed before the fault.
+The master hands each observer blocks of rows after checking them: `block` (float64, shape (n, 1 + number
+columns), time in column 0; Integer, Enumeration and Boolean values are exact in it) and, when String
+outputs are recorded, `texts` (object array, shape (n, string columns)). A failed or interrupted run has
+handed over every row computed before the fault.
 """
 
 from __future__ import annotations
@@ -11,17 +13,38 @@ from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from .recorder import BACKGROUND_MIN_ROWS, CsvRecorder
+
+#: numpy dtypes of the recorded columns in a structured array (fmpy's own choice for Real, Integer, Boolean)
+DTYPE = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_, "String": object}
 
 
 class Observer(Protocol):
-    """What a run calls: start once, rows for every block, close at the end (also after a fault)."""
+    """What a run calls: start once, rows for every block, close at the end (also after a fault).
 
-    def start(self, columns: Sequence[str], expected_rows: int) -> None: ...
+    `columns` are the recorded outputs (numbers first, then strings) and `types` their FMI types."""
 
-    def rows(self, block: np.ndarray) -> None: ...
+    def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None: ...
+
+    def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None: ...
 
     def close(self) -> None: ...
+
+
+def structured(block: np.ndarray, texts: np.ndarray | None, columns: Sequence[str],
+               types: Sequence[str]) -> np.ndarray:
+    """Rows as the structured array fmpy uses: 'time', then each column with the dtype of its FMI type."""
+    dtype = np.dtype([("time", np.float64)] + [(name, DTYPE[t]) for name, t in zip(columns, types)])
+    out = np.empty(len(block), dtype=dtype)
+    out["time"] = block[:, 0]
+    numbers = [(name, t) for name, t in zip(columns, types) if t != "String"]
+    for j, (name, _) in enumerate(numbers):
+        out[name] = block[:, 1 + j]
+    strings = [name for name, t in zip(columns, types) if t == "String"]
+    for j, name in enumerate(strings):
+        out[name] = texts[:, j] if texts is not None else ""
+    return out
 
 
 class CsvObserver:
@@ -31,11 +54,12 @@ class CsvObserver:
         self.path = Path(path)
         self.recorder: CsvRecorder | None = None
 
-    def start(self, columns: Sequence[str], expected_rows: int) -> None:
-        self.recorder = CsvRecorder(self.path, columns, background=expected_rows >= BACKGROUND_MIN_ROWS)
+    def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
+        self.recorder = CsvRecorder(self.path, columns, types=types,
+                                    background=expected_rows >= BACKGROUND_MIN_ROWS)
 
-    def rows(self, block: np.ndarray) -> None:
-        self.recorder.write_block(block)
+    def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
+        self.recorder.write_block(block, texts)
 
     def close(self) -> None:
         if self.recorder is not None:
@@ -48,33 +72,103 @@ class MemoryObserver:
 
     def __init__(self) -> None:
         self.blocks: list[np.ndarray] = []
+        self.texts: list[np.ndarray] = []
+        self.width = 1
 
-    def start(self, columns: Sequence[str], expected_rows: int) -> None:
-        self.blocks = []
+    def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
+        self.blocks, self.texts = [], []
+        self.width = 1 + sum(1 for t in types if t != "String")
 
-    def rows(self, block: np.ndarray) -> None:
+    def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
         self.blocks.append(block.copy())
+        if texts is not None:
+            self.texts.append(texts.copy())
 
     def close(self) -> None:
         pass
 
-    def array(self, columns: int) -> np.ndarray:
-        """Every kept row, shape (n, 1 + columns)."""
-        return np.concatenate(self.blocks) if self.blocks else np.empty((0, 1 + columns))
+    def structured(self, columns: Sequence[str], types: Sequence[str]) -> np.ndarray:
+        """Every kept row as a structured array (see `structured`)."""
+        block = np.concatenate(self.blocks) if self.blocks else np.empty((0, self.width))
+        texts = np.concatenate(self.texts) if self.texts else None
+        if texts is None and any(t == "String" for t in types):
+            texts = np.empty((len(block), sum(1 for t in types if t == "String")), dtype=object)
+        return structured(block, texts, columns, types)
 
 
 class RowCallback:
-    """Calls `on_row(t, values)` for every row."""
+    """Calls `on_row(t, values)` for every row (the numbers, then the strings)."""
 
-    def __init__(self, on_row: Callable[[float, list[float]], None]) -> None:
+    def __init__(self, on_row: Callable[[float, list], None]) -> None:
         self.on_row = on_row
 
-    def start(self, columns: Sequence[str], expected_rows: int) -> None:
+    def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
         pass
 
-    def rows(self, block: np.ndarray) -> None:
-        for r in block.tolist():
-            self.on_row(r[0], r[1:])
+    def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
+        for i, r in enumerate(block.tolist()):
+            self.on_row(r[0], r[1:] if texts is None else r[1:] + list(texts[i]))
 
     def close(self) -> None:
         pass
+
+
+class ParquetObserver:
+    """results.parquet: the same columns with their FMI types (float64, int32, bool, string), a row group per
+    block, and a provenance block in the file's metadata (key b"quadcosim"): what was run, with which files
+    and packages. Needs pyarrow (the `parquet` extra)."""
+
+    ARROW = {"Real": "float64", "Integer": "int32", "Enumeration": "int32", "Boolean": "bool_", "String": "string"}
+
+    def __init__(self, path: Path, provenance: dict | None = None) -> None:
+        try:
+            import pyarrow  # noqa: F401
+        except ModuleNotFoundError:
+            raise InputError(f"{path}: writing Parquet needs pyarrow, in quadcosim's 'parquet' extra: "
+                             "pip install 'quadcosim[parquet]'") from None
+        self.path = Path(path)
+        self.provenance = provenance or {}
+        self.writer = None
+
+    def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
+        import json
+
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self.columns, self.types = list(columns), list(types)
+        fields = [pa.field("time", pa.float64())] + [pa.field(n, getattr(pa, self.ARROW[t])()) for n, t in
+                                                     zip(columns, types)]
+        meta = {b"quadcosim": json.dumps(self.provenance, sort_keys=True, default=str).encode()}
+        self.schema = pa.schema(fields, metadata=meta)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.writer = pq.ParquetWriter(str(self.path), self.schema)
+
+    def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
+        import pyarrow as pa
+
+        table = structured(block, texts, self.columns, self.types)
+        arrays = [pa.array(table[name], type=self.schema.field(name).type) for name in table.dtype.names]
+        self.writer.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+
+    def close(self) -> None:
+        if self.writer is not None:
+            writer, self.writer = self.writer, None
+            writer.close()
+
+
+def observer_for(path: Path, provenance: dict | None = None) -> CsvObserver | ParquetObserver:
+    """The file observer for `path`: Parquet for a .parquet name, CSV otherwise."""
+    return ParquetObserver(path, provenance) if Path(path).suffix.lower() == ".parquet" else CsvObserver(path)
+
+
+def read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """A results.parquet as ({column: array}, provenance)."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(str(path))
+    meta = table.schema.metadata or {}
+    provenance = json.loads(meta[b"quadcosim"]) if b"quadcosim" in meta else {}
+    return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}, provenance

@@ -13,8 +13,13 @@ Resolved = dict[str, list[tuple[FmuVariable, object]]]  # component -> [(variabl
 def parse_value(var: FmuVariable, text: object, what: str) -> object:
     """A value for an FMU variable from a command-line, API or sweep literal (orchestrator.ssp.literals).
 
-    Raises: InputError naming `what`, the text and the type wanted.
+    Raises: InputError naming `what`, the text and the type wanted (an Enumeration: its items).
     """
+    if var.type == "Enumeration" and var.items is not None:
+        try:
+            return var.enumeration_value(text if not isinstance(text, str) else _number_or_name(text))
+        except ValueError as error:
+            raise InputError(f"{what}: {error}") from None
     try:
         return parse_literal(var.type, text)
     except LiteralError as error:
@@ -23,6 +28,11 @@ def parse_value(var: FmuVariable, text: object, what: str) -> object:
                    "integer": f"is not an integer ({var.name} is {var.type})",
                    "boolean": "is not a Boolean (use true or false)"}[error.expected]
         raise InputError(f"{what}: {text!r} {message}") from None
+
+
+def _number_or_name(text: str) -> object:
+    text = text.strip()
+    return int(text) if text.lstrip("+-").isdigit() else text
 
 
 def split_name(system: System, name: str, what: str) -> tuple[str, FmuVariable]:

@@ -1,16 +1,20 @@
 """results.csv written as the run goes: a `time` column, then one column per `Component.variable`.
 
-The master hands over blocks of rows (a float64 array, time in column 0). Turning floats into text
-costs more than a whole co-simulation step, so for long runs a small writer process does it on the
+The master hands over blocks of rows (a float64 array, time in column 0, Integer, Enumeration and
+Boolean values exact as floats) and, when String outputs are recorded, their texts. Turning floats into
+text costs more than a whole co-simulation step, so for long runs a small writer process does it on the
 other core: the step loop only copies a row into a block. Blocks are flushed at least every
-`flush_seconds`, and on close, so a failed or interrupted run keeps everything it computed; the
-writer ignores Ctrl-C and finishes on end of input, so even a killed master leaves a valid file.
-Numbers are written with repr (shortest exact round trip); the file is what fmpy.util.read_csv reads.
-Memory stays flat: one block in the master, one in the writer.
+`flush_seconds`, and on close, so a failed or interrupted run keeps everything it computed; the writer
+ignores Ctrl-C and finishes on end of input, so even a killed master leaves a valid file.
+
+Cells: Reals with repr (shortest exact round trip), Integers and Enumerations as integers, Booleans as 1
+or 0, Strings quoted ("" for a quote inside). A file without String columns is what fmpy.util.read_csv
+reads (it parses every cell as a number); `read_results` reads every file. Memory stays flat.
 """
 
 from __future__ import annotations
 
+import csv
 import os
 import signal
 import subprocess
@@ -24,62 +28,65 @@ import numpy as np
 from ..errors import SimulationError
 
 BACKGROUND_MIN_ROWS = 20_000  # below this, formatting in-process is cheaper than starting a writer
+KIND = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B"}  # a number column's cell format
 
 
-def format_rows(block: np.ndarray) -> str:
-    """CSV lines (each ending in a newline) of a 2-D float array."""
+def _quote(text: str) -> str:
+    return '"' + text.replace('"', '""') + '"'
+
+
+def format_rows(block: np.ndarray, kinds: str | None = None, texts: np.ndarray | None = None) -> str:
+    """CSV lines (each ending in a newline) of a 2-D float array (time first), the number columns formatted
+    by `kinds` (one of R, I, B per column after time; None: all R) and the `texts` columns appended."""
     if len(block) == 0:
         return ""
-    return "\n".join(",".join(map(repr, row)) for row in block.tolist()) + "\n"
+    if (kinds is None or set(kinds) <= {"R"}) and texts is None:
+        return "\n".join(",".join(map(repr, row)) for row in block.tolist()) + "\n"
+    cell = [repr] + [repr if k == "R" else (lambda v: str(int(v))) for k in (kinds or "R" * (block.shape[1] - 1))]
+    lines = []
+    for i, row in enumerate(block.tolist()):
+        cells = [f(v) for f, v in zip(cell, row)]
+        if texts is not None:
+            cells += [_quote(str(s)) for s in texts[i]]
+        lines.append(",".join(cells))
+    return "\n".join(lines) + "\n"
 
 
 def write_header(path: Path, columns: Sequence[str]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", encoding="ascii", newline="\n") as f:
-        f.write(",".join(f'"{c}"' for c in columns) + "\n")
+    with open(path, "w", encoding="utf-8", newline="\n") as f:
+        f.write(",".join(_quote(c) for c in columns) + "\n")
 
 
 class CsvRecorder:
-    """Append rows to a CSV file, in-process or through a writer process (`background`)."""
+    """Append rows to a CSV file, in-process or through a writer process (`background`, numbers only).
 
-    def __init__(self, path: Path, columns: Sequence[str], *, background: bool = False,
-                 flush_rows: int = 2000) -> None:
+    `types` are the FMI types of the columns after time (default: all Real); String columns come last."""
+
+    def __init__(self, path: Path, columns: Sequence[str], *, types: Sequence[str] | None = None,
+                 background: bool = False) -> None:
         self.path = Path(path)
         self.columns = ["time", *columns]
-        self.ncols = len(self.columns)
+        types = list(types) if types is not None else ["Real"] * len(columns)
+        self.kinds = "".join(KIND[t] for t in types if t != "String")
+        self.text_columns = sum(1 for t in types if t == "String")
+        self.ncols = 1 + len(self.kinds)  # the number columns, time included
         write_header(self.path, self.columns)
         self.rows = 0
-        self._pending: list[list[float]] = []
-        self._flush_rows = flush_rows
         self._proc: subprocess.Popen | None = None
         self._file = None
-        if background:
+        if background and not self.text_columns:
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", "orchestrator.engine.recorder", str(self.path), str(self.ncols)],
-                stdin=subprocess.PIPE, start_new_session=True)  # Ctrl-C reaches the master only
+                [sys.executable, "-m", "orchestrator.engine.recorder", str(self.path), str(self.ncols),
+                 self.kinds or "-"], stdin=subprocess.PIPE, start_new_session=True)  # Ctrl-C reaches the master only
         else:
-            self._file = open(self.path, "a", encoding="ascii", newline="\n")
+            self._file = open(self.path, "a", encoding="utf-8", newline="\n")
 
-    def write_block(self, block: np.ndarray) -> None:
-        """Append the rows of `block` (shape (n, ncols), time first)."""
-        self.rows += len(block)
-        self._emit(block)
-
-    def write(self, t: float, values: Sequence[float]) -> None:
-        """Append one row (for callers that produce rows one at a time); rows go out in blocks."""
-        self._pending.append([t, *values])
-        self.rows += 1
-        if len(self._pending) >= self._flush_rows:
-            self._flush_pending()
-
-    def _flush_pending(self) -> None:
-        if self._pending:
-            pending, self._pending = self._pending, []  # taken first: an interrupt cannot write rows twice
-            self._emit(np.array(pending, dtype=np.float64))
-
-    def _emit(self, block: np.ndarray) -> None:
+    def write_block(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
+        """Append the rows of `block` (shape (n, number columns + 1), time first) and their `texts`."""
         if len(block) == 0:
             return
+        self.rows += len(block)
         if self._proc is not None:
             try:
                 self._proc.stdin.write(np.ascontiguousarray(block, dtype=np.float64).tobytes())
@@ -88,11 +95,10 @@ class CsvRecorder:
                 raise SimulationError(f"the results writer for {self.path} stopped "
                                       f"(exit code {self._proc.poll()})") from None
         else:
-            self._file.write(format_rows(block))
+            self._file.write(format_rows(block, self.kinds, texts if self.text_columns else None))
             self._file.flush()
 
     def close(self) -> None:
-        self._flush_pending()
         if self._proc is not None:
             proc, self._proc = self._proc, None
             try:
@@ -112,12 +118,13 @@ class CsvRecorder:
         self.close()
 
 
-def _writer_main(path: str, ncols: int) -> int:
+def _writer_main(path: str, ncols: int, kinds: str) -> int:
     """The writer process: float64 blocks on stdin -> CSV rows appended to `path`."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the master decides when to stop; we finish the input
     row_bytes = 8 * ncols
     stdin = sys.stdin.buffer
-    with open(path, "a", encoding="ascii", newline="\n") as out:
+    kinds = "" if kinds == "-" else kinds
+    with open(path, "a", encoding="utf-8", newline="\n") as out:
         carry = b""
         while True:
             chunk = stdin.read1(1 << 20) if hasattr(stdin, "read1") else os.read(0, 1 << 20)
@@ -127,23 +134,37 @@ def _writer_main(path: str, ncols: int) -> int:
             whole = len(data) - len(data) % row_bytes
             carry = data[whole:]
             if whole:
-                out.write(format_rows(np.frombuffer(data[:whole], dtype=np.float64).reshape(-1, ncols)))
+                out.write(format_rows(np.frombuffer(data[:whole], dtype=np.float64).reshape(-1, ncols), kinds))
                 out.flush()
     return 0
 
 
 def read_results(path: Path) -> dict[str, np.ndarray]:
-    """results.csv as {column: array}; fast (numpy) and tolerant to a missing last newline."""
+    """results.csv as {column: array}: numbers as float arrays, String columns as object arrays of str.
+
+    Fast (numpy) for numbers only and tolerant to a missing last newline."""
     path = Path(path)
-    with open(path, encoding="ascii") as f:
-        header = [h.strip().strip('"') for h in f.readline().rstrip("\n").split(",")]
-    with warnings.catch_warnings():  # a run that failed before its first row leaves only the header
-        warnings.simplefilter("ignore", UserWarning)
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
-    if data.size == 0:
-        data = np.empty((0, len(header)))
-    return {name: data[:, i] for i, name in enumerate(header)}
+    with open(path, encoding="utf-8") as f:
+        header = next(csv.reader([f.readline()]), [])
+        first = f.readline()
+    if '"' not in first:
+        with warnings.catch_warnings():  # a run that failed before its first row leaves only the header
+            warnings.simplefilter("ignore", UserWarning)
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float, encoding="utf-8")
+        if data.size == 0:
+            data = np.empty((0, len(header)))
+        return {name: data[:, i] for i, name in enumerate(header)}
+    with open(path, encoding="utf-8", newline="") as f:  # quoted cells are Strings, the others numbers
+        rows = list(csv.reader(f, quoting=csv.QUOTE_NONNUMERIC))[1:]
+    columns = list(zip(*rows)) if rows else [()] * len(header)
+    out = {}
+    for name, column in zip(header, columns):
+        if column and isinstance(column[0], str):
+            out[name] = np.array(column, dtype=object)
+        else:
+            out[name] = np.array(column, dtype=float)
+    return out
 
 
 if __name__ == "__main__":
-    sys.exit(_writer_main(sys.argv[1], int(sys.argv[2])))
+    sys.exit(_writer_main(sys.argv[1], int(sys.argv[2]), sys.argv[3]))

@@ -21,13 +21,6 @@ def status_of(error: BaseException | None) -> str:
     return "diverged" if isinstance(error, DivergedError) else "failed"
 
 
-def structured(rows: np.ndarray, columns: list[str]) -> np.ndarray:
-    """A (n, 1 + len(columns)) float array as the structured array fmpy uses: fields 'time', *columns."""
-    dtype = np.dtype([("time", np.float64)] + [(name, np.float64) for name in columns])
-    rows = np.ascontiguousarray(rows, dtype=np.float64).reshape(-1, 1 + len(columns))
-    return rows.view(dtype).reshape(len(rows))
-
-
 @dataclass
 class SimulationResult:
     """One run: `values` ('time', then 'Component.variable'; what fmpy.util.plot_result and write_csv take,

@@ -23,6 +23,9 @@ class RunSettings:
     record: list[str] | None = None
     #: 'pattern' -> (min, max) of outputs that end the run when left; None or {} = no limits
     limits: dict[str, tuple[float, float]] | None = None
+    #: record every communication point that is a whole multiple of this interval [s] from the start (None: every
+    #: one); the interval must be a whole number of steps
+    output_interval: float | None = None
     #: the name of a Real parameter in seconds that is a component's sample period (the communication step
     #: must divide it); None: no such convention
     sample_period_parameter: str | None = None
@@ -31,4 +34,4 @@ class RunSettings:
         """The settings as plain data (for results and reports)."""
         return {"start_time": self.start_time, "stop_time": self.stop_time, "step": self.step,
                 "algorithm": self.algorithm, "overrides": dict(self.overrides), "record": self.record,
-                "limits": None if self.limits is None else dict(self.limits)}
+                "limits": None if self.limits is None else dict(self.limits), "output_interval": self.output_interval}

@@ -27,11 +27,11 @@ import numpy as np
 
 from ..errors import InputError, SimulationError, did_you_mean
 from ..ssp.model import Connection
-from .fmu import FmuInstance
+from .fmu import BINARY_TYPE, FmuInstance
 from .limits import LimitChecker, resolve_limits
-from .observers import CsvObserver, MemoryObserver, Observer, RowCallback
+from .observers import MemoryObserver, Observer, RowCallback, observer_for
 from .overrides import Resolved, parameter_value, resolve_overrides
-from .result import SimulationResult, status_of, structured
+from .result import SimulationResult, status_of
 from .schedule import Stage, schedule
 from .settings import ALGORITHMS, DEFAULT_STEP, DEFAULT_STOP_TIME, RunSettings
 from .state import ComponentState, SavedState
@@ -39,21 +39,24 @@ from .system import System
 
 log = logging.getLogger(__name__)
 
-GET, SET, SET_OTHER = 1, 0, 2  # kinds of calls in the step plan
+# kinds of calls in the step plan: Real first (the hot path), then the other types
+SET, GET, SET_INT, GET_INT, SET_STR, GET_STR = 0, 1, 2, 3, 4, 5
+GETS = (GET, GET_INT, GET_STR)
+_FMI_NAME = {SET: "fmi2SetReal", GET: "fmi2GetReal", SET_STR: "fmi2SetString", GET_STR: "fmi2GetString"}
 
 
 class Call(NamedTuple):
     """One FMI call of the step plan (a tuple: the hot loop unpacks it)."""
 
-    kind: int  # GET (getReal into the row buffer), SET (setReal from it), SET_OTHER (a non-Real input)
+    kind: int  # GET/GET_INT (get into the row buffers), SET/SET_INT (set from them), GET_STR/SET_STR (strings)
     instance: FmuInstance
-    fn: Any  # the FMI entry point; for SET_OTHER the Connection
-    vrs: int | None  # address of the value references
+    fn: Any  # the FMI entry point (void* prototype); None for strings
+    vrs: Any  # address of the value references (strings: the list of them)
     count: int
     buf: int | None  # address of the values
-    buf_np: np.ndarray | None  # SET: numpy view of the values buffer
-    sources: np.ndarray | None  # SET: slots of the source outputs in the row
-    scaled: tuple[np.ndarray, np.ndarray] | None  # SET: (factor, offset) of unit conversions, else None
+    buf_np: np.ndarray | None  # SET/SET_INT: numpy view of the values buffer
+    sources: Any  # SET*: slots of the source outputs in the row buffers; GET_STR: first slot
+    scaled: Any  # SET: (factor, offset) of unit conversions, else None; *_INT: the FMI function's name
     stage: Stage
 
 
@@ -88,20 +91,32 @@ class Simulation:
         if (self.stop_time - self.start_time) / self.step > 1e9:
             raise InputError(f"{(self.stop_time - self.start_time) / self.step:.3g} steps is too many: use a larger step")
 
+        self.output_every = 1  # record every n-th communication point
+        if settings.output_interval is not None:
+            every = settings.output_interval / self.step
+            if not (math.isfinite(every) and every >= 1 - 1e-9 and abs(every - round(every)) <= 1e-6 * every):
+                raise InputError(f"the output interval {settings.output_interval:g} s is not a whole number of "
+                                 f"{self.step:g} s communication steps")
+            self.output_every = int(round(every))
         self._base_overrides: dict[str, object] = dict(settings.overrides)
         self.overrides: Resolved = resolve_overrides(system, self._base_overrides)
         self._overrides_are_base = True
         self._check_sample_periods(self._base_overrides)
         self.recorded = self._resolve_record(settings.record)
-        self.limits = resolve_limits(system.output_names(), settings.limits)
+        self.limits = resolve_limits([o for o in system.output_names() if self._type(o) != "String"], settings.limits)
         needed: dict[str, list[str]] = {}
         for name in set(self.recorded) | {n for n, _, _ in self.limits}:
             comp, var = name.split(".", 1)
             needed.setdefault(comp, []).append(var)
         self.stages = schedule(system, needed)
-        #: the Real outputs read at each communication point, in propagation order (the master's row)
-        self.layout = [f"{st.component}.{o}" for st in self.stages for o in st.outputs
-                       if system.models[st.component].variables[o].type == "Real"]
+        read = [(f"{st.component}.{o}", BINARY_TYPE[system.models[st.component].variables[o].type])
+                for st in self.stages for o in st.outputs]
+        #: the outputs read at each communication point, in propagation order: Real ones (the master's row of
+        #: doubles), Integer, Enumeration and Boolean ones (a row of ints) and String ones
+        self.layout = [name for name, kind in read if kind == "Real"]
+        self.int_layout = [f"{st.component}.{o}" for st in self.stages for kind in ("Integer", "Boolean")
+                           for o in st.outputs if BINARY_TYPE[system.models[st.component].variables[o].type] == kind]
+        self.str_layout = [name for name, kind in read if kind == "String"]
         self.instances: dict[str, FmuInstance] = {}
         self._plan_ready = False
         self._used = False  # the instances have run: reset them before the next run
@@ -147,7 +162,11 @@ class Simulation:
                     f"sample period of {comp}: use a step of {name}/n, e.g. {period:g} s or {period / 2:g} s, "
                     f"or set {comp}.{name}")
 
+    def _type(self, name: str) -> str:
+        return self.system.variable(*name.split(".", 1)).type
+
     def _resolve_record(self, patterns: list[str] | None) -> list[str]:
+        """The outputs to record: numbers first (in output order), then strings."""
         outputs = self.system.output_names()
         if patterns is None:
             chosen = outputs
@@ -158,9 +177,12 @@ class Simulation:
                 if not matches:
                     raise InputError(f"--record: no output matches {pattern!r}{did_you_mean(pattern, outputs)}")
                 chosen.extend(m for m in matches if m not in chosen)
-        real = {f"{c}.{v.name}" for c, m in self.system.models.items() for v in m.variables.values()
-                if v.causality == "output" and v.type == "Real"}
-        return [o for o in chosen if o in real]
+        return [o for o in chosen if self._type(o) != "String"] + [o for o in chosen if self._type(o) == "String"]
+
+    @property
+    def recorded_types(self) -> list[str]:
+        """The FMI type of each recorded output."""
+        return [self._type(name) for name in self.recorded]
 
     # ---- lifecycle ---------------------------------------------------------------------------
     def instantiate(self) -> None:
@@ -176,44 +198,62 @@ class Simulation:
             self._compile()
 
     def _compile(self) -> None:
-        """Lay every read output out in one buffer and precompute the set/get calls of each stage."""
+        """Lay every read output out in typed buffers and precompute the set/get calls of each stage."""
         system = self.system
-
-        def is_real(comp: str, var: str) -> bool:
-            return system.models[comp].variables[var].type == "Real"
-
-        layout = self.layout  # Real outputs only; others are read where an Integer/Boolean input needs them
+        layout, int_layout = self.layout, self.int_layout
         self.slot = {name: i for i, name in enumerate(layout)}
-        n = len(layout)
-        self.values = (ctypes.c_double * max(n, 1))()
-        self.value_refs = (ctypes.c_uint * max(n, 1))()
-        for i, name in enumerate(layout):
-            comp, var = name.split(".", 1)
-            self.value_refs[i] = system.models[comp].variables[var].vr
-        size_d, size_u = ctypes.sizeof(ctypes.c_double), ctypes.sizeof(ctypes.c_uint)
+        self.int_slot = {name: i for i, name in enumerate(int_layout)}
+        self.str_slot = {name: i for i, name in enumerate(self.str_layout)}
+        self.values = (ctypes.c_double * max(len(layout), 1))()
+        self.ivalues = (ctypes.c_int * max(len(int_layout), 1))()
+        self.svalues: list[str] = [""] * len(self.str_layout)
+        self.value_refs = (ctypes.c_uint * max(len(layout), 1))()
+        self.int_value_refs = (ctypes.c_uint * max(len(int_layout), 1))()
+        for refs, names in ((self.value_refs, layout), (self.int_value_refs, int_layout)):
+            for i, name in enumerate(names):
+                refs[i] = system.variable(*name.split(".", 1)).vr
+        size_d, size_u, size_i = ctypes.sizeof(ctypes.c_double), ctypes.sizeof(ctypes.c_uint), ctypes.sizeof(ctypes.c_int)
         self.plan: list[Call] = []
         self._keep: list = []  # the ctypes buffers whose addresses the plan passes
-        pos = 0
+        pos = ipos = 0
+
+        def end_var(c: Connection):
+            return system.variable(c.end_element, c.end_connector)
+
         for stage in self.stages:
             inst = self.instances[stage.component]
-            if stage.inputs:
-                real = [c for c in stage.inputs if system.variable(c.end_element, c.end_connector).type == "Real"]
-                other = [c for c in stage.inputs if c not in real]
-                if real:
-                    vrs = (ctypes.c_uint * len(real))(*[system.variable(c.end_element, c.end_connector).vr for c in real])
-                    buf = (ctypes.c_double * len(real))()
-                    sources = np.array([self.slot[c.start] for c in real], dtype=np.intp)
-                    convs = [system.conversions[c] for c in real]
-                    scaled = None
-                    if not all(cv.identity for cv in convs):  # unit conversion or LinearTransformation
-                        scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
-                    buf_np = np.frombuffer(buf, dtype=np.float64)
+            by_type: dict[str, list[Connection]] = {}
+            for c in stage.inputs:
+                by_type.setdefault(BINARY_TYPE[end_var(c).type], []).append(c)
+            real = by_type.get("Real", [])
+            if real:
+                vrs = (ctypes.c_uint * len(real))(*[end_var(c).vr for c in real])
+                buf = (ctypes.c_double * len(real))()
+                sources = np.array([self.slot[c.start] for c in real], dtype=np.intp)
+                convs = [system.conversions[c] for c in real]
+                scaled = None
+                if not all(cv.identity for cv in convs):  # unit conversion or LinearTransformation
+                    scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
+                buf_np = np.frombuffer(buf, dtype=np.float64)
+                self._keep += [vrs, buf]
+                self.plan.append(Call(SET, inst, inst.set_real_fn, ctypes.addressof(vrs), len(real),
+                                      ctypes.addressof(buf), buf_np, sources, scaled, stage))
+            for kind, fn, name in (("Integer", inst.set_integer_fn, "fmi2SetInteger"),
+                                   ("Boolean", inst.set_boolean_fn, "fmi2SetBoolean")):
+                conns = by_type.get(kind, [])
+                if conns:
+                    vrs = (ctypes.c_uint * len(conns))(*[end_var(c).vr for c in conns])
+                    buf = (ctypes.c_int * len(conns))()
+                    sources = np.array([self.int_slot[c.start] for c in conns], dtype=np.intp)
                     self._keep += [vrs, buf]
-                    self.plan.append(Call(SET, inst, inst.set_real_fn, ctypes.addressof(vrs), len(real),
-                                          ctypes.addressof(buf), buf_np, sources, scaled, stage))
-                for c in other:  # Integer/Boolean connections: rare, take the slow path
-                    self.plan.append(Call(SET_OTHER, inst, c, None, 0, None, None, None, None, stage))
-            count = sum(1 for o in stage.outputs if is_real(stage.component, o))
+                    self.plan.append(Call(SET_INT, inst, fn, ctypes.addressof(vrs), len(conns), ctypes.addressof(buf),
+                                          np.frombuffer(buf, dtype=np.intc), sources, name, stage))
+            strings = by_type.get("String", [])
+            if strings:
+                self.plan.append(Call(SET_STR, inst, None, [end_var(c).vr for c in strings], len(strings), None, None,
+                                      [self.str_slot[c.start] for c in strings], None, stage))
+            outputs = [(o, BINARY_TYPE[system.models[stage.component].variables[o].type]) for o in stage.outputs]
+            count = sum(1 for _, kind in outputs if kind == "Real")
             if count:
                 # views into the shared buffers: getReal writes straight into the row of values
                 vr_view = (ctypes.c_uint * count).from_buffer(self.value_refs, pos * size_u)
@@ -222,9 +262,28 @@ class Simulation:
                 self.plan.append(Call(GET, inst, inst.get_real_fn, ctypes.addressof(vr_view), count,
                                       ctypes.addressof(value_view), None, None, None, stage))
                 pos += count
+            for kind, fn, name in (("Integer", inst.get_integer_fn, "fmi2GetInteger"),
+                                   ("Boolean", inst.get_boolean_fn, "fmi2GetBoolean")):
+                n = sum(1 for _, k in outputs if k == kind)
+                if n:  # int_layout keeps a stage's Integer and Boolean outputs in the order the stage reads them
+                    names = [f"{stage.component}.{o}" for o, k in outputs if k == kind]
+                    first = self.int_slot[names[0]]
+                    assert [self.int_slot[x] for x in names] == list(range(first, first + n))
+                    vr_view = (ctypes.c_uint * n).from_buffer(self.int_value_refs, first * size_u)
+                    value_view = (ctypes.c_int * n).from_buffer(self.ivalues, first * size_i)
+                    self._keep += [vr_view, value_view]
+                    self.plan.append(Call(GET_INT, inst, fn, ctypes.addressof(vr_view), n, ctypes.addressof(value_view),
+                                          None, None, name, stage))
+                    ipos += n
+            text = [o for o, k in outputs if k == "String"]
+            if text:
+                first = self.str_slot[f"{stage.component}.{text[0]}"]
+                self.plan.append(Call(GET_STR, inst, None, [system.variable(stage.component, o).vr for o in text],
+                                      len(text), None, None, first, None, stage))
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
-        self._gets = [p for p in self.plan if p.kind == GET]
-        self._sets = [p for p in self.plan if p.kind != GET]
+        self.ivalues_np = np.frombuffer(self.ivalues, dtype=np.intc)
+        self._gets = [p for p in self.plan if p.kind in GETS]
+        self._sets = [p for p in self.plan if p.kind not in GETS]
         self._plan_ready = True
 
     def initialize(self) -> None:
@@ -264,6 +323,32 @@ class Simulation:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """What this run is made of: the system file and every FMU with their SHA-256, the settings, and the
+        versions of the packages that ran it (the metadata of a Parquet result)."""
+        import hashlib
+        import platform
+        from importlib import metadata
+
+        def digest(path: Path) -> str:
+            return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+        def version(name: str) -> str | None:
+            try:
+                return metadata.version(name)
+            except metadata.PackageNotFoundError:
+                return None
+
+        origin = self.system.origin
+        return {"system": {"path": str(origin), "sha256": digest(origin if origin.is_file() else self.system.structure.file)},
+                "fmus": {name: {"path": str(m.path), "sha256": digest(m.path), "guid": m.md.guid,
+                                "model": m.name} for name, m in self.system.models.items()},
+                "settings": {**self.settings.describe(), "start_time": self.start_time, "stop_time": self.stop_time,
+                             "step": self.step},
+                "versions": {"python": platform.python_version(),
+                             **{p: version(p) for p in ("quadcosim", "fmpy", "pythonfmu", "numpy", "pyarrow")}}}
+
     # ---- saved states ------------------------------------------------------------------------
     def checkpoint(self) -> SavedState:
         """Every FMU's state where the last run ended (a communication point), to go on from later.
@@ -276,7 +361,9 @@ class Simulation:
         k, t = self._position
         components = {name: ComponentState(inst.model.md.guid, inst.model.name, inst.save_state(t))
                       for name, inst in self.instances.items()}
-        outputs = {name: float(v) for name, v in zip(self.layout, self.values_np[:len(self.layout)].tolist())}
+        outputs: dict[str, float | str] = dict(zip(self.layout, self.values_np[:len(self.layout)].tolist()))
+        outputs.update(zip(self.int_layout, map(float, self.ivalues_np[:len(self.int_layout)].tolist())))
+        outputs.update(zip(self.str_layout, self.svalues))
         return SavedState(self.system.structure.name or self.system.origin.name, t, self.start_time, self.step, k,
                           components, outputs)
 
@@ -305,7 +392,7 @@ class Simulation:
             raise InputError(f"{where} is between two communication points (a run that ended with a shorter step)")
         if saved.time >= self.stop_time:
             raise InputError(f"{where}: the stop time {self.stop_time:g} s is not after it")
-        missing = [name for name in self.layout if name not in saved.outputs]
+        missing = [name for name in self.layout + self.int_layout + self.str_layout if name not in saved.outputs]
         if missing:
             raise InputError(f"{where} has no value of {', '.join(missing[:3])} (saved with other outputs recorded)")
         self._resume = saved
@@ -334,11 +421,23 @@ class Simulation:
                     raise inst.python_error("fmi2SetReal", error, t) from None
                 if status > 1:
                     raise inst.fail("fmi2SetReal", status, t)
-            else:
-                c: Connection = fn
-                src = self.instances[c.start_element]
-                value = src.get_value(self.system.variable(c.start_element, c.start_connector), t)
-                inst.set_value(self.system.variable(c.end_element, c.end_connector), value, t)
+            else:  # Integer, Enumeration, Boolean and String values: rare, out of the Real path
+                self._other_call(kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, t)
+
+    def _other_call(self, kind: int, inst: FmuInstance, fn, vrs, n: int, buf, buf_np, sources, name, t: float) -> None:
+        if kind == SET_INT:
+            self.ivalues_np.take(sources, out=buf_np)
+        if kind in (SET_INT, GET_INT):
+            try:
+                status = fn(inst.c, vrs, n, buf)
+            except Exception as error:
+                raise inst.python_error(name, error, t) from None
+            if status > 1:
+                raise inst.fail(name, status, t)
+        elif kind == GET_STR:
+            self.svalues[sources:sources + n] = inst.get_strings(vrs, t)
+        else:
+            inst.set_strings(vrs, [self.svalues[i] for i in sources], t)
 
     def _restore_instances(self, saved: SavedState) -> None:
         """After initialization: every FMU's saved state, and the outputs the master had read there."""
@@ -346,6 +445,10 @@ class Simulation:
             inst.restore_state(saved.components[name].data, saved.time)
         for i, name in enumerate(self.layout):
             self.values_np[i] = saved.outputs[name]
+        for i, name in enumerate(self.int_layout):
+            self.ivalues_np[i] = int(saved.outputs[name])
+        for i, name in enumerate(self.str_layout):
+            self.svalues[i] = str(saved.outputs[name])
 
     def _exchange(self, t: float) -> None:
         """Jacobi exchange: read every output first, then set every input from those values."""
@@ -353,9 +456,10 @@ class Simulation:
         self.propagate(t, self._sets)
 
     def checker(self) -> LimitChecker:
-        """The check of this run's rows (every Real output read, and the limits)."""
-        units = {name: self.system.variable(*name.split(".", 1)).unit for name in self.layout}
-        return LimitChecker(self.layout, self.limits, units)
+        """The check of this run's rows (every number output read, and the limits)."""
+        columns = self.layout + self.int_layout
+        units = {name: self.system.variable(*name.split(".", 1)).unit for name in columns}
+        return LimitChecker(columns, self.limits, units)
 
     # ---- a run -------------------------------------------------------------------------------
     def run(self, parameters: dict[str, object] | None = None, *, output: Path | None = None, keep: bool = True,
@@ -401,8 +505,8 @@ class Simulation:
         tail = last if last > 1e-9 * h else 0.0  # a shorter final step reaches the stop time exactly
         total = n_full + (1 if tail else 0)
         sinks: list[Observer] = []
-        if output is not None:
-            sinks.append(CsvObserver(Path(output)))
+        if output is not None:  # results.csv, or results.parquet with its provenance
+            sinks.append(observer_for(Path(output), self.provenance if Path(output).suffix == ".parquet" else None))
         memory = MemoryObserver() if keep else None
         if memory is not None:
             sinks.append(memory)
@@ -410,13 +514,20 @@ class Simulation:
             sinks.append(RowCallback(on_row))
         sinks.extend(observers)
         checker = self.checker()
-        slot = {name: 1 + i for i, name in enumerate(self.layout)}  # column 0 is time
-        out_cols = np.array([0] + [slot[n] for n in self.recorded], dtype=np.intp)
-        block = np.empty((block_rows, 1 + len(self.layout)))
-        values = np.frombuffer(self.values, dtype=np.float64, count=len(self.layout))
+        nr, ni, ns = len(self.layout), len(self.int_layout), len(self.str_layout)
+        slot = {name: 1 + i for i, name in enumerate(self.layout + self.int_layout)}  # column 0 is time
+        numbers = [n for n in self.recorded if n in slot]
+        out_cols = np.array([0] + [slot[n] for n in numbers], dtype=np.intp)
+        text_cols = np.array([self.str_slot[n] for n in self.recorded if n not in slot], dtype=np.intp)
+        block = np.empty((block_rows, 1 + nr + ni))
+        texts = np.empty((block_rows, ns), dtype=object) if len(text_cols) else None
+        values = np.frombuffer(self.values, dtype=np.float64, count=nr)
+        ivalues = np.frombuffer(self.ivalues, dtype=np.intc, count=ni)
+        every = self.output_every
         next_flush = [time.perf_counter() + flush_seconds]
         state: dict[str, Any] = {"rows": 0, "last": None}
         pending = [0]  # rows filled in the block and not yet drained
+        block_k = [0]  # the step index of the block's first row
 
         def drain(n: int) -> None:
             """Check and hand over the first n rows of the block; raise at the first fault."""
@@ -425,17 +536,25 @@ class Simulation:
             pending[0] = 0  # these rows are handled once, even if handling them raises
             rows = block[:n]
             fault = checker.first_fault(rows)
-            if fault is not None:
-                rows = rows[:fault[0] + 1]
+            last = n if fault is None else fault[0] + 1
+            rows, text_rows = block[:last], None if texts is None else texts[:last]
+            if every > 1:  # every n-th communication point from the start, and a faulty row
+                keep = (np.arange(block_k[0], block_k[0] + last) % every) == 0
+                if fault is not None:
+                    keep[-1] = True
+                rows = rows[keep]
+                text_rows = None if text_rows is None else text_rows[keep]
             out = rows[:, out_cols]
-            for sink in sinks:
-                sink.rows(out)
-            state["rows"] += len(out)
-            state["last"] = float(out[-1, 0])
+            text = None if text_rows is None else text_rows[:, text_cols]
+            if len(out):
+                for sink in sinks:
+                    sink.rows(out, text)
+                state["rows"] += len(out)
+                state["last"] = float(out[-1, 0])
             if fault is not None:
                 raise fault[1]
             if progress is not None:
-                progress(float(out[-1, 0]))
+                progress(float(block[last - 1, 0]))
 
         jacobi = self.settings.algorithm == "jacobi"
         step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
@@ -443,8 +562,9 @@ class Simulation:
         k = 0 if resume is None else resume.step_index
         t = t0 + k * h  # the grid of the first run, so that a resumed run is bit-identical to one that went on
         error: SimulationError | None = None
+        terminated: tuple[str, float] | None = None  # (component, time) of an FMU that ended the simulation
         for sink in sinks:
-            sink.start(self.recorded, total + 1)
+            sink.start(self.recorded, total // every + 1, self.recorded_types)
         try:
             try:
                 self.initialize()
@@ -454,8 +574,14 @@ class Simulation:
                     after_initialize(self)
                 while True:
                     i = pending[0]
+                    if i == 0:
+                        block_k[0] = k
                     block[i, 0] = t
-                    block[i, 1:] = values
+                    block[i, 1:nr + 1] = values
+                    if ni:
+                        block[i, nr + 1:] = ivalues
+                    if texts is not None:
+                        texts[i] = self.svalues
                     pending[0] = i = i + 1
                     if i == block_rows or ((k & 63) == 0 and time.perf_counter() >= next_flush[0]):
                         next_flush[0] = time.perf_counter() + flush_seconds
@@ -470,9 +596,24 @@ class Simulation:
                         except Exception as exc:
                             raise inst.python_error("fmi2DoStep", exc, t) from None
                         if status > 1:
-                            raise inst.fail("fmi2DoStep", status, t)
+                            ended = inst.termination_requested(t) if status == 2 else None
+                            if ended is None:
+                                raise inst.fail("fmi2DoStep", status, t)
+                            terminated = terminated or (inst.name, ended)
                     k += 1
                     t = t0 + k * h if k <= n_full else stop
+                    if terminated is not None:  # an FMU asked to end the simulation: the others finished the step
+                        t = terminated[1]
+                        exchange(t)
+                        i = pending[0]
+                        block[i, 0], block[i, 1:nr + 1] = t, values
+                        if ni:
+                            block[i, nr + 1:] = ivalues
+                        if texts is not None:
+                            texts[i] = self.svalues
+                        pending[0] = i + 1
+                        log.info("t = %g s: %s asked to end the simulation (fmi2Terminated)", t, terminated[0])
+                        break
                     exchange(t)
                 drain(pending[0])
             except BaseException:
@@ -490,10 +631,11 @@ class Simulation:
             sink.close()
         final_time = state["last"] if state["last"] is not None else t0
         result = SimulationResult(
-            values=structured(memory.array(len(self.recorded)), self.recorded) if memory is not None else None,
+            values=memory.structured(self.recorded, self.recorded_types) if memory is not None else None,
             columns=list(self.recorded), rows=state["rows"], final_time=final_time,
             wall_seconds=time.perf_counter() - wall0, status=status_of(error), error=error,
             settings={**self.settings.describe(), "start_time": t0, "stop_time": stop, "step": h,
+                      "terminated_by": None if terminated is None else {"component": terminated[0], "time": terminated[1]},
                       "overrides": dict(self._base_overrides, **(parameters or {}))},
             stages=self.stages, csv=None if output is None else Path(output), metrics_function=self.metrics_function)
         if error is not None:

@@ -36,7 +36,7 @@ class SavedState:
     step: float
     step_index: int
     components: dict[str, ComponentState]
-    outputs: dict[str, float]  # the master's copy of the outputs read at that point
+    outputs: dict[str, float | str]  # the master's copy of the outputs read at that point
 
     def write(self, path: Path) -> Path:
         """Write the state to `path` (replaced atomically)."""
@@ -69,7 +69,7 @@ class SavedState:
             components = {str(name): ComponentState(str(c["guid"]), str(c["model"]), base64.b64decode(c["data"]))
                           for name, c in doc["components"].items()}
             state = cls(str(doc["system"]), float(doc["time"]), float(doc["start_time"]), float(doc["step"]),
-                        int(doc["step_index"]), components, {str(k): float(v) for k, v in doc["outputs"].items()})
+                        int(doc["step_index"]), components, {str(k): (v if isinstance(v, str) else float(v)) for k, v in doc["outputs"].items()})
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise InputError(f"the state file is malformed ({type(error).__name__}: {error})", file=path) from None
         if not (math.isfinite(state.time) and math.isfinite(state.step) and state.step > 0 and state.step_index >= 0):

@@ -4,6 +4,7 @@ extracted into."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -139,7 +140,7 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
                 if a is None or b is None or a != b:
                     problems.add(SspError(f"{where}: unit {conn.unit!r} but the FMU variable is in {var.unit!r}",
                                           file=label, line=conn.line))
-        for p in comp.parameters:
+        for index, p in enumerate(comp.parameters):
             var = model.variables.get(p.name)
             where = f"component {comp.name!r}, parameter {p.name!r}"
             if var is None:
@@ -152,6 +153,11 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
             mismatch = _check_value_type(var, p.value, p.type)
             if mismatch:
                 problems.add(SspError(f"{where}: {mismatch}", file=p.file, line=p.line))
+            elif var.type == "Enumeration" and var.items is not None:
+                try:  # an item name (SSP 1.0) or number, checked against the FMU's items
+                    comp.parameters[index] = dataclasses.replace(p, value=var.enumeration_value(p.value))
+                except ValueError as error:
+                    problems.add(SspError(f"{where}: {error}", file=p.file, line=p.line))
             if p.unit is not None and var.unit is not None and p.unit != var.unit:
                 problems.add(SspError(f"{where}: value in {p.unit!r} but the FMU variable is in {var.unit!r}",
                                       file=p.file, line=p.line))
@@ -177,8 +183,12 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
         ve = me.variables.get(c.end_connector) if me else None
         ts = start.type or (vs.type if vs else None)
         te = end.type or (ve.type if ve else None)
-        if ts and te and ts != te:
+        if ts and te and ts != te:  # no conversion between types (SSP 1.0 §5.3.2 has none either)
             problems.add(SspError(f"{where}: type mismatch, {ts} to {te}", file=label, line=c.line))
+        elif vs is not None and ve is not None and vs.type == ve.type == "Enumeration" and vs.items != ve.items:
+            problems.add(SspError(f"{where}: the enumerations differ ({vs.declared_type}: "
+                                  f"{', '.join(f'{n} = {v}' for n, v in vs.items or ())}; {ve.declared_type}: "
+                                  f"{', '.join(f'{n} = {v}' for n, v in ve.items or ())})", file=label, line=c.line))
         if (c.factor != 1.0 or c.offset != 0.0) and ts not in (None, "Real"):
             problems.add(SspError(f"{where}: a LinearTransformation needs Real connectors", file=label, line=c.line))
         us = start.unit or (vs.unit if vs else None)

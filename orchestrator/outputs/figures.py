@@ -13,7 +13,7 @@ from typing import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..studies.metrics import column, realised, wrap
+from ..studies.metrics import column, is_flight, realised, wrap
 
 AXES = ("x", "y", "z")
 ANGLES = (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw"))
@@ -147,10 +147,36 @@ RUN_FIGURES = {"tracking_3d.png": tracking_3d, "tracking_xy.png": tracking_xy, "
                "sliding_variables.png": sliding_variables, "controls.png": controls}
 
 
+def outputs(results: Mapping[str, np.ndarray], most: int = 12) -> Figure | None:
+    """Any system's recorded number outputs over time, one panel each (the first `most`); steps for the
+    Integer and Boolean ones."""
+    t = results["time"]
+    names = [n for n, v in results.items() if n != "time" and v.dtype != object][:most]
+    if not names or len(t) < 1:
+        return None
+    fig = Figure(figsize=(9, 1.7 * len(names) + 0.8))
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, name in zip(axes, names):
+        v = results[name]
+        if v.dtype.kind in "biu":
+            ax.step(t, v.astype(float), where="post", lw=1.0)
+        else:
+            ax.plot(t, v, lw=0.9)
+        ax.set_ylabel(name, rotation=0, ha="right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].set_title("recorded outputs" + (f" (the first {most})" if len(names) == most else ""))
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
 def run_figures(results: Mapping[str, np.ndarray], out_dir: Path) -> list[Path]:
-    """Save every figure of `quadcosim run` that the recorded columns allow into `out_dir`; their paths."""
+    """Save every figure of `quadcosim run` that the recorded columns allow into `out_dir`; their paths:
+    the flight's figures for the quadrotor, else a plot of the recorded outputs."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if not is_flight(results):
+        fig = outputs(results)
+        return [] if fig is None else [save(fig, out_dir / "outputs.png")]
     made = []
     for name, figure in RUN_FIGURES.items():
         fig = figure(results)

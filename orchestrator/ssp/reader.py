@@ -47,7 +47,10 @@ def _float(text: str | None, what: str, file: str, line: int | None) -> float:
 
 
 def parse_value(type_: str, text: str | None, what: str, file: str, line: int | None) -> ParameterValue:
-    """A typed parameter value from its XML literal (the rule of orchestrator.ssp.literals)."""
+    """A typed parameter value from its XML literal (the rule of orchestrator.ssp.literals). An Enumeration
+    is an item name (SSP 1.0) or its number; a name is resolved against the FMU's items when it is bound."""
+    if type_ == "Enumeration" and text is not None and text.strip() and not text.strip().lstrip("+-").isdigit():
+        return text.strip()
     try:
         return parse_literal(type_, text)
     except LiteralError as error:

@@ -224,6 +224,69 @@ def metrics_row(results: Mapping[str, np.ndarray]) -> dict[str, float]:
     return row
 
 
-def result_metrics(result: Any) -> LoopMetrics:
-    """The metrics of a SimulationResult (its kept rows): what `SimulationResult.metrics()` returns here."""
-    return loop_metrics(result.data)
+#: the outputs that make a run a quadrotor flight (the tracking metrics need them)
+FLIGHT_VARIABLES = ("x", "y", "z", "x_d", "y_d", "z_d", "phi", "theta", "psi")
+
+
+def is_flight(results: Mapping[str, np.ndarray]) -> bool:
+    """The run recorded the quadrotor's position, its reference and its attitude."""
+    return all(column(results, v) is not None for v in FLIGHT_VARIABLES)
+
+
+@dataclass
+class OutputSummary:
+    """Any system's run: its rows, simulated and wall time, and each recorded output's final value and range."""
+
+    rows: int
+    start_s: float
+    stop_s: float
+    wall_s: float
+    outputs: dict[str, tuple[Any, Any, Any]]  # name -> (final, min, max); strings: (final, None, None)
+
+    def as_row(self) -> dict[str, Any]:
+        row: dict[str, Any] = {"rows": self.rows, "start_s": self.start_s, "stop_s": self.stop_s, "wall_s": self.wall_s}
+        for name, (final, lo, hi) in self.outputs.items():
+            row[f"{name}.final"] = final
+            if lo is not None:
+                row[f"{name}.min"], row[f"{name}.max"] = lo, hi
+        return row
+
+
+def output_summary(results: Mapping[str, np.ndarray], wall_s: float = math.nan) -> OutputSummary:
+    """The generic summary of a run's results ({column: array} with 'time')."""
+    t = results["time"]
+    outputs: dict[str, tuple[Any, Any, Any]] = {}
+    for name, values in results.items():
+        if name == "time" or not len(values):
+            continue
+        final = values[-1].item() if hasattr(values[-1], "item") else values[-1]
+        if values.dtype == object:
+            outputs[name] = (final, None, None)
+        else:
+            outputs[name] = (final, values.min().item(), values.max().item())
+    return OutputSummary(len(t), float(t[0]) if len(t) else math.nan, float(t[-1]) if len(t) else math.nan,
+                         wall_s, outputs)
+
+
+def output_summary_text(m: OutputSummary) -> str:
+    def show(v: Any) -> str:
+        return f"{v:.6g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
+
+    width = max((len(n) for n in m.outputs), default=4)
+    lines = [f"{'output':<{width}}  {'final':>12}  {'min':>12}  {'max':>12}"]
+    for name, (final, lo, hi) in m.outputs.items():
+        lines.append(f"{name:<{width}}  {show(final):>12}  {'' if lo is None else show(lo):>12}  "
+                     f"{'' if hi is None else show(hi):>12}")
+    return "\n".join(lines)
+
+
+def result_metrics(result: Any) -> LoopMetrics | OutputSummary:
+    """The metrics of a SimulationResult (its kept rows), what `SimulationResult.metrics()` returns here: the
+    tracking and chattering metrics of a quadrotor flight, else the generic OutputSummary."""
+    data = result.data
+    return loop_metrics(data) if is_flight(data) else output_summary(data, result.wall_seconds)
+
+
+def metrics_text(m: LoopMetrics | OutputSummary) -> str:
+    """What `quadcosim run` prints of the metrics."""
+    return summary_text(m) if isinstance(m, LoopMetrics) else output_summary_text(m)
