@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..core.ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
 from ..core.parameters import AxisIsmcGains, QuadrotorParameters
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import input, integer_parameter, output, parameter
+from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
 from .interface import ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, SAMPLE_PERIOD
 
 _P = QuadrotorParameters()
@@ -46,6 +46,8 @@ class IsmcAttitudeController(SampledBlock):
         parameter("width", 0.01, "rad/s", "boundary-layer width w of sat, quasi, tanh and erf (ignored by sign)"),
         *DERIVATIVE_PARAMETERS,
         integer_parameter("gyro", 0, "sign of the gyroscopic term in u3: 0 = +a4 phi' Omega_d (corrected), 1 = as printed", 0, 1),
+        boolean_parameter("ism_init", False, "true integral sliding mode (SPEC §16): I(0) = -(e'(0) + k1 e(0))/k2, "
+                          "so s(0) = 0 and there is no reaching phase; false: I(0) = 0 (the paper)"),
         SAMPLE_PERIOD,
         *ATTITUDE_INPUTS,
         input("Omega_d", 0.0, "rad/s", "gyroscopic rotor-speed sum of the last applied command (from the plant)"),
@@ -75,6 +77,7 @@ class IsmcAttitudeController(SampledBlock):
             AxisIsmcGains(self.k1_psi, self.k2_psi, self.lambda1_psi, self.lambda2_psi),
             switching=self.switching, width=self.width, derivative_mode=self.derivative_mode,
             omega_f=self.omega_f, zeta=self.zeta_f, yaw_feedforward=self.yaw_ff, Tc=self.Tc, gyro=self.gyro,
+            ism_init=self.ism_init,
         )
 
     def sample(self, state: IsmcState):

@@ -7,6 +7,10 @@ Per axis a in (phi, theta, psi), with e = a - a_d and the integral I = sum(Tc e)
 with the drifts of eq. (8): a1 theta' psi' + a2 theta' Omega_d (roll), a3 phi' psi' - a4 phi' Omega_d
 (pitch) and a5 phi' theta' (yaw). The controller is a discrete-time system sampled every Tc:
 ismc_step returns the outputs y[k] and the next state x[k+1] from x[k] and the inputs u[k].
+
+The errors, the desired-angle derivative estimates and the drifts (`attitude_errors`, `drifts`) are shared
+with the other attitude laws of this project (super-twisting, PID). Option `ism_init` (SPEC §16) starts the
+integrals at I(0) = -(e'(0) + k1 e(0))/k2, so s(0) = 0: the true integral sliding mode, with no reaching phase.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ class IsmcParameters(NamedTuple):
     filter: dfilt.FilterCoefficients | None
     yaw_feedforward: bool  # use psi_d' and psi_d'' from the reference
     Tc: float  # s, sample period
+    ism_init: bool = False  # I(0) = -(e'(0) + k1 e(0))/k2: s(0) = 0 (SPEC §16); False: I(0) = 0 (the paper)
 
 
 def ismc_parameters(
@@ -60,8 +65,13 @@ def ismc_parameters(
     yaw_feedforward: bool = True,
     Tc: float = 1e-3,
     gyro: int = 0,
+    ism_init: bool = False,
 ) -> IsmcParameters:
-    """Derive the law's constants; gyro = 1 reproduces the printed (+a4) sign in u3."""
+    """Derive the law's constants; gyro = 1 reproduces the printed (+a4) sign in u3.
+
+    Raises ValueError for an unknown switching function or derivative mode, a width or Tc <= 0, or
+    ism_init with a zero k2 (the integral could not cancel s(0)).
+    """
     if switching not in FUNCTIONS:
         raise ValueError(f"unknown switching function code {switching!r}: use 0 sign, 1 sat, 2 quasi, 3 tanh, 4 erf")
     if switching != 0 and not width > 0.0:
@@ -70,6 +80,8 @@ def ismc_parameters(
         raise ValueError(f"the sample period Tc must be > 0 (got {Tc})")
     if derivative_mode not in dfilt.MODE_NAMES:
         raise ValueError(f"unknown derivative mode {derivative_mode!r}: use 0 zero, 1 filter, 2 diff, 3 inst")
+    if ism_init and any(g.k2 == 0.0 for g in (phi, theta, psi)):
+        raise ValueError("ism_init needs k2 != 0 on every axis: I(0) = -(e'(0) + k1 e(0))/k2")
     uses_filter = derivative_mode in (dfilt.FILTER, dfilt.FILTER_INSTANTANEOUS)
     gyro_sign = 1.0 if gyro == 0 else -1.0
     n = nominal
@@ -81,7 +93,7 @@ def ismc_parameters(
         switching=switching, width=width,
         derivative_mode=derivative_mode,
         filter=dfilt.discretise(omega_f, zeta, Tc) if uses_filter else None,
-        yaw_feedforward=yaw_feedforward, Tc=Tc,
+        yaw_feedforward=yaw_feedforward, Tc=Tc, ism_init=bool(ism_init),
     )
 
 
@@ -106,6 +118,7 @@ class IsmcState(NamedTuple):
     I_psi: float = 0.0
     phi_d_filter: dfilt.DerivativeState = dfilt.DerivativeState()
     theta_d_filter: dfilt.DerivativeState = dfilt.DerivativeState()
+    started: bool = False  # True after the first sample (ism_init sets the integrals there)
 
 
 class IsmcOutputs(NamedTuple):
@@ -120,6 +133,56 @@ class IsmcOutputs(NamedTuple):
     e_psi: float
 
 
+class AttitudeErrors(NamedTuple):
+    """Errors, error rates and desired accelerations of the three axes at one sample (SPEC §6, §8)."""
+
+    e_phi: float  # rad
+    e_theta: float
+    e_psi: float  # wrapped to (-pi, pi]
+    e_dot_phi: float  # rad/s
+    e_dot_theta: float
+    e_dot_psi: float
+    accel_d_phi: float  # rad/s^2, desired angular accelerations (estimated for roll and pitch)
+    accel_d_theta: float
+    accel_d_psi: float
+    phi_d_filter: dfilt.DerivativeState  # estimator states for the next sample
+    theta_d_filter: dfilt.DerivativeState
+
+
+def attitude_errors(phi_d_filter: dfilt.DerivativeState, theta_d_filter: dfilt.DerivativeState,
+                    u: IsmcInputs, mode: int, Tc: float, coeffs: dfilt.FilterCoefficients | None,
+                    yaw_feedforward: bool) -> AttitudeErrors:
+    """The tracking errors and the feed-forward accelerations every attitude law of this project uses.
+
+    `u` may be any inputs with the fields of IsmcInputs up to psi_d_ddot (Omega_d is not read).
+    """
+    roll_d = dfilt.estimate(mode, phi_d_filter, u.phi_d, Tc, coeffs)
+    pitch_d = dfilt.estimate(mode, theta_d_filter, u.theta_d, Tc, coeffs)
+    if yaw_feedforward:
+        psi_d_dot, psi_d_ddot = u.psi_d_dot, u.psi_d_ddot
+    else:
+        psi_d_dot = psi_d_ddot = 0.0
+    return AttitudeErrors(
+        u.phi - u.phi_d, u.theta - u.theta_d, wrap_angle(u.psi - u.psi_d),
+        u.phi_dot - roll_d.rate, u.theta_dot - pitch_d.rate, u.psi_dot - psi_d_dot,
+        roll_d.acceleration, pitch_d.acceleration, psi_d_ddot,
+        roll_d.next_state, pitch_d.next_state)
+
+
+def drifts(p: IsmcParameters, u: IsmcInputs) -> tuple[float, float, float]:
+    """The cross-coupling and gyroscopic accelerations of eq. (8) [rad/s^2] that the law cancels (FIX 2)."""
+    return (p.a1 * u.theta_dot * u.psi_dot + p.a2 * u.theta_dot * u.Omega_d,
+            p.a3 * u.phi_dot * u.psi_dot - p.a4 * u.phi_dot * u.Omega_d,
+            p.a5 * u.phi_dot * u.theta_dot)
+
+
+def ism_integrals(e: AttitudeErrors, p: IsmcParameters) -> tuple[float, float, float]:
+    """I(0) = -(e'(0) + k1 e(0))/k2 per axis: the integrals that make s(0) = 0 (SPEC §16)."""
+    return (-(e.e_dot_phi + p.phi.k1 * e.e_phi) / p.phi.k2,
+            -(e.e_dot_theta + p.theta.k1 * e.e_theta) / p.theta.k2,
+            -(e.e_dot_psi + p.psi.k1 * e.e_psi) / p.psi.k2)
+
+
 def axis_law(inertia: float, accel_d: float, drift: float, e: float, e_dot: float, integral: float,
              gains: AxisIsmcGains, switching: int, width: float) -> tuple[float, float]:
     """(torque [N m], s [rad/s]) of one axis: the unique torque that imposes the reaching law on (8)."""
@@ -131,25 +194,15 @@ def axis_law(inertia: float, accel_d: float, drift: float, e: float, e_dot: floa
 
 def ismc_step(x: IsmcState, u: IsmcInputs, p: IsmcParameters) -> tuple[IsmcOutputs, IsmcState]:
     """Outputs at sample k and the state at k+1 (SPEC §9 steps 3-5)."""
-    mode, Tc = p.derivative_mode, p.Tc
-    roll_d = dfilt.estimate(mode, x.phi_d_filter, u.phi_d, Tc, p.filter)
-    pitch_d = dfilt.estimate(mode, x.theta_d_filter, u.theta_d, Tc, p.filter)
-    if p.yaw_feedforward:
-        psi_d_dot, psi_d_ddot = u.psi_d_dot, u.psi_d_ddot
-    else:
-        psi_d_dot = psi_d_ddot = 0.0
-
-    e_phi = u.phi - u.phi_d
-    e_theta = u.theta - u.theta_d
-    e_psi = wrap_angle(u.psi - u.psi_d)
+    Tc = p.Tc
+    e = attitude_errors(x.phi_d_filter, x.theta_d_filter, u, p.derivative_mode, Tc, p.filter, p.yaw_feedforward)
+    I_phi, I_theta, I_psi = ism_integrals(e, p) if (p.ism_init and not x.started) else (x.I_phi, x.I_theta, x.I_psi)
+    d_phi, d_theta, d_psi = drifts(p, u)
     sw, width = p.switching, p.width
-    u2, s_phi = axis_law(p.Ix, roll_d.acceleration, p.a1 * u.theta_dot * u.psi_dot + p.a2 * u.theta_dot * u.Omega_d,
-                         e_phi, u.phi_dot - roll_d.rate, x.I_phi, p.phi, sw, width)
-    u3, s_theta = axis_law(p.Iy, pitch_d.acceleration, p.a3 * u.phi_dot * u.psi_dot - p.a4 * u.phi_dot * u.Omega_d,
-                           e_theta, u.theta_dot - pitch_d.rate, x.I_theta, p.theta, sw, width)
-    u4, s_psi = axis_law(p.Iz, psi_d_ddot, p.a5 * u.phi_dot * u.theta_dot,
-                         e_psi, u.psi_dot - psi_d_dot, x.I_psi, p.psi, sw, width)
-    outputs = IsmcOutputs(u2, u3, u4, s_phi, s_theta, s_psi, e_phi, e_theta, e_psi)
-    nxt = IsmcState(x.I_phi + Tc * e_phi, x.I_theta + Tc * e_theta, x.I_psi + Tc * e_psi,
-                    roll_d.next_state, pitch_d.next_state)
+    u2, s_phi = axis_law(p.Ix, e.accel_d_phi, d_phi, e.e_phi, e.e_dot_phi, I_phi, p.phi, sw, width)
+    u3, s_theta = axis_law(p.Iy, e.accel_d_theta, d_theta, e.e_theta, e.e_dot_theta, I_theta, p.theta, sw, width)
+    u4, s_psi = axis_law(p.Iz, e.accel_d_psi, d_psi, e.e_psi, e.e_dot_psi, I_psi, p.psi, sw, width)
+    outputs = IsmcOutputs(u2, u3, u4, s_phi, s_theta, s_psi, e.e_phi, e.e_theta, e.e_psi)
+    nxt = IsmcState(I_phi + Tc * e.e_phi, I_theta + Tc * e.e_theta, I_psi + Tc * e.e_psi,
+                    e.phi_d_filter, e.theta_d_filter, True)
     return outputs, nxt

@@ -53,3 +53,12 @@ def realise(u1: float, u2: float, u3: float, u4: float, b: float, d: float, l: f
     o1, o2, o3, o4 = math.sqrt(w1), math.sqrt(w2), math.sqrt(w3), math.sqrt(w4)
     r1, r2, r3, r4 = mix((w1, w2, w3, w4), b, d, l)
     return RotorCommand(r1, r2, r3, r4, o1, o2, o3, o4, -o1 + o2 - o3 + o4)
+
+
+def from_speeds(o1: float, o2: float, o3: float, o4: float, b: float, d: float, l: float,
+                Omega_max: float) -> RotorCommand:
+    """What rotors at the given speeds [rad/s] deliver (eq. 9 with the true b, d, l), each speed clamped to
+    [0, Omega_max] (SPEC §14, plant input mode 1)."""
+    o1, o2, o3, o4 = (min(max(o, 0.0), Omega_max) for o in (o1, o2, o3, o4))
+    r1, r2, r3, r4 = mix((o1 * o1, o2 * o2, o3 * o3, o4 * o4), b, d, l)
+    return RotorCommand(r1, r2, r3, r4, o1, o2, o3, o4, -o1 + o2 - o3 + o4)

@@ -67,3 +67,4 @@ class HelixParameters:
     vc: float = 0.1  # m/s, climb rate along the helix
     Psi: float = math.pi / 4.0  # rad, yaw amplitude (peak-to-peak)
     omega_psi: float = 2.0 * math.pi / 15.0  # rad/s, yaw oscillation rate
+    smoothness: int = 2  # 2: SPEC §10; 4: SPEC §17 (continuous up to the snap)

@@ -203,15 +203,18 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
     return (px, py, pz, vx, vy, vz, phi, th, psi, p, q, r)
 
 
+def euler_rates_from_body(phi: float, theta: float, p: float, q: float, r: float) -> tuple[float, float, float]:
+    """Eq. (7): (phi', theta', psi') [rad/s] from the roll, pitch [rad] and the body rates (p, q, r) [rad/s]."""
+    sphi, cphi, cth = math.sin(phi), math.cos(phi), math.cos(theta)
+    k = q * sphi + r * cphi
+    return p + k * math.tan(theta), q * cphi - r * sphi, k / cth
+
+
 def euler_rates(x: State, c: PlantModel) -> tuple[float, float, float]:
     """(phi', theta', psi') of a state, whichever model it belongs to."""
     if c.model == PAPER_MODEL:
         return x[9], x[10], x[11]
-    phi, theta = x[6], x[7]
-    p, q, r = x[9], x[10], x[11]
-    sphi, cphi, cth = math.sin(phi), math.cos(phi), math.cos(theta)
-    k = q * sphi + r * cphi
-    return p + k * math.tan(theta), q * cphi - r * sphi, k / cth
+    return euler_rates_from_body(x[6], x[7], x[9], x[10], x[11])
 
 
 def body_rates(x: State, c: PlantModel) -> tuple[float, float, float]:

@@ -21,11 +21,17 @@ class PlantConfig(NamedTuple):
     physical: QuadrotorParameters
     model: PlantModel
     internal_step: float
+    input_mode: int  # 0: u1..u4 commanded (mixed here); 1: rotor speeds Omega1_in..Omega4_in
+    cg: tuple[float, float]  # m, centre-of-gravity offset (x, y) in the body frame
 
 
 class QuadrotorPlant(Block):
     """Quadrotor rigid body and rotors (SPEC §4-§5): commanded u -> clamped rotor speeds -> eq. (8), RK4.
 
+    input_mode 0 (default, SPEC Part I): the commanded u1..u4 are mixed with the true b, d, l and the
+    rotor speeds clamped. input_mode 1 (SPEC §14): the rotor speeds Omega1_in..Omega4_in (from the
+    motors) are held over the communication step and give u and Omega_d through eq. (9) with the true
+    coefficients. A centre-of-gravity offset (cg_x, cg_y) adds the thrust's moment about the CG.
     Outputs depend only on the state: the 12 states, the body rates, and the rotor speeds and
     realised inputs held over the last communication step (the hover values before the first step).
     Needs a host process with Python 3 and pythonfmu's runtime (bundled); no other package.
@@ -48,6 +54,12 @@ class QuadrotorPlant(Block):
         integer_parameter("model", 0, "dynamics: 0 = eq. (8) with Euler-rate states (paper), 1 = rigid body with body-rate states", 0, 1),
         integer_parameter("gyro", 0, "sign of the pitch gyroscopic term: 0 = -a4 phi' Omega_d (corrected), 1 = +a4 (as printed)", 0, 1),
         parameter("internal_step", 1e-4, "s", "maximum RK4 step; each communication step is split into equal sub-steps"),
+        integer_parameter("input_mode", 0, "0 = commanded u1..u4, mixed here (SPEC Part I); 1 = rotor speeds "
+                          "Omega1_in..Omega4_in from the motors (SPEC §14), u1..u4 unused", 0, 1),
+        parameter("cg_x", 0.0, "m", "centre-of-gravity offset forward of the rotor centre (body x): the thrust "
+                  "then pitches the body by +cg_x u1"),
+        parameter("cg_y", 0.0, "m", "centre-of-gravity offset to the left of the rotor centre (body y): the thrust "
+                  "then rolls the body by -cg_y u1"),
         # initial state
         parameter("x0", 0.0, "m", "initial x position (earth frame)"),
         parameter("y0", 0.0, "m", "initial y position (earth frame)"),
@@ -72,6 +84,9 @@ class QuadrotorPlant(Block):
         input("tau_x", 0.0, "N.m", "disturbance torque about the body x axis"),
         input("tau_y", 0.0, "N.m", "disturbance torque about the body y axis"),
         input("tau_z", 0.0, "N.m", "disturbance torque about the body z axis"),
+        *(input(f"Omega{i}_in", _P.hover_rotor_speed_rad_s, "rad/s",
+                f"speed of rotor {i} from the motors, held over the step (input_mode 1; start: hover)")
+          for i in range(1, 5)),
         # outputs: state, rates, rotors
         output("x", "m", "position x (earth frame)"),
         output("y", "m", "position y (earth frame)"),
@@ -114,7 +129,10 @@ class QuadrotorPlant(Block):
             raise ValueError(f"Omega_max must be > 0 (got {self.Omega_max!r})")
         if self.gyro not in (0, 1):
             raise ValueError(f"gyro must be 0 or 1 (got {self.gyro!r})")
-        config = PlantConfig(physical, plant_model(physical, self.model, self.gyro), self.internal_step)
+        if self.input_mode not in (0, 1):
+            raise ValueError(f"input_mode must be 0 (u1..u4) or 1 (rotor speeds) (got {self.input_mode!r})")
+        config = PlantConfig(physical, plant_model(physical, self.model, self.gyro), self.internal_step,
+                             self.input_mode, (self.cg_x, self.cg_y))
         if not self._initialized:  # the initial state follows the parameters until initialization ends
             self._state = initial_state(self.x0, self.y0, self.z0, self.vx0, self.vy0, self.vz0,
                                         self.phi0, self.theta0, self.psi0,
@@ -132,10 +150,18 @@ class QuadrotorPlant(Block):
         self.write(_ROTOR_NAMES, self._rotor)
 
     def advance(self, current_time: float, step_size: float) -> None:
-        physical, model, internal_step = self._config
-        rotor = mixer.realise(self.u1, self.u2, self.u3, self.u4, physical.b, physical.d, physical.l, physical.Omega_max)
+        physical, model, internal_step, input_mode, (cg_x, cg_y) = self._config
+        p = physical
+        if input_mode == 1:
+            rotor = mixer.from_speeds(self.Omega1_in, self.Omega2_in, self.Omega3_in, self.Omega4_in,
+                                      p.b, p.d, p.l, p.Omega_max)
+        else:
+            rotor = mixer.realise(self.u1, self.u2, self.u3, self.u4, p.b, p.d, p.l, p.Omega_max)
+        tau_x, tau_y = self.tau_x, self.tau_y
+        if cg_x or cg_y:  # the thrust acts at the rotor centre, -cg from the CG: moment (-cg) x (u1 e3)
+            tau_x, tau_y = tau_x - cg_y * rotor.u1, tau_y + cg_x * rotor.u1
         forcing = Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d,
-                          self.Fx, self.Fy, self.Fz, self.tau_x, self.tau_y, self.tau_z)
+                          self.Fx, self.Fy, self.Fz, tau_x, tau_y, self.tau_z)
         x = advance(self._state, step_size, forcing, model, internal_step)
         if not all(map(math.isfinite, x)):
             names = _STATE_NAMES + ("w1", "w2", "w3")

@@ -7,7 +7,7 @@ import math
 from ..core.parameters import AxisPdGains, QuadrotorParameters
 from ..core.position import PositionInputs, PositionParameters, PositionState, position_parameters, position_step
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import input, output, parameter
+from ..fmi.variables import boolean_parameter, input, output, parameter
 
 _P = QuadrotorParameters()
 _G = AxisPdGains()
@@ -40,6 +40,8 @@ class PdPositionController(SampledBlock):
         parameter("g", _P.g, "m/s2", "gravitational acceleration"),
         parameter("c_ff", 1.0, "1", "weight of the acceleration feed-forward (1 = ours, 0 = the paper)"),
         parameter("tilt_max", math.radians(35.0), "rad", "limit on |phi_d| and |theta_d|"),
+        boolean_parameter("guards", True, "SPEC §16: lift vz + g >= g/4, vertical thrust m (vz + g) kept under the "
+                          "tilt clamp, integrals frozen while limited (false: the angles are only clamped)"),
         parameter("Tc", 1e-3, "s", "sample period; the communication step must divide it"),
         input("x", 0.0, "m", "measured position x"),
         input("y", 0.0, "m", "measured position y"),
@@ -73,7 +75,7 @@ class PdPositionController(SampledBlock):
             AxisPdGains(self.kP_x, self.kD_x, self.kI_x),
             AxisPdGains(self.kP_y, self.kD_y, self.kI_y),
             AxisPdGains(self.kP_z, self.kD_z, self.kI_z),
-            m=self.m, g=self.g, c_ff=self.c_ff, tilt_max=self.tilt_max, Tc=self.Tc,
+            m=self.m, g=self.g, c_ff=self.c_ff, tilt_max=self.tilt_max, Tc=self.Tc, guards=self.guards,
         )
 
     def sample(self, state: PositionState):

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from ..core.parameters import HelixParameters
-from ..core.reference import helix
+from ..core.reference import SMOOTHNESS, helix
 from ..fmi.slave import Block, DefaultExperiment
-from ..fmi.variables import output, parameter
+from ..fmi.variables import integer_parameter, output, parameter
 
 _H = HelixParameters()
 OUTPUT_NAMES = ("x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az_d", "psi_d", "psi_d_dot", "psi_d_ddot")
@@ -14,7 +14,9 @@ OUTPUT_NAMES = ("x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az
 class ReferenceTrajectory(Block):
     """Reference helix (SPEC §10): desired position, velocity, acceleration and yaw at the current time.
 
-    Starts at rest at the origin with a smooth phase ramp; outputs depend only on time.
+    Starts at rest at the origin with a smooth phase ramp; outputs depend only on time. smoothness = 4
+    (SPEC §17) makes every desired signal continuous up to its 4th derivative (the snap, which the
+    attitude loop's feed-forward of phi_d'' needs); 2 (default) is the SPEC §10 helix.
     """
 
     FEEDTHROUGH = False
@@ -28,6 +30,8 @@ class ReferenceTrajectory(Block):
         parameter("vc", _H.vc, "m/s", "climb rate along the helix"),
         parameter("Psi", _H.Psi, "rad", "peak desired yaw, psi_d = (Psi/2)(1 - cos(omega_psi t))"),
         parameter("omega_psi", _H.omega_psi, "rad/s", "angular frequency of the yaw oscillation"),
+        integer_parameter("smoothness", 2, "2: SPEC §10 (z C2, phase C3); 4: SPEC §17, S4 in z, phase and yaw "
+                          "(continuous to the snap; the yaw runs on the ramped time)", 2, 4),
         output("x_d", "m", "desired position x"),
         output("y_d", "m", "desired position y"),
         output("z_d", "m", "desired position z (up)"),
@@ -50,7 +54,10 @@ class ReferenceTrajectory(Block):
         for name in ("omega", "Tr", "Tz"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0 (got {getattr(self, name)!r})")
-        return HelixParameters(self.R, self.omega, self.Tr, self.H, self.Tz, self.vc, self.Psi, self.omega_psi)
+        if self.smoothness not in SMOOTHNESS:
+            raise ValueError(f"smoothness must be 2 or 4 (got {self.smoothness!r})")
+        return HelixParameters(self.R, self.omega, self.Tr, self.H, self.Tz, self.vc, self.Psi, self.omega_psi,
+                               self.smoothness)
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None) -> None:
         super().setup_experiment(start_time, stop_time, tolerance)
