@@ -11,6 +11,11 @@ BLOCKS: dict[str, str] = {
     "PdPositionController": "fmus.position.pd_position_controller",
     "ReferenceTrajectory": "fmus.reference.reference_trajectory",
     "WindDisturbance": "fmus.disturbance.wind_disturbance",
+    "SuperTwistingAttitudeController": "fmus.attitude.sta_attitude_controller",
+    "ControlAllocator": "fmus.actuators.control_allocator",
+    "MotorDynamics": "fmus.actuators.motor_dynamics",
+    "SensorModel": "fmus.sensing.sensor_model",
+    "AttitudeEstimator": "fmus.sensing.attitude_estimator",
 }
 
 

@@ -12,7 +12,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 BUILD = REPO / "build"
 FMU_NAMES = ("QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
-             "PidAttitudeController", "WindDisturbance")
+             "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
+             "MotorDynamics", "SensorModel", "AttitudeEstimator")
 
 
 @pytest.fixture(scope="session")
