@@ -98,8 +98,20 @@ def _drop_back_edges(names: list[str], edges: set[tuple[str, str]]) -> set[tuple
 
 
 def _label(signals: list[str], width: int = 26) -> str:
-    text = ", ".join(signals)
+    text = ", ".join(_common_suffix(signals))
     return "\n".join(textwrap.wrap(text, width)) or ""
+
+
+def _common_suffix(signals: list[str]) -> list[str]:
+    """'x>x_true', 'y>y_true' -> 'x, y (→*_true)': a bundle that renames every signal by one suffix."""
+    pairs = [s.split(">", 1) for s in signals]
+    if len(pairs) < 2 or any(len(p) != 2 for p in pairs):
+        return signals
+    suffixes = {end[len(start):] for start, end in pairs if end.startswith(start)}
+    if len(suffixes) != 1 or not all(end.startswith(start) for start, end in pairs):
+        return signals
+    names = [start for start, _ in pairs]
+    return names[:-1] + [f"{names[-1]} (\u2192*{suffixes.pop()})"]
 
 
 @dataclass
@@ -129,6 +141,11 @@ class Geometry:
     n_back: int
     n_skips: int
     below: float
+
+
+def _box_below(name: str, pos: dict[str, tuple[float, float]], rank: dict[str, int]) -> bool:
+    """Is there another box below `name` in its column?"""
+    return any(rank[other] == rank[name] and y < pos[name][1] for other, (_, y) in pos.items())
 
 
 def geometry(path: Path) -> Geometry:
@@ -179,10 +196,20 @@ def geometry(path: Path) -> Geometry:
         ha, hb = heights[a], heights[b]
         label = _label(signals)
         if (a, b) in back:
-            lane = below - 0.9 * sorted(back).index((a, b))
-            pts = [(xa + box_w / 2 + 0.3, ya - ha), (xa + box_w / 2 + 0.3, lane), (xb + box_w / 2 - 0.3, lane),
-                   (xb + box_w / 2 - 0.3, yb - hb)]
-            wires.append(Wire(pts, orange, label, ((pts[1][0] + pts[2][0]) / 2, lane - 0.12), "top"))
+            index = sorted(back).index((a, b))
+            lane = below - 0.9 * index
+            side = 0.15 + 0.12 * index
+            # below the boxes; a box with another one below it in its column is left or entered by its side
+            if _box_below(a, pos, rank):
+                pts = [(xa + box_w + 0.05, ya - ha / 2), (xa + box_w + side, ya - ha / 2), (xa + box_w + side, lane)]
+            else:
+                pts = [(xa + box_w / 2 + 0.3, ya - ha), (xa + box_w / 2 + 0.3, lane)]
+            if _box_below(b, pos, rank):
+                pts += [(xb - side, lane), (xb - side, yb - hb / 2), (xb - 0.05, yb - hb / 2)]
+            else:
+                pts += [(xb + box_w / 2 - 0.3, lane), (xb + box_w / 2 - 0.3, yb - hb)]
+            bottom = [p for p in pts if p[1] == lane]
+            wires.append(Wire(pts, orange, label, ((bottom[0][0] + bottom[-1][0]) / 2, lane - 0.12), "top"))
         elif rank[b] == rank[a] + 1:  # neighbouring columns: a straight arrow between the boxes
             start = (xa + box_w + 0.05, ya - ha / 2)
             end = (xb - 0.05, yb - hb / 2)

@@ -212,6 +212,9 @@ def project_files() -> dict[str, bytes]:
     files["PidAttitude.ssd"] = system_structure(
         "QuadrotorPidLoop", "Fig. 3 with the ISMC swapped for a computed-torque PID attitude controller",
         fig3(pid, "PidAttitudeController", "PidAttitudeController", no_omega), no_omega, 30.0, 1e-3)
+    from .sspwrite_realistic import realistic_files  # SPEC §20: Realistic.ssd, its variants and parameter sets
+
+    files.update(realistic_files())
     return files
 
 

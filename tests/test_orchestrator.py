@@ -187,7 +187,7 @@ def _crosses(p, q, box) -> bool:
     return True
 
 
-@pytest.mark.parametrize("ssd", ["SystemStructure.ssd", "PidAttitude.ssd", "Wind.ssd"])
+@pytest.mark.parametrize("ssd", sorted(p.name for p in (REPO / "ssp").glob("*.ssd")))
 def test_diagram_wires_never_run_through_a_box(built, ssd):
     """Every connection is drawn around the boxes, also from a box below another in its column (Wind under
     Reference: its wire to the plant once went up through the Reference box)."""

@@ -1,0 +1,176 @@
+"""The SPEC §20 "realistic" systems and their parameter sets, for `sspwrite.project_files`.
+
+Fig. 3 with the allocation moved into the controller (ControlAllocator, nominal coefficients), the rotors'
+dynamics (MotorDynamics) between it and the plant (input_mode 1: driven by rotor speeds), sensors
+(SensorModel) between the plant and the controllers, and the reference with smoothness 4. Each variant
+changes one thing: motors only, sensors only, the attitude estimator, wind, coefficient mismatch, a
+centre-of-gravity offset, and the attitude controller (super-twisting, bandwidth-matched PID).
+Kept apart from sspwrite.py so that it moves as one piece; `realistic_files()` is all sspwrite needs.
+"""
+
+from __future__ import annotations
+
+from .sspwrite import FIG3_CONNECTIONS, WIND_CONNECTIONS, ComponentSpec, parameter_set, system_structure
+
+Connection = tuple[str, str, str, str]
+
+STATE = ("x", "y", "z", "vx", "vy", "vz")
+ATTITUDE = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
+
+#: controller side of Fig. 3 (reference and the two loops' coupling), without the plant's measurements
+_CONTROLLERS: tuple[Connection, ...] = tuple(
+    c for c in FIG3_CONNECTIONS if c[0] != "Plant" and c[2] != "Plant")
+#: the measurements straight from the plant (no sensors)
+_IDEAL_MEASUREMENTS: tuple[Connection, ...] = tuple(c for c in FIG3_CONNECTIONS if c[0] == "Plant" and c[3] != "Omega_d")
+#: the torques and thrust straight into the plant (no allocation, no motors: input_mode 0)
+_IDEAL_ACTUATION: tuple[Connection, ...] = tuple(c for c in FIG3_CONNECTIONS if c[2] == "Plant")
+OMEGA_D: Connection = ("Plant", "Omega_d", "AttitudeController", "Omega_d")
+
+ACTUATION: tuple[Connection, ...] = (
+    ("PositionController", "u1", "Allocator", "u1"),
+    *(("AttitudeController", n, "Allocator", n) for n in ("u2", "u3", "u4")),
+    *(("Allocator", f"Omega{i}_cmd", "Motors", f"Omega{i}_cmd") for i in range(1, 5)),
+    *(("Motors", f"Omega{i}", "Plant", f"Omega{i}_in") for i in range(1, 5)),
+)
+SENSING: tuple[Connection, ...] = (
+    *(("Plant", n, "Sensors", f"{n}_true") for n in STATE + ("phi", "theta", "psi", "p", "q", "r")),
+    *(("Sensors", n, "PositionController", n) for n in STATE),
+    *(("Sensors", n, "AttitudeController", n) for n in ATTITUDE),
+)
+ESTIMATION: tuple[Connection, ...] = (
+    *(("Plant", n, "Sensors", f"{n}_true") for n in STATE + ("phi", "theta", "psi", "p", "q", "r")),
+    *(("Sensors", n, "PositionController", n) for n in STATE),
+    *(("Sensors", n, "Estimator", f"{n}_meas") for n in ATTITUDE),
+    *(("Estimator", n, "AttitudeController", n) for n in ATTITUDE),
+)
+
+#: coefficient mismatch: what the controller believes against the plant's b = 3.13e-5, d = 7.5e-7, l = 0.23
+MISMATCH = {"b": 3.13e-5 * 1.05, "d": 7.5e-7 * 0.9, "l": 0.23 * 1.02}
+#: centre-of-gravity offset [m]: 3 mm to the left, 2.5x the roll torque Ix lambda1 the ISMC's switching rejects
+CG_OFFSET = {"cg_y": 0.003}
+
+
+def _inputs_of(connections, component: str) -> tuple[str, ...]:
+    seen: dict[str, None] = {}
+    for _, _, ee, ec in connections:
+        if ee == component:
+            seen.setdefault(ec, None)
+    return tuple(seen)
+
+
+def _unique(connections) -> tuple[Connection, ...]:
+    return tuple(dict.fromkeys(connections))
+
+
+def realistic_parameter_sets() -> dict[str, bytes]:
+    """ssp/parameters/*.ssv of the realistic blocks and variants."""
+    from fmus.blocks import block_class
+    from fmus.core.parameters import AxisIsmcGains
+    from fmus.core.pid_attitude import matched_gains
+
+    plant, ref, alloc, motors, sensors, est, sta, pid = (block_class(n) for n in (
+        "QuadrotorPlant", "ReferenceTrajectory", "ControlAllocator", "MotorDynamics", "SensorModel",
+        "AttitudeEstimator", "SuperTwistingAttitudeController", "PidAttitudeController"))
+    ismc = {v.name: v.start for v in block_class("IsmcAttitudeController").VARIABLES}
+    matched = {}
+    for axis in ("phi", "theta", "psi"):
+        g = matched_gains(AxisIsmcGains(*(ismc[f"{k}_{axis}"] for k in ("k1", "k2", "lambda1", "lambda2"))),
+                          ismc["switching"], ismc["width"])
+        matched.update({f"kP_{axis}": g.kP, f"kD_{axis}": g.kD, f"kI_{axis}": g.kI})
+    matched["drift_ff"] = True
+    return {
+        "parameters/Plant-realistic.ssv": parameter_set(
+            "Plant", plant.VARIABLES, {"input_mode": 1}, "Table 1, driven by the rotor speeds of the motors (SPEC §14)"),
+        "parameters/Plant-cg-offset.ssv": parameter_set(
+            "Plant", plant.VARIABLES, {"input_mode": 1, **CG_OFFSET},
+            "driven by the motors, with the centre of gravity 3 mm left of the rotor centre"),
+        "parameters/Reference-smooth.ssv": parameter_set(
+            "Reference", ref.VARIABLES, {"smoothness": 4}, "SPEC §17: the helix continuous up to the snap"),
+        "parameters/Allocator.ssv": parameter_set(
+            "Allocator", alloc.VARIABLES, description="SPEC §14: nominal coefficients equal to the plant's"),
+        "parameters/Allocator-mismatch.ssv": parameter_set(
+            "Allocator", alloc.VARIABLES, MISMATCH,
+            description="nominal b 5 % high, d 10 % low, l 2 % long: the plant gets less thrust than allocated"),
+        "parameters/Motors.ssv": parameter_set("Motors", motors.VARIABLES, description="SPEC §14: tau_m = 20 ms"),
+        "parameters/Sensors.ssv": parameter_set("Sensors", sensors.VARIABLES, description="SPEC §15 realistic set"),
+        "parameters/Estimator.ssv": parameter_set("Estimator", est.VARIABLES, description="SPEC §15: tau_c = 0.1 s"),
+        "parameters/StaAttitudeController.ssv": parameter_set(
+            "AttitudeController", sta.VARIABLES, description="SPEC §16 super-twisting, Table 2 surfaces"),
+        "parameters/PidAttitudeController-matched.ssv": parameter_set(
+            "AttitudeController", pid.VARIABLES, matched,
+            description="SPEC §16: the ISMC's linear law inside its layer (sat, w = 0.01): kD = k1 + lambda, "
+                        "kP = k2 + lambda k1, kI = lambda k2, lambda = lambda2 + lambda1/w, drifts cancelled"),
+    }
+
+
+def realistic_files() -> dict[str, bytes]:
+    """ssp/ path -> content of Realistic.ssd, its variants and their parameter sets (SPEC §20)."""
+    from fmus.blocks import block_class
+
+    blocks = {n: block_class(n) for n in (
+        "QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
+        "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
+        "MotorDynamics", "SensorModel", "AttitudeEstimator")}
+    files = realistic_parameter_sets()
+
+    attitude = {"ismc": ("IsmcAttitudeController", "AttitudeController"),
+                "sta": ("SuperTwistingAttitudeController", "StaAttitudeController"),
+                "pid": ("PidAttitudeController", "PidAttitudeController-matched")}
+
+    def system(name: str, description: str, *, motors: bool = True, sensors: bool = True, estimator: bool = False,
+               wind: bool = False, controller: str = "ismc", plant_ssv: str | None = None,
+               allocator_ssv: str = "Allocator", reference_ssv: str = "Reference-smooth") -> bytes:
+        connections = list(_CONTROLLERS)
+        connections += list(ESTIMATION if estimator else SENSING if sensors else _IDEAL_MEASUREMENTS)
+        connections.append(OMEGA_D)
+        connections += list(ACTUATION if motors else _IDEAL_ACTUATION)
+        if wind:
+            connections += list(WIND_CONNECTIONS)
+        connections = _unique(connections)
+        fmu, ssv = attitude[controller]
+        plant_ssv = plant_ssv or ("Plant-realistic" if motors else "Plant")
+        comps = [("Reference", "ReferenceTrajectory", reference_ssv),
+                 ("PositionController", "PdPositionController", "PositionController"),
+                 ("AttitudeController", fmu, ssv)]
+        if motors:
+            comps += [("Allocator", "ControlAllocator", allocator_ssv), ("Motors", "MotorDynamics", "Motors")]
+        comps.append(("Plant", "QuadrotorPlant", plant_ssv))
+        if sensors or estimator:
+            comps.append(("Sensors", "SensorModel", "Sensors"))
+        if estimator:
+            comps.append(("Estimator", "AttitudeEstimator", "Estimator"))
+        if wind:
+            comps.append(("Wind", "WindDisturbance", "Wind"))
+        specs = [ComponentSpec(c, blocks[b], f"../build/fmus/{b}.fmu", f"parameters/{s}.ssv", _inputs_of(connections, c))
+                 for c, b, s in comps]
+        return system_structure(name, description, specs, connections, 30.0, 1e-3)
+
+    files["Realistic.ssd"] = system(
+        "QuadrotorRealistic", "SPEC §20: Fig. 3 with allocation in the controller, motor dynamics (20 ms), sensors "
+        "(SPEC §15) and the smoothness-4 helix")
+    files["RealisticMotors.ssd"] = system(
+        "QuadrotorRealisticMotors", "SPEC §20 variant: allocation and motor dynamics only, exact measurements",
+        sensors=False)
+    files["RealisticSensors.ssd"] = system(
+        "QuadrotorRealisticSensors", "SPEC §20 variant: sensors only, the plant mixes the commanded u (Part I)",
+        motors=False)
+    files["RealisticEstimator.ssd"] = system(
+        "QuadrotorRealisticEstimator", "SPEC §20 variant: the attitude estimator between the sensors and the "
+        "attitude controller", estimator=True)
+    files["RealisticWind.ssd"] = system(
+        "QuadrotorRealisticWind", "SPEC §20 variant: in the gusty wind of Wind.ssd", wind=True)
+    files["RealisticMismatch.ssd"] = system(
+        "QuadrotorRealisticMismatch", "SPEC §20 variant: the allocator's nominal b, d, l differ from the plant's",
+        allocator_ssv="Allocator-mismatch")
+    files["RealisticCgOffset.ssd"] = system(
+        "QuadrotorRealisticCgOffset", "SPEC §20 variant: the centre of gravity 3 mm left of the rotor centre",
+        plant_ssv="Plant-cg-offset")
+    files["RealisticSta.ssd"] = system(
+        "QuadrotorRealisticSta", "SPEC §20 with the super-twisting attitude controller (SPEC §16)", controller="sta")
+    files["RealisticPidMatched.ssd"] = system(
+        "QuadrotorRealisticPidMatched", "SPEC §20 with the bandwidth-matched PID attitude controller (SPEC §16)",
+        controller="pid")
+    files["PidMatched.ssd"] = system(
+        "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
+        "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")
+    return files
