@@ -48,7 +48,7 @@ def test_motors_alone_step_from_hover_with_the_rms_of_the_exact_exponential(fmu_
 
 
 def test_motors_hold_their_output_over_an_esc_period_longer_than_the_step(fmu_paths):
-    r = simulate_fmu(fmu_paths["MotorDynamics"], start_values={"esc_period": 2e-3}, stop_time=0.02,
+    r = simulate_fmu(fmu_paths["MotorDynamics"], start_values={"Tc": 2e-3}, stop_time=0.02,
                      step_size=1e-3, output_interval=1e-3)
     omega = r["Omega1"]
     assert np.all(omega[0:-1:2] == omega[1::2])  # latched every 2 ms, held in between

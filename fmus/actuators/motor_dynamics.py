@@ -16,7 +16,7 @@ _START = (300.0, 150.0, _HOVER, _HOVER)  # alone: rotor 1 steps up, rotor 2 down
 class MotorDynamics(SampledBlock):
     """Rotor speed dynamics (SPEC §14): tau_m Omega' = Omega_cmd - Omega per rotor, exact over each ESC period.
 
-    Every esc_period the command is latched (quantised, clamped to [0, Omega_max]); the speed follows
+    Every ESC period Tc the command is latched (quantised, clamped to [0, Omega_max]); the speed follows
     the exact exponential (a ramp first under the rate limit). The outputs over a period are the RMS
     speeds sqrt(mean Omega^2) over it: a plant holding them gets the exact mean thrust and torques.
     They follow the commands latched at the period's start (direct feedthrough), and are held until the
@@ -30,8 +30,8 @@ class MotorDynamics(SampledBlock):
         parameter("Omega_max", _P.Omega_max, "rad/s", "rotor speed limit"),
         parameter("rate_max", 0.0, "rad/s2", "limit on |Omega'| (0 = none)"),
         parameter("quantum", 0.0, "rad/s", "ESC command resolution: the command is rounded to a multiple (0 = none)"),
-        parameter("esc_period", 1e-3, "s", "ESC update period: the command is latched every period; the "
-                  "communication step must divide it"),
+        parameter("Tc", 1e-3, "s", "ESC update period: the command is latched every Tc and the outputs held; "
+                  "the communication step must divide it"),
         parameter("Omega0", _HOVER, "rad/s", "initial speed of every rotor (hover: sqrt(m g / (4 b)))"),
         *(input(f"Omega{i}_cmd", _START[i - 1], "rad/s", f"speed command of rotor {i} ({_ROTORS[i - 1]})"
                 + (f" (start: {_START[i - 1]:g} rad/s, a step from hover)" if i <= 2 else " (start: hover)"))
@@ -40,15 +40,11 @@ class MotorDynamics(SampledBlock):
                  (f"Omega{i}_cmd",), "discrete") for i in range(1, 5)),
     )
 
-    @property
-    def Tc(self) -> float:  # the sample period of SampledBlock
-        return self.esc_period
-
     def initial_state(self) -> tuple[float, float, float, float]:
         return (_HOVER,) * 4  # replaced by Omega0 when the parameters are configured
 
     def configure(self) -> MotorParameters:
-        p = motor_parameters(self.tau_m, self.Omega_max, self.rate_max, self.quantum, self.esc_period)
+        p = motor_parameters(self.tau_m, self.Omega_max, self.rate_max, self.quantum, self.Tc)
         if not 0.0 <= self.Omega0 <= self.Omega_max:
             raise ValueError(f"Omega0 must lie in [0, Omega_max] (got {self.Omega0!r})")
         if not self._initialized:
