@@ -34,6 +34,7 @@ class ChannelParameters(NamedTuple):
     bias_walk: float  # bias random-walk density sigma_b, in the signal's unit per sqrt(s)
     delay: int  # D / Tc
     period: int  # Ts / Tc
+    walk_step: float  # sigma_b sqrt(Ts): the standard deviation of one bias increment
 
 
 class SensorParameters(NamedTuple):
@@ -62,8 +63,9 @@ def sensor_parameters(groups: dict[str, tuple[float, float, float, float]], Tc: 
         for name, value in ((f"sigma_{group}", sigma), (f"bias_walk_{group}", bias_walk)):
             if not (value >= 0.0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be >= 0 (got {value!r})")
-        c = ChannelParameters(sigma, bias_walk, whole_multiple(delay, Tc, f"delay_{group}", 0),
-                              whole_multiple(period, Tc, f"sample_period_{group}", 1))
+        n_delay = whole_multiple(delay, Tc, f"delay_{group}", 0)
+        n_period = whole_multiple(period, Tc, f"sample_period_{group}", 1)
+        c = ChannelParameters(sigma, bias_walk, n_delay, n_period, bias_walk * math.sqrt(n_period * Tc))
         channels.extend([c] * len(signals))
     return SensorParameters(tuple(channels), Tc, int(seed))
 
@@ -120,22 +122,23 @@ def sensor_tick(x: SensorState, true_values: tuple[float, ...], p: SensorParamet
     """(measurements held from this tick on, state at the next tick), from the true values at this tick."""
     j = x.tick
     first = not x.history
-    out, history, bias = [], [], []
-    for i, (value, c) in enumerate(zip(true_values, p.channels)):
-        past = (value,) * c.delay if first else x.history[i]  # before t0 + D: the value at t0
-        beta = x.bias[i]
+    out, bias = list(x.held), list(x.bias)
+    history = [()] * len(out) if first else list(x.history)
+    noise, walk = streams.noise, streams.bias
+    for i, c in enumerate(p.channels):
+        value = true_values[i]
+        delay = c.delay
+        if delay:
+            past = (value,) * delay if first else history[i]  # before t0 + D: the value at t0
+            history[i] = past[1:] + (value,)
         if j % c.period == 0:
             k = j // c.period
-            delayed = past[0] if c.delay else value
-            y = delayed + beta
+            beta = bias[i]
+            y = (past[0] if delay else value) + beta
             if c.sigma != 0.0:
-                y += c.sigma * streams.noise[i](k)
-            if c.bias_walk != 0.0:
-                beta = beta + c.bias_walk * math.sqrt(c.period * p.Tc) * streams.bias[i](k)
-        else:
-            y = x.held[i]
-        out.append(y)
-        history.append(past[1:] + (value,) if c.delay else ())
-        bias.append(beta)
+                y += c.sigma * noise[i](k)
+            if c.walk_step != 0.0:
+                bias[i] = beta + c.walk_step * walk[i](k)
+            out[i] = y
     held = tuple(out)
     return held, SensorState(j + 1, tuple(history), tuple(bias), held)

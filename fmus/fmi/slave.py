@@ -12,6 +12,7 @@ are held until the next sample. A communication step that would skip a sample is
 from __future__ import annotations
 
 import ctypes
+from operator import itemgetter
 from typing import Any, ClassVar, NamedTuple
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -53,6 +54,8 @@ class Block(Fmi2Slave):
     """Base of every quadcosim FMU: declarative variables, lazy outputs, clean error reporting."""
 
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
+    #: value references -> itemgetter of their names, per class (the master asks for the same list every step)
+    _real_getters: ClassVar[dict[tuple[int, ...], itemgetter]]
     DEFAULT_EXPERIMENT: ClassVar[DefaultExperiment] = DefaultExperiment(0.0, 10.0, 1e-3)
     #: False when no output depends directly on an input (setting inputs leaves outputs valid)
     FEEDTHROUGH: ClassVar[bool] = True
@@ -88,6 +91,9 @@ class Block(Fmi2Slave):
         self._failure: str | None = None  # why the block cannot go on; reported by the next doStep
         self._outputs_valid = False
         self.start_time = 0.0
+        cls = type(self)
+        if "_real_getters" not in cls.__dict__:  # per class, not per instance: never part of an FMU state
+            cls._real_getters = {}
 
     # ---- hooks for the blocks -------------------------------------------------------------------
     def configure(self) -> Any:
@@ -182,14 +188,25 @@ class Block(Fmi2Slave):
         if self.FEEDTHROUGH or self._config is None:
             self._outputs_valid = False
 
-    def get_real(self, vrs: list[int]) -> list[float]:  # the hot path: inlined _get
+    def get_real(self, vrs: list[int]) -> list[float]:  # the hot path
         if not self._outputs_valid:
-            self._refresh()
-        d, names = self.__dict__, self._real_names
-        try:
-            return [d[names[vr]] for vr in vrs]
-        except KeyError:
-            return self._get(names, vrs, "Real")
+            if self._config is not None and self._failure is None:  # _refresh, inlined for the usual case
+                try:
+                    self.compute_outputs()
+                except (ArithmeticError, ValueError) as error:
+                    self._fail(f"numerical failure computing the outputs: {type(error).__name__}: {error}")
+                self._outputs_valid = True
+            else:
+                self._refresh()
+        key = tuple(vrs)
+        getter = self._real_getters.get(key)
+        if getter is None:  # first call with these references: check them once, then one C-level lookup each
+            names = self._real_names
+            if not key or any(vr not in names for vr in key):
+                return self._get(names, vrs, "Real")
+            getter = self._real_getters[key] = itemgetter(*(names[vr] for vr in key))
+        values = getter(self.__dict__)
+        return list(values) if len(key) > 1 else [values]  # pythonfmu reads a list (PyList_GetItem)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         return self._get(self._integer_names, vrs, "Integer")

@@ -15,6 +15,7 @@ _P = QuadrotorParameters()
 _STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")
 _ROTOR_NAMES = ("u1_realised", "u2_realised", "u3_realised", "u4_realised",
                 "Omega1", "Omega2", "Omega3", "Omega4", "Omega_d")
+_OUTPUT_NAMES = _STATE_NAMES + ("phi_dot", "theta_dot", "psi_dot", "p", "q", "r") + _ROTOR_NAMES
 
 
 class PlantConfig(NamedTuple):
@@ -144,10 +145,7 @@ class QuadrotorPlant(Block):
     def compute_outputs(self) -> None:
         c = self._config.model
         x = self._state
-        self.write(_STATE_NAMES, x[:9])
-        self.phi_dot, self.theta_dot, self.psi_dot = euler_rates(x, c)
-        self.p, self.q, self.r = body_rates(x, c)
-        self.write(_ROTOR_NAMES, self._rotor)
+        self.__dict__.update(zip(_OUTPUT_NAMES, x[:9] + euler_rates(x, c) + body_rates(x, c) + self._rotor))
 
     def advance(self, current_time: float, step_size: float) -> None:
         physical, model, internal_step, input_mode, (cg_x, cg_y) = self._config
@@ -163,7 +161,8 @@ class QuadrotorPlant(Block):
         forcing = Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d,
                           self.Fx, self.Fy, self.Fz, tau_x, tau_y, self.tau_z)
         x = advance(self._state, step_size, forcing, model, internal_step)
-        if not all(map(math.isfinite, x)):
+        # a NaN or an infinity anywhere makes the sum non-finite: one C-level check in the usual case
+        if not math.isfinite(sum(x)) and not all(map(math.isfinite, x)):
             names = _STATE_NAMES + ("w1", "w2", "w3")
             bad = next(n for n, v in zip(names, x) if not math.isfinite(v))
             raise BlockError(f"the state diverged: {bad} is not finite at t = {current_time + step_size:.6g} s")
