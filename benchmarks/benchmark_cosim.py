@@ -9,7 +9,9 @@ Measures, on the default closed loop (ssp/SystemStructure.ssd, needs `quadcosim 
   * our master vs libcosim and vs fmpy's SSP runner on the same .ssp and step;
   * a per-step breakdown in microseconds: our orchestration, each FMU's get/set and doStep, recording,
     and the floor of the FMI calls (into pythonfmu FMUs whose Python methods do nothing);
-  * peak memory (RSS) and wall time for 10, 30 and 120 s of simulated time, each in a fresh process.
+  * peak memory (RSS) and wall time for 10, 30 and 120 s of simulated time, each in a fresh process;
+  * the same ratio and breakdown for the realistic loop (ssp/Realistic.ssd, SPEC §20) against its FMI-free
+    loop (fmus/core/realistic_loop.py).
 """
 
 from __future__ import annotations
@@ -31,10 +33,12 @@ sys.path.insert(0, str(REPO))
 from fmus.core.closed_loop import LoopConfig, run  # noqa: E402
 from fmus.core.parameters import QuadrotorParameters  # noqa: E402
 from fmus.core.plant import Forcing, _advance_paper, initial_state, plant_model, rk4_step  # noqa: E402
+from fmus.core import realistic_loop  # noqa: E402
 from orchestrator.master import CoSimulation, RunSettings  # noqa: E402
 from orchestrator.system import load  # noqa: E402
 
 SSD = REPO / "ssp" / "SystemStructure.ssd"
+REALISTIC = REPO / "ssp" / "Realistic.ssd"
 SSP = REPO / "build" / "quadrotor.ssp"
 
 
@@ -71,8 +75,12 @@ def direct(stop: float) -> float:
     return timed(lambda: sum(1 for _ in run(LoopConfig(), stop)))
 
 
-def ours(stop: float, csv: Path | None, algorithm: str = "ordered") -> float:
-    with load(SSD) as bound:
+def direct_realistic(stop: float) -> float:
+    return timed(lambda: sum(1 for _ in realistic_loop.run(realistic_loop.RealisticConfig(), stop)))
+
+
+def ours(stop: float, csv: Path | None, algorithm: str = "ordered", ssd: Path = SSD) -> float:
+    with load(ssd) as bound:
         sim = CoSimulation(bound, RunSettings(stop_time=stop, algorithm=algorithm))
         sim.instantiate()
         try:
@@ -87,10 +95,10 @@ def engine(name: str, stop: float, csv: Path) -> float:
     return timed(lambda: run_engine(name, SSP, csv, stop_time=stop, step=1e-3))
 
 
-def breakdown(stop: float) -> dict[str, float]:
+def breakdown(stop: float, ssd: Path = SSD) -> dict[str, float]:
     """Microseconds per communication step, from one instrumented run of the real plan."""
     clock = time.perf_counter_ns
-    with load(SSD) as bound:
+    with load(ssd) as bound:
         sim = CoSimulation(bound, RunSettings(stop_time=stop))
         sim.instantiate()
         sim.initialize()
@@ -267,6 +275,22 @@ def main() -> int:
           f"{parts['total per step'] - direct_step - floor_step:.1f})")
     figures["lower_bound_ratio"] = bound
     figures["breakdown_us"] = parts
+
+    t_direct_r = direct_realistic(stop)
+    t_ours_r = ours(stop, None, ssd=REALISTIC)
+    print(f"\n{stop:g} s of the realistic loop (ssp/Realistic.ssd: 7 FMUs), 1 ms step (wall time):")
+    print(f"  direct loop, same functions, no FMI   {t_direct_r:7.2f} s")
+    print(f"  quadcosim, ordered, no recording      {t_ours_r:7.2f} s   {t_ours_r / t_direct_r:5.2f}x the direct loop")
+    parts_r = breakdown(min(stop, 10.0), REALISTIC)
+    print("  per communication step (us, one instrumented run):")
+    for k, v in parts_r.items():
+        print(f"    {k:55s} {v:8.2f}")
+    direct_r = t_direct_r / (stop / 1e-3) * 1e6
+    floor_r = parts_r["floor per step: these calls, with callees that do nothing"]
+    print(f"  1.3x (direct loop + the calls' floor) = {1.3 * (direct_r + floor_r):.1f} us/step against "
+          f"{t_ours_r / (stop / 1e-3) * 1e6:.1f} us/step measured without the instrumentation")
+    figures["realistic"] = {"wall_s": {"direct": t_direct_r, "ours": t_ours_r}, "breakdown_us": parts_r,
+                            "lower_bound_ratio": (direct_r + floor_r) / direct_r}
 
     durations = [2.0, 6.0] if args.quick else [10.0, 30.0, 120.0]
     series = memory_series(durations)

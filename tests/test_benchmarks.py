@@ -23,5 +23,8 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
     assert {"Plant doStep", "Reference doStep"} <= set(parts)
     assert [m["stop_time_s"] for m in figures["memory"]] == [2.0, 6.0]
     assert all(m["peak_rss_MB"] > 10 and m["csv_MB"] > 0 for m in figures["memory"])
-    for line in ("the direct loop", "libcosim", "fmpy-ssp", "orchestration per FMU-step", "peak RSS"):
+    realistic = figures["realistic"]
+    assert set(realistic["wall_s"]) == {"direct", "ours"} and all(v > 0 for v in realistic["wall_s"].values())
+    assert {"Sensors doStep", "Motors doStep", "Allocator doStep"} <= set(realistic["breakdown_us"])
+    for line in ("the direct loop", "libcosim", "fmpy-ssp", "orchestration per FMU-step", "peak RSS", "realistic loop"):
         assert line in done.stdout

@@ -247,3 +247,20 @@ def test_libcosim_runs_the_realistic_loop_as_our_jacobi_master(built, tmp_path):
     assert len(theirs["time"]) == len(ours["time"]) == 2001
     for name in ("Plant.x", "Plant.z", "Plant.phi", "Sensors.phi", "Motors.Omega1", "AttitudeController.u2"):
         assert np.max(np.abs(theirs[name] - ours[name])) <= 1e-9, name
+
+
+def test_the_realistic_cosimulation_equals_the_fmi_free_loop_over_the_same_functions(realistic):
+    """ssp/Realistic.ssd against fmus/core/realistic_loop.py: the same noise, lag and allocation, no master error."""
+    from fmus.core.realistic_loop import RealisticConfig, run
+
+    direct = list(run(RealisticConfig(), 5.0))
+    assert len(direct) == len(realistic["time"]) == 5001
+    states = np.array([s.state[:9] for s in direct])
+    for i, name in enumerate(("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")):
+        assert np.max(np.abs(realistic[f"Plant.{name}"] - states[:, i])) <= 1e-12, name
+    for column, values in (("Sensors.phi", [s.measured[6] for s in direct]),
+                           ("Sensors.psi_dot", [s.measured[14] for s in direct]),
+                           ("AttitudeController.u2", [s.inner.u2 for s in direct]),
+                           ("Allocator.Omega3_cmd", [s.allocation.Omega3 for s in direct]),
+                           ("Motors.Omega1", [s.rotor_speeds[0] for s in direct])):
+        assert np.max(np.abs(realistic[column] - np.array(values))) <= 1e-9, column

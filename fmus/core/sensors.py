@@ -27,6 +27,13 @@ GROUPS: dict[str, tuple[str, ...]] = {
     "gyro": ("p", "q", "r"),
 }
 SIGNALS: tuple[str, ...] = tuple(s for group in GROUPS.values() for s in group)
+#: SPEC §15's "realistic" set: (sigma, bias walk, delay [s], sample period [s]) per group
+REALISTIC_SENSORS: dict[str, tuple[float, float, float, float]] = {
+    "position": (0.002, 0.0, 0.01, 0.01),
+    "velocity": (0.01, 0.0, 0.01, 0.01),
+    "attitude": (0.002, 0.0, 0.0, 1e-3),
+    "gyro": (0.005, 1e-4, 0.0, 1e-3),
+}
 
 
 class ChannelParameters(NamedTuple):

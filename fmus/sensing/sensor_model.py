@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from ..core.plant import euler_rates_from_body
-from ..core.sensors import (GROUPS, SIGNALS, SensorParameters, SensorState, SensorStreams, initial_sensor_state,
-                            sensor_parameters, sensor_tick)
+from ..core.sensors import (GROUPS, REALISTIC_SENSORS, SIGNALS, SensorParameters, SensorState, SensorStreams,
+                            initial_sensor_state, sensor_parameters, sensor_tick)
 from ..fmi.slave import DefaultExperiment, SampledBlock
 from ..fmi.variables import input, integer_parameter, output, parameter
 
@@ -14,19 +14,12 @@ _WHAT = {"x": "position x (earth frame)", "y": "position y (earth frame)", "z": 
          "phi": "roll angle", "theta": "pitch angle", "psi": "yaw angle",
          "p": "body roll rate (gyro)", "q": "body pitch rate (gyro)", "r": "body yaw rate (gyro)"}
 _GROUP_OF = {s: g for g, signals in GROUPS.items() for s in signals}
-#: SPEC §15's "realistic" defaults: (sigma, bias walk, delay [s], sample period [s])
-DEFAULTS = {
-    "position": (0.002, 0.0, 0.01, 0.01),
-    "velocity": (0.01, 0.0, 0.01, 0.01),
-    "attitude": (0.002, 0.0, 0.0, 1e-3),
-    "gyro": (0.005, 1e-4, 0.0, 1e-3),
-}
 _RATES = ("phi_dot", "theta_dot", "psi_dot")
 _RATE_DEPS = ("phi_true", "theta_true", "p_true", "q_true", "r_true")
 
 
 def _group_parameters():
-    for group, (sigma, walk, delay, period) in DEFAULTS.items():
+    for group, (sigma, walk, delay, period) in REALISTIC_SENSORS.items():
         unit = _UNIT[group]
         yield parameter(f"sigma_{group}", sigma, unit, f"{group}: standard deviation of the white noise per sample")
         yield parameter(f"bias_walk_{group}", walk, unit,

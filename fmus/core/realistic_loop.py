@@ -1,0 +1,106 @@
+"""The realistic loop of SPEC §20 as a plain discrete-time loop over the same functions, without FMI.
+
+The independent reference for ssp/Realistic.ssd (as `closed_loop` is for Fig. 3) and the FMI-free baseline of
+the benchmark. At every sample t_k = k Tc, in the order the master's feedthrough schedule gives: the plant's
+state and its rotor speeds held over the last period; the sensors' tick; the reference; the PD loop on the
+measured position; the ISMC on the measured attitude and the plant's Omega_d; the allocation with the nominal
+coefficients; the motors' ESC period (its RMS speeds); then the plant integrates [t_k, t_k+1) on those speeds
+with its true coefficients. Every block samples at Tc (the sensors' clock, the ESC period and both controllers).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterator, NamedTuple
+
+from .allocation import Allocation, allocate
+from .ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
+from .mixer import RotorCommand, from_speeds
+from .motor import MotorParameters, latched_command, motor_interval, motor_parameters
+from .parameters import HelixParameters, QuadrotorParameters
+from .plant import Forcing, advance, body_rates, euler_rates_from_body, plant_model
+from .position import PositionInputs, PositionParameters, PositionState, position_parameters, position_step
+from .reference import ReferenceSample, helix
+from .sensors import (REALISTIC_SENSORS, SensorParameters, SensorStreams, initial_sensor_state, sensor_parameters,
+                      sensor_tick)
+
+
+@dataclass(frozen=True)
+class RealisticConfig:
+    """Everything that defines one run of the realistic loop; the defaults are SPEC §20's."""
+
+    plant: QuadrotorParameters = QuadrotorParameters()
+    nominal: QuadrotorParameters = QuadrotorParameters()  # the allocator's b, d, l and Omega_max
+    ismc: IsmcParameters = field(default_factory=ismc_parameters)
+    position: PositionParameters = field(default_factory=position_parameters)
+    helix: HelixParameters = HelixParameters(smoothness=4)
+    motors: MotorParameters = field(default_factory=motor_parameters)
+    sensors: SensorParameters = field(default_factory=lambda: sensor_parameters(REALISTIC_SENSORS))
+    cg: tuple[float, float] = (0.0, 0.0)  # m, the plant's cg_x, cg_y
+    internal_step: float = 1e-4  # s
+
+
+class RealisticSample(NamedTuple):
+    """Everything known at one sample t_k (the rotor speeds are held over [t_k, t_k+1))."""
+
+    t: float
+    state: tuple
+    measured: tuple  # the sensors' outputs: x..vz, phi..psi, p, q, r, phi', theta', psi'
+    reference: ReferenceSample
+    outer: object  # PositionOutputs
+    inner: object  # IsmcOutputs
+    allocation: Allocation
+    rotor_speeds: tuple  # the motors' RMS speeds over the coming period
+    rotor: RotorCommand  # what the plant delivers over the coming period
+
+
+def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator[RealisticSample]:
+    """Yield one RealisticSample per period from t = 0 up to and including stop_time.
+
+    Raises ValueError if a block's period differs from Tc.
+    """
+    for what, period in (("position", config.position.Tc), ("ismc", config.ismc.Tc), ("motors", config.motors.period),
+                         ("sensors", config.sensors.Tc)):
+        if abs(period - Tc) > 1e-12:
+            raise ValueError(f"the {what} period {period} s must equal the loop period Tc = {Tc} s")
+    p, n = config.plant, config.nominal
+    c = plant_model(p)
+    x = (0.0,) * 12
+    hover = p.hover_rotor_speed_rad_s
+    omega = (hover,) * 4  # the motors' state
+    held = from_speeds(hover, hover, hover, hover, p.b, p.d, p.l, p.Omega_max)  # before the first step
+    sensors, streams = initial_sensor_state(), SensorStreams(config.sensors.seed)
+    outer_state, inner_state = PositionState(), IsmcState()
+    cg_x, cg_y = config.cg
+    m = config.motors
+    n_steps = int(math.floor(stop_time / Tc + 1e-9))
+    for k in range(n_steps + 1):
+        t = k * Tc
+        true_values = x[:9] + body_rates(x, c)
+        measured, sensors_next = sensor_tick(sensors, true_values, config.sensors, streams)
+        measured = measured + euler_rates_from_body(measured[6], measured[7], measured[9], measured[10], measured[11])
+        ref = helix(t, config.helix)
+        outer, outer_next = position_step(
+            outer_state, PositionInputs(*measured[:6], ref.x, ref.y, ref.z, ref.vx, ref.vy, ref.vz,
+                                        ref.ax, ref.ay, ref.az, ref.psi), config.position)
+        inner, inner_next = ismc_step(
+            inner_state, IsmcInputs(*measured[6:9], *measured[12:15], outer.phi_d, outer.theta_d,
+                                    ref.psi, ref.psi_dot, ref.psi_ddot, held.Omega_d), config.ismc)
+        a = allocate(outer.u1, inner.u2, inner.u3, inner.u4, n.b, n.d, n.l, n.Omega_max)
+        ends, speeds = [], []
+        for w, command in zip(omega, a[:4]):
+            end, rms = motor_interval(w, latched_command(command, m), m.period, m)
+            ends.append(end)
+            speeds.append(rms)
+        rotor = from_speeds(*speeds, p.b, p.d, p.l, p.Omega_max)
+        yield RealisticSample(t, x, measured, ref, outer, inner, a, tuple(speeds), rotor)
+        if k == n_steps:
+            break
+        tau_x, tau_y = 0.0, 0.0
+        if cg_x or cg_y:
+            tau_x, tau_y = tau_x - cg_y * rotor.u1, tau_y + cg_x * rotor.u1
+        forcing = Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d, 0.0, 0.0, 0.0, tau_x, tau_y, 0.0)
+        x = advance(x, Tc, forcing, c, config.internal_step)
+        omega, held = tuple(ends), rotor
+        sensors, outer_state, inner_state = sensors_next, outer_next, inner_next
