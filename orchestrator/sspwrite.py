@@ -143,7 +143,10 @@ def pack(ssd_path: Path, out: Path, fmu_dir: Path | None = None) -> Path:
             binding.set("source", take(binding.get("source")))
     files["SystemStructure.ssd"] = etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8")
     out = write_zip(Path(out), files)
-    read_system(out)  # the packed archive must read back without problems
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="quadcosim-pack-") as work:  # not left behind in TMPDIR
+        read_system(out, Path(work))  # the packed archive must read back without problems
     return out
 
 
