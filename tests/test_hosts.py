@@ -45,6 +45,11 @@ C_HOST_CASES = {
     "PdPositionController": ("theta_d", {"x_d": 2.0}),
     "ReferenceTrajectory": ("x_d", {}),
     "WindDisturbance": ("Fx", {}),  # the seeded gust
+    "SuperTwistingAttitudeController": ("u2", {}),  # its default roll step, as the ISMC's
+    "ControlAllocator": ("Omega1_cmd", {}),  # hover thrust: every rotor at the hover speed
+    "MotorDynamics": ("Omega1", {"Omega1_cmd": 300.0}),  # the first-order lag from the hover speed
+    "SensorModel": ("phi", {"phi_true": 0.1}),  # the measured roll: 0.1 rad plus the seeded noise
+    "AttitudeEstimator": ("phi", {"phi_meas": 0.1}),  # the complementary filter converging to the measurement
     CONTAINER: ("Plant.x", {}),
 }
 

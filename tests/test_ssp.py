@@ -37,7 +37,7 @@ def test_every_ssd_validates_against_its_fmus(built, path):
 
 
 def test_the_committed_files_are_what_the_generator_writes():
-    """ssp/ was written by orchestrator.sspwrite; a stale file would mean the interfaces drifted."""
+    """ssp/ was written by orchestrator.project (python -m orchestrator.project); a stale file would mean the interfaces drifted."""
     for rel, data in project_files().items():
         assert (REPO / "ssp" / rel).read_bytes() == data, rel
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+from operator import itemgetter
 from typing import Any, ClassVar, NamedTuple
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -70,7 +71,11 @@ def plain(value: Any) -> Any:
 
 def rebuild(template: Any, data: Any, what: str) -> Any:
     """The inverse of `plain` for a value shaped like `template` (its NamedTuple types, tuple lengths and
-    scalar types). Raises StateError naming `what` when `data` does not have that shape."""
+    scalar types). An empty plain tuple in the template stands for a tuple of any length of numbers or of such
+    tuples (e.g. a FIFO whose length the parameters set). Raises StateError naming `what` when `data` does not
+    have that shape."""
+    if isinstance(template, tuple) and not template and not hasattr(template, "_fields"):
+        return _numbers(data, what)
     if isinstance(template, tuple):
         if not isinstance(data, list) or len(data) != len(template):
             raise StateError(f"{what}: expected {len(template)} values, got {data!r:.80}")
@@ -99,6 +104,14 @@ def rebuild(template: Any, data: Any, what: str) -> Any:
     raise TypeError(f"{what}: no rule to rebuild a {type(template).__name__}")
 
 
+def _numbers(data: Any, what: str) -> Any:
+    if isinstance(data, list):
+        return tuple(_numbers(d, f"{what}[{i}]") for i, d in enumerate(data))
+    if isinstance(data, bool) or not isinstance(data, (float, int)):
+        raise StateError(f"{what}: expected a number or a list, got {data!r:.80}")
+    return float(data)
+
+
 class DefaultExperiment(NamedTuple):
     start_time: float
     stop_time: float
@@ -109,6 +122,8 @@ class Block(Fmi2Slave):
     """Base of every quadcosim FMU: declarative variables, lazy outputs, clean error reporting."""
 
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
+    #: value references -> itemgetter of their names, per class (the master asks for the same list every step)
+    _real_getters: ClassVar[dict[tuple[int, ...], itemgetter]]
     DEFAULT_EXPERIMENT: ClassVar[DefaultExperiment] = DefaultExperiment(0.0, 10.0, 1e-3)
     #: False when no output depends directly on an input (setting inputs leaves outputs valid)
     FEEDTHROUGH: ClassVar[bool] = True
@@ -144,6 +159,9 @@ class Block(Fmi2Slave):
         self._failure: str | None = None  # why the block cannot go on; reported by the next doStep
         self._outputs_valid = False
         self.start_time = 0.0
+        cls = type(self)
+        if "_real_getters" not in cls.__dict__:  # per class, not per instance: never part of an FMU state
+            cls._real_getters = {}
 
     # ---- hooks for the blocks -------------------------------------------------------------------
     def configure(self) -> Any:
@@ -238,14 +256,25 @@ class Block(Fmi2Slave):
         if self.FEEDTHROUGH or self._config is None:
             self._outputs_valid = False
 
-    def get_real(self, vrs: list[int]) -> list[float]:  # the hot path: inlined _get
+    def get_real(self, vrs: list[int]) -> list[float]:  # the hot path
         if not self._outputs_valid:
-            self._refresh()
-        d, names = self.__dict__, self._real_names
-        try:
-            return [d[names[vr]] for vr in vrs]
-        except KeyError:
-            return self._get(names, vrs, "Real")
+            if self._config is not None and self._failure is None:  # _refresh, inlined for the usual case
+                try:
+                    self.compute_outputs()
+                except (ArithmeticError, ValueError) as error:
+                    self._fail(f"numerical failure computing the outputs: {type(error).__name__}: {error}")
+                self._outputs_valid = True
+            else:
+                self._refresh()
+        key = tuple(vrs)
+        getter = self._real_getters.get(key)
+        if getter is None:  # first call with these references: check them once, then one C-level lookup each
+            names = self._real_names
+            if not key or any(vr not in names for vr in key):
+                return self._get(names, vrs, "Real")
+            getter = self._real_getters[key] = itemgetter(*(names[vr] for vr in key))
+        values = getter(self.__dict__)
+        return list(values) if len(key) > 1 else [values]  # pythonfmu reads a list (PyList_GetItem)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         return self._get(self._integer_names, vrs, "Integer")

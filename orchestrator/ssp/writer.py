@@ -131,5 +131,5 @@ def pack(ssd_path: Path, out: Path, fmu_dir: Path | None = None) -> Path:
             binding.set("source", take(binding.get("source")))
     files["SystemStructure.ssd"] = etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8")
     out = write_zip(Path(out), files)
-    read_system(out)  # the packed archive must read back without problems
+    read_system(out)  # the packed archive must read back without problems (in a work folder it removes)
     return out
