@@ -37,13 +37,22 @@ from .studies.sweep import run_sweep as _run_sweep
 Limits = dict[str, tuple[float, float]]
 
 
+def system_path(path: str | Path | None) -> Path:
+    """The file of a system given by its path, by the name of one shipped with quadcosim ('PidAttitude',
+    'Wind'), or None for the default system (ssp/SystemStructure.ssd of the project's home; see
+    orchestrator.project). Raises: InputError for a name that is neither a file nor a shipped system."""
+    return project.system_path(path) if path is not None else project.default_system()
+
+
 def load_system(path: str | Path | None = None) -> System:
-    """Read a system and load its FMUs (the default system, ssp/SystemStructure.ssd, when `path` is None).
+    """Read a system and load its FMUs: `path` an .ssd/.ssp, a shipped system's name, or None for the
+    default system (ssp/SystemStructure.ssd).
 
     Returns: a System, a context manager that owns its one work folder (removed when it is closed).
-    Raises: SspError listing every problem of the file and its FMUs.
+    Raises: SspError listing every problem of the file and its FMUs (a missing FMU names the command that
+    builds it); InputError for an unknown name.
     """
-    return _load_system(Path(path) if path is not None else project.default_system())
+    return _load_system(system_path(path))
 
 
 def named_parameters(parameters: dict[str, object] | None) -> dict[str, object]:
@@ -87,7 +96,8 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
     """Run a system once and return its result, as `fmpy.simulate_fmu` does for one FMU.
 
     Parameters:
-        system_or_path: a loaded System, an .ssd/.ssp path, or None for the default system (Fig. 3).
+        system_or_path: a loaded System, an .ssd/.ssp path, a shipped system's name ('Wind'), or None for
+            the default system (Fig. 3).
         stop_time, step, start_time: seconds (None: the file's DefaultExperiment, else 10 s and 1 ms).
         parameters: 'Component.variable' -> value (start values and parameters, after the .ssv values;
             switching functions may be given by name).
@@ -148,11 +158,15 @@ def validate(path: str | Path | None = None) -> list[str]:
     """Every problem of a system file and its FMUs at once: XSD, structure, FMU validity (fmpy's), names,
     kinds, types, units, parameter values, algebraic loops.
 
-    Parameters: `path` an .ssd, .ssp or folder; None: the default system.
+    Parameters: `path` an .ssd, .ssp or folder, or a shipped system's name; None: the default system.
     Returns: one message per problem, each naming the file, line and element; [] when there are none.
     Never raises for a bad file: that is what the messages are for.
     """
-    return problems_of(Path(path) if path is not None else project.default_system())
+    try:
+        resolved = system_path(path)
+    except InputError as error:
+        return [error.describe()]
+    return problems_of(resolved)
 
 
 def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", workers: int | None = None,
@@ -161,12 +175,13 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
               progress: bool = False, command: str | None = None) -> SweepResult:
     """Run a sweep file's cases (orchestrator.studies.sweep) and write its report (report.md and figures).
 
-    Parameters: `executor` serial | processes | dask (`scheduler` an existing Dask cluster); `workers` the
+    Parameters: `spec` a sweep file, or the name of one shipped with quadcosim ('quick' for
+    ssp/sweeps/quick.toml); `executor` serial | processes | dask (`scheduler` an existing Dask cluster); `workers` the
     pool or local cluster size; `resume` keep the cases already in out_dir/results.csv; `report` write
     out_dir/report.md. Returns: a SweepResult whose `rows` have typed metrics.
     Raises: InputError for a bad sweep file or when no case can run.
     """
-    result = _run_sweep(Path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
+    result = _run_sweep(project.sweep_path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
                         resume=resume, retry_failed=retry_failed, stop_time=stop_time, step=step, progress=progress,
                         command=command)
     if report:
@@ -191,12 +206,12 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
             on_outcome: Callable[[Outcome, int, int], None] | None = None, **options: Any) -> CompareResult:
     """Compare the ISMC's switching functions and write the report (report.md, summary.csv, figures).
 
-    Parameters: `path` the system (None: the default one); `out` the runs' folder; `report_dir` the
+    Parameters: `path` the system (a path or a shipped system's name; None: the default one); `out` the runs' folder; `report_dir` the
     report's (default: `out`); `on_start(plan, workers)` and `on_outcome(outcome, finished, total)` are called
     before the runs and as each one finishes; `options` as orchestrator.studies.compare.make_plan (preset, functions, width,
     stop_time, step, widths, steps, parameters, record, limits). Returns: a CompareResult.
     """
-    path = Path(path) if path is not None else project.default_system()
+    path = system_path(path)
     if path.is_absolute() and path.is_relative_to(Path.cwd()):
         path = path.relative_to(Path.cwd())  # as the user would type it, in the report's command line
     if "parameters" in options:

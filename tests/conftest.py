@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# the suite works on this checkout's ssp/ and build/: a home named for a user's own runs must not redirect it
+os.environ.pop("QUADCOSIM_HOME", None)
 BUILD = REPO / "build"
 FMU_NAMES = ("QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
              "PidAttitudeController", "WindDisturbance")

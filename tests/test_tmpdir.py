@@ -17,7 +17,9 @@ QUICK = str(REPO / "ssp" / "sweeps" / "quick.toml")
 VERBS = {
     "build": ["build", "--out-dir", "out/build"],
     "build --container": ["build", "--container", "--out-dir", "out/build"],
+    "init": ["init", "out/mine"],
     "pack": ["pack", SSD, "--out", "out/packed.ssp"],
+    "pack by name": ["pack", "PidAttitude", "--out", "out/pid.ssp"],
     "validate an .ssd": ["validate"],
     "validate an .ssp": ["validate", SSP],
     "run": ["run", "--stop-time", "0.5", "--out", "out", "--quiet"],
@@ -31,6 +33,7 @@ VERBS = {
                                 "--no-plots", "--out", "out"],
     "sweep on Dask": ["sweep", QUICK, "--stop-time", "0.2", "--workers", "2", "--out", "out", "--quiet"],
     "sweep serially": ["sweep", QUICK, "--stop-time", "0.2", "--serial", "--out", "out", "--quiet", "--no-report"],
+    "sweep by name": ["sweep", "quick", "--stop-time", "0.2", "--serial", "--out", "out", "--quiet", "--no-report"],
     "a run that diverges": ["run", "--stop-time", "2", "--limit", "Plant.z=-1:0.1", "--out", "out", "--quiet"],
     "a run of an .ssp that fails": ["run", SSP, "--stop-time", "1", "--set", "Plant.m=-1", "--out", "out", "--quiet"],
 }

@@ -1,4 +1,4 @@
-"""The `quadcosim` command: build | run | validate | pack | diagram | compare | sweep.
+"""The `quadcosim` command: build | init | run | validate | pack | diagram | compare | sweep.
 
 argparse only: each verb parses its options, calls the Python API (orchestrator.api) and prints. Bad input
 is one message naming the file, element and time, with exit code 2 (1 for a run that fails, 130 when
@@ -13,6 +13,8 @@ import os
 import sys
 from typing import Sequence
 
+from fmus import __version__
+
 from ..errors import QuadcosimError
 from . import compare, run, sweep
 
@@ -26,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quadcosim", description="Quadrotor ISMC/PD flight control as FMI 2.0 co-simulation (FMUs + SSP).",
         epilog=run.EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"quadcosim {__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     sub.required = True
     run.add_parsers(sub)

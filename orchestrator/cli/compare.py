@@ -73,7 +73,8 @@ def add_parser(subparsers) -> None:
                     "checks the claims of the paper's Sect. 6 against the numbers. With --widths/--steps it also "
                     "runs a sensitivity grid: every smooth function at each width and control period.",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive (default ssp/SystemStructure.ssd)")
+    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive, or a shipped system's name "
+                                           "(default ssp/SystemStructure.ssd)")
     p.add_argument("--functions", nargs="+", default=list(FUNCTIONS), metavar="NAME",
                    help="switching functions to compare (default: all five, sign sat quasi tanh erf)")
     p.add_argument("--width", type=float, default=DEFAULT_WIDTH, metavar="W",

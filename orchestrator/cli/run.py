@@ -1,4 +1,4 @@
-"""The verbs around one system: build, run, validate, pack, diagram."""
+"""The verbs around one system: build, init, run, validate, pack, diagram."""
 
 from __future__ import annotations
 
@@ -17,36 +17,55 @@ from ..ssp.writer import pack
 from ..studies.metrics import loop_metrics, summary_text
 from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
 
-EPILOG = """examples:
+EPILOG = f"""examples:
   quadcosim build                      build the FMUs and build/quadrotor.ssp
   quadcosim run                        the default closed loop (ISMC with sat, 30 s helix)
   quadcosim run --switching sign --stop-time 5 --out results/sign
-  quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
+  quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller (or: run PidAttitude)
+  quadcosim init my-loop               copies of the systems and parameter sets to edit, in my-loop/
   quadcosim validate build/quadrotor.ssp
   quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
   quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
   quadcosim sweep ssp/sweeps/quick.toml   a parameter sweep on a local Dask cluster, with a report
   quadcosim compare                    the five switching functions side by side: table, figures, conclusion
+
+where things are: the systems in ssp/ and the FMUs in build/fmus/ of a checkout (the current folder, or the
+one quadcosim is installed from in editable mode); for an installed wheel in the user cache folder,
+<cache>/quadcosim/<version>/ssp and .../build/fmus; ${project.HOME_VARIABLE} names another folder.
 """
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    out_dir = Path(args.out_dir)
+    out_dir = Path(args.out_dir) if args.out_dir else project.build_folder()
     fmu_dir = out_dir / "fmus"
     for path in build_all(fmu_dir):
         print(f"built {path}")
     ssd = project.default_system()
-    if ssd.exists():
-        ssp = pack(ssd, out_dir / "quadrotor.ssp", fmu_dir=fmu_dir)
-        print(f"packed {ssp} (from {ssd})")
+    ssp = pack(ssd, out_dir / "quadrotor.ssp", fmu_dir=fmu_dir)
+    print(f"packed {ssp} (from {ssd})")
+    if fmu_dir.resolve() != project.fmu_folder().resolve():
+        print(f"note: the systems in {ssd.parent} use the FMUs in {project.fmu_folder()}, not these")
     if args.container:
         container = build_container(out_dir / "quadrotor.ssp", out_dir / project.CONTAINER_FMU)
         print(f"built {container} (the whole loop as one FMU; its inner FMUs need Python in the host process)")
     return 0
 
 
+def cmd_init(args: argparse.Namespace) -> int:
+    dest = Path(args.dir)
+    written = project.init_folder(dest, force=args.force)
+    systems = [p for p in written if p.suffix == ".ssd"]
+    print(f"wrote {len(written)} files in {dest}/: {len(systems)} systems ({', '.join(p.name for p in systems)}), "
+          "their parameter sets in parameters/ and the sweep files in sweeps/")
+    fmus = project.fmu_folder()
+    missing = [] if fmus.is_dir() and any(fmus.glob("*.fmu")) else [fmus]
+    print(f"their components are the FMUs in {fmus}" + (" (not built yet: run `quadcosim build`)" if missing else ""))
+    print(f"edit them, then: quadcosim run {dest / systems[0].name if systems else dest}")
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    path = Path(args.path) if args.path else project.default_system()
+    path = api.system_path(args.path)
     out = Path(args.out)
     csv = out / "results.csv"
     with api.load_system(path) as system:
@@ -82,7 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     failed = 0
     for path in args.paths or [project.default_system()]:
-        problems = api.validate(Path(path))
+        problems = api.validate(path)
         if problems:
             failed += 1
             print(f"{path}: {len(problems)} problem{'s' if len(problems) > 1 else ''}")
@@ -94,30 +113,46 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_pack(args: argparse.Namespace) -> int:
-    print(f"packed {pack(Path(args.path), Path(args.out))}")
+    print(f"packed {pack(api.system_path(args.path), Path(args.out))}")
     return 0
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
-    path = Path(args.path) if args.path else project.default_system()
+    path = api.system_path(args.path)
     out = Path(args.out) if args.out else Path(path.stem + ".svg")
     print(f"wrote {draw(path, out)}")
     return 0
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp")
-    p.add_argument("--out-dir", default="build", metavar="DIR", help="output folder (default: build)")
+    p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp",
+                       description="Build the FMUs (byte-reproducible) and pack the default system into quadrotor.ssp. "
+                                   "In a checkout they go to its build/; for an installed wheel to the user cache "
+                                   f"folder <cache>/quadcosim/<version>/build (${project.HOME_VARIABLE} names another "
+                                   "folder), next to the copy of the systems that reference them.")
+    p.add_argument("--out-dir", metavar="DIR",
+                   help=f"output folder (default: {_shown(project.build_folder)}): the systems keep using the FMUs "
+                        "of the default folder")
     p.add_argument("--container", action="store_true",
                    help="also build build/QuadrotorClosedLoop.fmu, the whole loop as one FMU for single-FMU "
                         "importers (fmu-manipulation-toolbox container, the 'interop' extra; see docs/interop.md)")
     p.set_defaults(func=cmd_build)
 
+    p = sub.add_parser("init", help="copy the example systems and parameter sets into a folder, to edit them",
+                       description="Copy the systems (SystemStructure.ssd, PidAttitude.ssd, Wind.ssd), their parameter "
+                                   "sets (parameters/*.ssv) and the sweep files (sweeps/*.toml) into DIR, for you to "
+                                   "edit: swap a block, change a parameter. Their components stay the built FMUs "
+                                   "(absolute paths), so the copies run from anywhere.")
+    p.add_argument("dir", metavar="DIR", help="the folder to write (created if needed)")
+    p.add_argument("--force", action="store_true", help="replace files of the same names in DIR")
+    p.set_defaults(func=cmd_init)
+
     p = sub.add_parser("run", help="co-simulate an .ssd/.ssp (default: ssp/SystemStructure.ssd)",
                        description="Co-simulate a system: the default closed loop of Fig. 3, or any .ssd/.ssp. "
                                    "Writes results.csv (as the run goes), metrics.json and figures to --out.",
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive (default: ssp/SystemStructure.ssd)")
+    p.add_argument("path", nargs="?", help="an .ssd file or .ssp archive, or the name of a shipped system "
+                                           "(SystemStructure, PidAttitude, Wind; default: ssp/SystemStructure.ssd)")
     add_run_options(p)
     p.add_argument("--out", default="results", metavar="DIR",
                    help="folder for results.csv, metrics and figures (default: results)")
@@ -147,6 +182,14 @@ def add_parsers(sub) -> None:
     p.add_argument("path", nargs="?", metavar="PATH")
     p.add_argument("--out", metavar="FILE", help="output file, .svg or .png (default: <name>.svg)")
     p.set_defaults(func=cmd_diagram)
+
+
+def _shown(where) -> str:
+    """A default folder for --help: never a reason for --help to fail."""
+    try:
+        return str(where())
+    except Exception:  # e.g. a current folder that was removed
+        return "the home's build/"
 
 
 __all__ = ["EPILOG", "add_parsers", "InputError"]

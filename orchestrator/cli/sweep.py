@@ -9,7 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-from .. import api
+from .. import api, project
 from ..errors import InputError
 from ..ssp.literals import format_literal
 from ..studies.cases import cases_of
@@ -18,6 +18,7 @@ from ..studies.spec import read_spec
 
 EXAMPLES = """examples:
   quadcosim sweep ssp/sweeps/quick.toml --out results/quick
+  quadcosim sweep quick                                                      # the same file, by name
   quadcosim sweep ssp/sweeps/robustness.toml --out results/robustness        # 200 cases, minutes
   quadcosim sweep ssp/sweeps/robustness.toml --out results/robustness --resume   # continue after a crash
   quadcosim sweep my.toml --scheduler tcp://10.0.0.5:8786 --out results/my   # an existing Dask cluster
@@ -36,7 +37,8 @@ def add_parser(subparsers) -> None:
             "with its message); then DIR/report.md is written with its figures.", 100),
         epilog=EXAMPLES + textwrap.fill(", ".join(metric_names()), 98, subsequent_indent="  "),
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("spec", metavar="SPEC.toml", help="the sweep file (examples in ssp/sweeps/)")
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep file, or the name of one in ssp/sweeps/ "
+                                                     "(quick, robustness, boundary_layer)")
     p.add_argument("--out", metavar="DIR", help="folder for results.csv, report.md and the figures "
                                                 "(default: results/<name of the sweep file>)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
@@ -56,7 +58,7 @@ def add_parser(subparsers) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    spec_path = Path(args.spec)
+    spec_path = project.sweep_path(args.spec)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1 (got {args.workers})")
     if args.workers is not None and (args.scheduler or args.serial):
