@@ -119,6 +119,9 @@ def test_the_verbs_take_names(built, tmp_path, capsys, monkeypatch):
     done = box.main("validate", "Wind", "Wnd", capsys=capsys, monkeypatch=monkeypatch)
     assert done.code == 2 and done.out.startswith("Wind: no problems found\n"), done.text
     assert "Wnd: 1 problem\n  - Wnd: no such file, and no system of that name" in done.out, done.text
+    box.main("sweep", "quik", capsys=capsys, monkeypatch=monkeypatch).refused(
+        2, f'quadcosim: error: quik: no such file, and no sweep of that name (did you mean "quick"?) (the sweeps in '
+           f'{REPO / "ssp" / "sweeps"}: boundary_layer, quick, robustness)')
     done = box.main("sweep", "quick", "--list", capsys=capsys, monkeypatch=monkeypatch)
     assert done.code == 0 and done.out.rstrip().endswith("6 cases"), done.text
 
@@ -140,7 +143,8 @@ def test_init_copies_the_systems_to_edit_and_the_copies_fly_the_same(built, tmp_
             assert (mine / rel).read_bytes() == (REPO / "ssp" / rel).read_bytes(), rel
 
     again = box.main("init", "out/mine", capsys=capsys, monkeypatch=monkeypatch)
-    again.refused(2, "12 of the files to write exist already", "--force")
+    again.refused(2, "quadcosim: error: out/mine: 12 of the files to write exist already (PidAttitude.ssd, "
+                     "SystemStructure.ssd, Wind.ssd, ...): choose an empty folder, or add --force to replace them")
     assert again.written == []
     assert box.main("init", "out/mine", "--force", capsys=capsys, monkeypatch=monkeypatch).code == 0
 
