@@ -3,8 +3,10 @@ sdist, so the sdist is complete), their metadata checked by twine, and the wheel
 into a fresh virtual environment (no system site-packages, so a missing dependency shows) where the README's
 "Install from a wheel" commands run as written in an empty folder and fly the checkout's numbers.
 
-The build and the environment are made once per test session and shared by the xdist workers (a lock, as
-for the FMUs in conftest.py); installing the wheel and its dependencies takes about half a minute."""
+The sdist and the wheel are built once per test session and shared by the xdist workers (a lock, as for the
+FMUs in conftest.py). Installing the wheel and its dependencies into the new environment takes about half a
+minute with pip's cache warm (31 s measured); an environment with the system site-packages would be
+quicker but would hide a missing dependency."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import sys
 import tarfile
 import zipfile
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 
@@ -85,20 +88,19 @@ def dist(tmp_path_factory) -> Path:
     return folder / "out"
 
 
-@pytest.fixture(scope="session")
-def wheel_venv(dist, tmp_path_factory) -> Path:
-    """A fresh virtual environment with the wheel and its extras installed from the configured index."""
-    folder = _shared(tmp_path_factory, "venv")
-
-    def make() -> None:
-        subprocess.run([sys.executable, "-m", "venv", str(folder / "venv")], check=True, timeout=300,
-                       env=_clean_env())
-        done = subprocess.run([str(folder / "venv" / "bin" / "pip"), "install", "-q", f"{dist / WHEEL}[{EXTRAS}]"],
+@pytest.fixture
+def wheel_venv(dist, tmp_path) -> Iterator[Path]:
+    """A fresh virtual environment with the wheel and its extras installed from the configured index
+    (removed afterwards: it takes about 560 MB)."""
+    venv = tmp_path / "venv"
+    try:
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300, env=_clean_env())
+        done = subprocess.run([str(venv / "bin" / "pip"), "install", "-q", f"{dist / WHEEL}[{EXTRAS}]"],
                               capture_output=True, text=True, timeout=900, env=_clean_env())
         assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-
-    _once(folder, make)
-    return folder / "venv"
+        yield venv
+    finally:
+        shutil.rmtree(venv, ignore_errors=True)
 
 
 def _tracked_files() -> list[str]:
