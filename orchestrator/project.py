@@ -7,7 +7,7 @@ Where things are. A *home* folder holds `ssp/` (the systems, their parameter set
 resolves for every engine, ours, libcosim and fmpy's, which read the .ssd files themselves. The home is
 `$QUADCOSIM_HOME` if set; else the current folder if it holds ssp/SystemStructure.ssd (a checkout); else
 the checkout this package runs from (an editable install); else, for an installed wheel, the user cache
-folder `<user cache>/quadcosim/<version>` (`~/.cache/quadcosim/0.1.0` on Linux). Where the home is not a
+folder `<user cache>/quadcosim/<version>` (`~/.cache/quadcosim/<version>` on Linux). Where the home is not a
 checkout, its ssp/ is a copy of the files shipped in the package (orchestrator/systems/, read through
 importlib.resources), written when first needed and rewritten when the package's differ: edit copies made
 by `quadcosim init DIR` instead.
@@ -26,6 +26,7 @@ from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
+import platformdirs
 from lxml import etree
 
 from fmus import __version__
@@ -100,8 +101,6 @@ def _home() -> tuple[Path, bool]:
         return cwd, False
     if (CHECKOUT / DEFAULT_SSD).is_file():
         return CHECKOUT, False
-    import platformdirs  # only for an installed wheel
-
     return platformdirs.user_cache_path("quadcosim", appauthor=False) / __version__, True
 
 
@@ -121,7 +120,8 @@ def fmu_folder() -> Path:
 
 
 def _write_if_changed(path: Path, data: bytes) -> bool:
-    """Write `data` to `path` unless it holds them already; atomically (concurrent runs may do the same)."""
+    """Write `data` to `path` unless the file holds them already; atomically, as concurrent runs may do the same.
+    Returns: whether it wrote."""
     try:
         if path.read_bytes() == data:
             return False

@@ -54,13 +54,14 @@ def cmd_build(args: argparse.Namespace) -> int:
 def cmd_init(args: argparse.Namespace) -> int:
     dest = Path(args.dir)
     written = project.init_folder(dest, force=args.force)
-    systems = [p for p in written if p.suffix == ".ssd"]
-    print(f"wrote {len(written)} files in {dest}/: {len(systems)} systems ({', '.join(p.name for p in systems)}), "
+    systems = [p.name for p in written if p.suffix == ".ssd"]
+    print(f"wrote {len(written)} files in {dest}/: {len(systems)} systems ({', '.join(systems)}), "
           "their parameter sets in parameters/ and the sweep files in sweeps/")
     fmus = project.fmu_folder()
-    missing = [] if fmus.is_dir() and any(fmus.glob("*.fmu")) else [fmus]
-    print(f"their components are the FMUs in {fmus}" + (" (not built yet: run `quadcosim build`)" if missing else ""))
-    print(f"edit them, then: quadcosim run {dest / systems[0].name if systems else dest}")
+    built = fmus.is_dir() and any(fmus.glob("*.fmu"))
+    print(f"their components are the FMUs in {fmus}" + ("" if built else " (not built yet: run `quadcosim build`)"))
+    first = "SystemStructure.ssd" if "SystemStructure.ssd" in systems else (systems or [""])[0]
+    print(f"edit them, then: quadcosim run {dest / first}")
     return 0
 
 
