@@ -204,6 +204,15 @@ def test_the_installed_wheel_builds_and_flies_in_an_empty_folder(wheel_venv, bui
     assert f'xmlns:ssd="{NS["ssd"]}"' in pid
     assert len((cwd / "results" / "pid" / "results.csv").read_text().splitlines()) == 5002
 
+    # the other engines read the plain files themselves: the home's copy, and a copy of init's (absolute sources)
+    run("quadcosim", "run", "--engine", "libcosim", "--stop-time", "0.5", "--quiet", "--no-plots", "--out", "lc")
+    assert len((cwd / "lc" / "results.csv").read_text().splitlines()) == 502
+    run("quadcosim", "run", "my-loop/Wind.ssd", "--engine", "fmpy-ssp", "--stop-time", "0.5", "--quiet", "--no-plots",
+        "--out", "fs")
+    assert len((cwd / "fs" / "results.csv").read_text().splitlines()) == 501  # fmpy's runner records no t = 0
+    run("quadcosim", "pack", "PidAttitude", "--out", "pid.ssp")
+    assert "pid.ssp: no problems found" in run("quadcosim", "validate", "pid.ssp").stdout
+
     # the same flight from the wheel's command line, its Python API with no path, and the checkout: one result
     run("quadcosim", "run", "--stop-time", "1", "--quiet", "--no-plots", "--out", "short")
     api = run(python, "-c", "from orchestrator import simulate\n"
