@@ -44,6 +44,9 @@ def test_the_interface_tables_are_up_to_date():
 def test_readme_command_runs(built, command):
     argv = shlex.split(command, comments=True)
     exe = Path(sys.executable).with_name(argv[0])
+    if argv[1] == "animate" and not (REPO / argv[2] / "results.csv").exists():  # it animates an earlier run's
+        subprocess.run([str(exe), "run", "ssp/Realistic.ssd", "--stop-time", "5", "--out", argv[2], "--no-plots",
+                        "--quiet"], cwd=REPO, check=True, capture_output=True, timeout=900)
     done = subprocess.run([str(exe), *argv[1:]], cwd=REPO, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "Traceback" not in done.stderr

@@ -203,6 +203,17 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
     return (px, py, pz, vx, vy, vz, phi, th, psi, p, q, r)
 
 
+def body_to_earth(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
+    """The rotation matrix R = Rz(psi) Ry(theta) Rx(phi) from the body frame to the earth frame (rows); its
+    third column is the thrust direction of eq. (8), R e3."""
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    spsi, cpsi = math.sin(psi), math.cos(psi)
+    return ((cth * cpsi, sphi * sth * cpsi - cphi * spsi, cphi * sth * cpsi + sphi * spsi),
+            (cth * spsi, sphi * sth * spsi + cphi * cpsi, cphi * sth * spsi - sphi * cpsi),
+            (-sth, sphi * cth, cphi * cth))
+
+
 def euler_rates_from_body(phi: float, theta: float, p: float, q: float, r: float) -> tuple[float, float, float]:
     """Eq. (7): (phi', theta', psi') [rad/s] from the roll, pitch [rad] and the body rates (p, q, r) [rad/s]."""
     sphi, cphi, cth = math.sin(phi), math.cos(phi), math.cos(theta)

@@ -12,6 +12,9 @@ from fmus.fmi.build import build_all
 from .. import api, project
 from ..adapters.container import build_container
 from ..errors import InputError, SimulationError
+from ..engine.observers import read_parquet
+from ..engine.recorder import read_results
+from ..outputs.animation import animate
 from ..outputs.diagram import draw
 from ..outputs.figures import run_figures
 from ..ssp.writer import pack
@@ -151,6 +154,26 @@ def cmd_diagram(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    folder = Path(args.results)
+    source = folder / "results.parquet" if (folder / "results.parquet").exists() else folder / "results.csv"
+    if folder.is_file():
+        source, folder = folder, folder.parent
+    if not source.exists():
+        raise InputError(f"no results.csv or results.parquet here: run `quadcosim run --out {folder}` first",
+                         file=folder)
+    results = read_parquet(source)[0] if source.suffix == ".parquet" else read_results(source)
+    out = Path(args.out) if args.out else folder / "flight.gif"
+    if out.suffix.lower() != ".gif":
+        raise InputError(f"--out {out}: the animation is a .gif (an .mp4 is written beside it where ffmpeg exists)")
+    try:
+        written = animate(results, out, fps=args.fps, seconds=args.seconds, mp4=not args.no_mp4)
+    except ValueError as error:
+        raise InputError(str(error), file=source) from None
+    print(f"wrote {' and '.join(str(p) for p in written)}")
+    return 0
+
+
 def add_parsers(sub) -> None:
     p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp",
                        description="Build the FMUs (byte-reproducible) and pack the default system into quadrotor.ssp. "
@@ -206,6 +229,18 @@ def add_parsers(sub) -> None:
                         "(Open Simulation Platform) or fmpy-ssp (fmpy's SSP runner); the other two always step "
                         "Jacobi-type, so compare them with --algorithm jacobi (see docs/interop.md)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("animate", help="a 3-D animation (GIF, and MP4 with ffmpeg) of a flight from its results",
+                       description="Animate the quadrotor's body and rotors along the flown and the desired path of a "
+                                   "run's results (the folder `quadcosim run --out` wrote), with the time and the "
+                                   "attitude on every frame.")
+    p.add_argument("results", metavar="RESULTS_DIR", help="a folder with results.csv (or results.parquet), or the file")
+    p.add_argument("--out", metavar="FILE.gif", help="the animation (default: RESULTS_DIR/flight.gif)")
+    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    p.add_argument("--seconds", type=float, default=12.0,
+                   help="length of the animation [s]: the flight is sped up or slowed to it (default 12)")
+    p.add_argument("--no-mp4", action="store_true", help="only the GIF, even where ffmpeg exists")
+    p.set_defaults(func=cmd_animate)
 
     p = sub.add_parser("validate", help="list every problem of .ssd/.ssp files (exit 0 only if there are none)")
     p.add_argument("paths", nargs="*", metavar="PATH", help="files to check (default: ssp/SystemStructure.ssd)")

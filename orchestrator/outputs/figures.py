@@ -142,9 +142,65 @@ def controls(results: Mapping[str, np.ndarray], title: str = "control signals",
     return fig
 
 
+def rotor_speeds(results: Mapping[str, np.ndarray]) -> Figure | None:
+    """The four rotor speeds (the plant's, after the motors where there are motors), with a 0.1 s zoom."""
+    t = results["time"]
+    speeds = [column(results, f"Omega{i}", ("Plant", "Motors")) for i in range(1, 5)]
+    if any(s is None for s in speeds) or len(t) < 2:
+        return None
+    commanded = [column(results, f"Omega{i}_cmd", ("Allocator",)) for i in range(1, 5)]
+    fig = Figure(figsize=(11, 4.2))
+    whole, zoom = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 1]})
+    mid = t[0] + 0.5 * (t[-1] - t[0])
+    m = (t >= mid) & (t <= mid + 0.1)
+    for i, (w, c) in enumerate(zip(speeds, commanded), start=1):
+        (line,) = whole.plot(t, w, lw=0.8, label=f"Omega{i}")
+        zoom.plot(t[m], w[m], lw=0.9, marker=".", ms=2, color=line.get_color())
+        if c is not None:
+            zoom.plot(t[m], c[m], lw=0.7, ls="--", color=line.get_color())
+    whole.set(xlabel="time [s]", ylabel="rotor speed [rad/s]",
+              title="rotor speeds" + (" (dashed in the zoom: commanded by the allocator)" if commanded[0] is not None else ""))
+    whole.legend(fontsize=8, ncol=4)
+    zoom.set(xlabel="time [s]", title=f"zoom {mid:.2f}-{mid + 0.1:.2f} s")
+    zoom.locator_params(axis="x", nbins=3)
+    for ax in (whole, zoom):
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def measured_against_true(results: Mapping[str, np.ndarray]) -> Figure | None:
+    """What the sensors measured against the plant's true state (position and attitude), when there are sensors."""
+    t = results["time"]
+    pairs = [(a, column(results, a, ("Sensors",)) if f"Sensors.{a}" in results else None, column(results, a, ("Plant",)))
+             for a in ("x", "y", "z", "phi", "theta", "psi")]
+    pairs = [(a, meas, true) for a, meas, true in pairs if meas is not None and true is not None]
+    if not pairs or len(t) < 2:
+        return None
+    fig = Figure(figsize=(11, 2.0 * len(pairs) + 0.6))
+    axes = fig.subplots(len(pairs), 2, sharex="col", squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    mid = t[0] + 0.5 * (t[-1] - t[0])
+    m = (t >= mid) & (t <= mid + 0.1)
+    for (a, meas, true), (whole, zoom) in zip(pairs, axes):
+        scale, unit = (180 / np.pi, "deg") if a in ("phi", "theta", "psi") else (1.0, "m")
+        for ax, sel in ((whole, slice(None)), (zoom, m)):
+            ax.plot(t[sel], scale * meas[sel], lw=0.6, color="tab:orange", label="measured")
+            ax.plot(t[sel], scale * true[sel], lw=0.9, color="k", label="true")
+            ax.grid(alpha=0.3)
+        whole.set_ylabel(f"{a} [{unit}]")
+    axes[0, 0].set_title("measured (Sensors) against true (Plant)")
+    axes[0, 0].legend(fontsize=8, loc="upper right")
+    axes[0, 1].set_title(f"zoom {mid:.2f}-{mid + 0.1:.2f} s", fontsize=9)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    for ax in axes[:, 1]:
+        ax.locator_params(axis="x", nbins=3)
+    return fig
+
+
 #: the figures of `quadcosim run`, by file name
 RUN_FIGURES = {"tracking_3d.png": tracking_3d, "tracking_xy.png": tracking_xy, "attitude.png": attitude,
-               "sliding_variables.png": sliding_variables, "controls.png": controls}
+               "sliding_variables.png": sliding_variables, "controls.png": controls, "rotors.png": rotor_speeds,
+               "measurements.png": measured_against_true}
 
 
 def outputs(results: Mapping[str, np.ndarray], most: int = 12) -> Figure | None:
