@@ -191,7 +191,9 @@ def test_the_installed_wheel_builds_and_flies_in_an_empty_folder(wheel_venv, bui
     for rel in SHIPPED:
         assert (cache / "ssp" / rel).read_bytes() == (REPO / "ssp" / rel).read_bytes(), rel
     assert len((cwd / "results" / "results.csv").read_text().splitlines()) == 30002  # 30 s at 1 ms, and the header
-    assert len(list((cwd / "results").glob("*.png"))) == 5
+    assert sorted(p.name for p in (cwd / "results").glob("*.png")) == ["attitude.png", "controls.png", "rotors.png",
+                                                                   "sliding_variables.png", "tracking_3d.png",
+                                                                   "tracking_xy.png"]
     summary = (cwd / "results" / "compare-short" / "summary.csv").read_text().splitlines()
     assert len(summary) == 6 and all(",ok," in row for row in summary[1:]), summary
     sweep = (cwd / "results" / "sweep-quick" / "results.csv").read_text().splitlines()
