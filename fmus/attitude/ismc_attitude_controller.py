@@ -5,15 +5,13 @@ from __future__ import annotations
 from ..core.ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
 from ..core.parameters import AxisIsmcGains, QuadrotorParameters
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
-from .interface import ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, SAMPLE_PERIOD
+from ..fmi.variables import boolean_parameter, integer_parameter, parameter
+from .interface import (ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, GYRO_PARAMETER, NOMINAL_INERTIAS, OMEGA_D_INPUT,
+                        SAMPLE_PERIOD, SLIDING_OUTPUT_NAMES, SLIDING_OUTPUTS)
 
 _P = QuadrotorParameters()
 _G = AxisIsmcGains()
 
-_ROLL = ("phi", "phi_d", "phi_dot", "theta_dot", "psi_dot", "Omega_d")
-_PITCH = ("theta", "theta_d", "theta_dot", "phi_dot", "psi_dot", "Omega_d")
-_YAW = ("psi", "psi_d", "psi_dot", "psi_d_dot", "psi_d_ddot", "phi_dot", "theta_dot")
 
 
 def _axis_gains(axis: str, label: str):
@@ -33,33 +31,22 @@ class IsmcAttitudeController(SampledBlock):
     """
 
     DEFAULT_EXPERIMENT = DefaultExperiment(0.0, 1.0, 1e-3)  # <= 1000 steps: fmpy keeps the step
-    OUTPUT_NAMES = ("u2", "u3", "u4", "s_phi", "s_theta", "s_psi", "e_phi", "e_theta", "e_psi")
+    OUTPUT_NAMES = SLIDING_OUTPUT_NAMES
     VARIABLES = (
         *_axis_gains("phi", "roll"),
         *_axis_gains("theta", "pitch"),
         *_axis_gains("psi", "yaw"),
-        parameter("Ix", _P.Ix, "kg.m2", "nominal moment of inertia about x used by the law"),
-        parameter("Iy", _P.Iy, "kg.m2", "nominal moment of inertia about y used by the law"),
-        parameter("Iz", _P.Iz, "kg.m2", "nominal moment of inertia about z used by the law"),
-        parameter("Jr", _P.Jr, "kg.m2", "nominal rotor inertia used by the law"),
+        *NOMINAL_INERTIAS,
         integer_parameter("switching", 1, "switching function: 0 sign, 1 sat, 2 quasi s/(|s|+w), 3 tanh(s/w), 4 erf(s/w)", 0, 4),
         parameter("width", 0.01, "rad/s", "boundary-layer width w of sat, quasi, tanh and erf (ignored by sign)"),
         *DERIVATIVE_PARAMETERS,
-        integer_parameter("gyro", 0, "sign of the gyroscopic term in u3: 0 = +a4 phi' Omega_d (corrected), 1 = as printed", 0, 1),
+        GYRO_PARAMETER,
         boolean_parameter("ism_init", False, "true integral sliding mode (SPEC §16): I(0) = -(e'(0) + k1 e(0))/k2, "
                           "so s(0) = 0 and there is no reaching phase; false: I(0) = 0 (the paper)"),
         SAMPLE_PERIOD,
         *ATTITUDE_INPUTS,
-        input("Omega_d", 0.0, "rad/s", "gyroscopic rotor-speed sum of the last applied command (from the plant)"),
-        output("u2", "N.m", "commanded roll torque", _ROLL, "discrete"),
-        output("u3", "N.m", "commanded pitch torque", _PITCH, "discrete"),
-        output("u4", "N.m", "commanded yaw torque", _YAW, "discrete"),
-        output("s_phi", "rad/s", "roll sliding variable s = e' + k1 e + k2 int(e)", ("phi", "phi_d", "phi_dot"), "discrete"),
-        output("s_theta", "rad/s", "pitch sliding variable", ("theta", "theta_d", "theta_dot"), "discrete"),
-        output("s_psi", "rad/s", "yaw sliding variable", ("psi", "psi_d", "psi_dot", "psi_d_dot"), "discrete"),
-        output("e_phi", "rad", "roll error phi - phi_d", ("phi", "phi_d"), "discrete"),
-        output("e_theta", "rad", "pitch error theta - theta_d", ("theta", "theta_d"), "discrete"),
-        output("e_psi", "rad", "yaw error psi - psi_d, wrapped to (-pi, pi]", ("psi", "psi_d"), "discrete"),
+        OMEGA_D_INPUT,
+        *SLIDING_OUTPUTS,
     )
 
     def initial_state(self) -> IsmcState:

@@ -7,16 +7,14 @@ from ..core.parameters import AxisIsmcGains, QuadrotorParameters
 from ..core.sta import (ALPHA_FACTOR, BETA_FACTOR, DEFAULT_L, AxisStaGains, StaParameters, StaState, levant_gains,
                         sta_parameters, sta_step)
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import boolean_parameter, input, integer_parameter, output, parameter
-from .interface import ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, SAMPLE_PERIOD
+from ..fmi.variables import boolean_parameter, output, parameter
+from .interface import (ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, GYRO_PARAMETER, NOMINAL_INERTIAS, OMEGA_D_INPUT,
+                        SAMPLE_PERIOD, SLIDING_OUTPUT_NAMES, SLIDING_OUTPUTS)
 
 _P = QuadrotorParameters()
 _G = AxisIsmcGains()
 _AXES = (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw"))
 
-_ROLL = ("phi", "phi_d", "phi_dot", "theta_dot", "psi_dot", "Omega_d")
-_PITCH = ("theta", "theta_d", "theta_dot", "phi_dot", "psi_dot", "Omega_d")
-_YAW = ("psi", "psi_d", "psi_dot", "psi_d_dot", "psi_d_ddot", "phi_dot", "theta_dot")
 
 
 def _axis_parameters(axis: str, label: str):
@@ -38,31 +36,19 @@ class SuperTwistingAttitudeController(SampledBlock):
     """
 
     DEFAULT_EXPERIMENT = DefaultExperiment(0.0, 1.0, 1e-3)  # a 0.1 rad roll step, as the ISMC alone
-    OUTPUT_NAMES = ("u2", "u3", "u4", "s_phi", "s_theta", "s_psi", "e_phi", "e_theta", "e_psi",
-                    "z_phi", "z_theta", "z_psi")
+    OUTPUT_NAMES = SLIDING_OUTPUT_NAMES + ("z_phi", "z_theta", "z_psi")
     VARIABLES = (
         *(v for axis, label in _AXES for v in _axis_parameters(axis, label)),
         parameter("alpha_factor", ALPHA_FACTOR, "1", "alpha = alpha_factor sqrt(L) (Levant: 1.5)"),
         parameter("beta_factor", BETA_FACTOR, "1", "beta = beta_factor L (Levant: 1.1)"),
-        parameter("Ix", _P.Ix, "kg.m2", "nominal moment of inertia about x used by the law"),
-        parameter("Iy", _P.Iy, "kg.m2", "nominal moment of inertia about y used by the law"),
-        parameter("Iz", _P.Iz, "kg.m2", "nominal moment of inertia about z used by the law"),
-        parameter("Jr", _P.Jr, "kg.m2", "nominal rotor inertia used by the law"),
+        *NOMINAL_INERTIAS,
         *DERIVATIVE_PARAMETERS,
-        integer_parameter("gyro", 0, "sign of the gyroscopic term in u3: 0 = +a4 phi' Omega_d (corrected), 1 = as printed", 0, 1),
+        GYRO_PARAMETER,
         boolean_parameter("ism_init", False, "I(0) = -(e'(0) + k1 e(0))/k2, so s(0) = 0 (SPEC §16); false: I(0) = 0"),
         SAMPLE_PERIOD,
         *ATTITUDE_INPUTS,
-        input("Omega_d", 0.0, "rad/s", "gyroscopic rotor-speed sum of the last applied command (from the plant)"),
-        output("u2", "N.m", "commanded roll torque", _ROLL, "discrete"),
-        output("u3", "N.m", "commanded pitch torque", _PITCH, "discrete"),
-        output("u4", "N.m", "commanded yaw torque", _YAW, "discrete"),
-        output("s_phi", "rad/s", "roll sliding variable s = e' + k1 e + k2 int(e)", ("phi", "phi_d", "phi_dot"), "discrete"),
-        output("s_theta", "rad/s", "pitch sliding variable", ("theta", "theta_d", "theta_dot"), "discrete"),
-        output("s_psi", "rad/s", "yaw sliding variable", ("psi", "psi_d", "psi_dot", "psi_d_dot"), "discrete"),
-        output("e_phi", "rad", "roll error phi - phi_d", ("phi", "phi_d"), "discrete"),
-        output("e_theta", "rad", "pitch error theta - theta_d", ("theta", "theta_d"), "discrete"),
-        output("e_psi", "rad", "yaw error psi - psi_d, wrapped to (-pi, pi]", ("psi", "psi_d"), "discrete"),
+        OMEGA_D_INPUT,
+        *SLIDING_OUTPUTS,
         output("z_phi", "rad/s2", "roll integral term z of the super-twisting law", (), "discrete"),
         output("z_theta", "rad/s2", "pitch integral term z", (), "discrete"),
         output("z_psi", "rad/s2", "yaw integral term z", (), "discrete"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import logging
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -315,17 +316,20 @@ class FmuInstance:
         cs = self.model.md.coSimulation
         return bool(cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
 
-    def save_state(self, time: float | None = None) -> bytes:
-        """The FMU's state, serialized (fmi2GetFMUstate + fmi2SerializeFMUstate)."""
+    def _check_state_support(self, what: str, time: float | None) -> None:
         if not self.can_save_state:
-            raise FmuError(f"{self.model.path.name} cannot save its state (canGetAndSetFMUstate/"
-                           "canSerializeFMUstate are not declared)", component=self.name, time=time)
+            raise FmuError(f"{self.model.path.name} cannot {what} (canGetAndSetFMUstate/canSerializeFMUstate are "
+                           "not declared)", component=self.name, time=time)
+
+    @contextmanager
+    def _state_handle(self, what: str, time: float | None, make):
+        """An fmi2FMUstate from `make()`, freed afterwards; an FMU's refusal becomes an FmuError."""
         state = None
         try:
-            state = self.fmu.getFMUstate()
-            return self.fmu.serializeFMUstate(state)
+            state = make()
+            yield state
         except fmpy.fmi1.FMICallException as error:
-            raise self.fail("saving the FMU state", error.status, time) from None
+            raise self.fail(what, error.status, time) from None
         finally:
             if state is not None:
                 try:
@@ -333,24 +337,18 @@ class FmuInstance:
                 except fmpy.fmi1.FMICallException:
                     pass
 
+    def save_state(self, time: float | None = None) -> bytes:
+        """The FMU's state, serialized (fmi2GetFMUstate + fmi2SerializeFMUstate)."""
+        self._check_state_support("save its state", time)
+        with self._state_handle("saving the FMU state", time, self.fmu.getFMUstate) as state:
+            return self.fmu.serializeFMUstate(state)
+
     def restore_state(self, data: bytes, time: float | None = None) -> None:
         """Set the FMU's state from `data` (fmi2DeSerializeFMUstate + fmi2SetFMUstate); the FMU refuses a state
         of another FMU or build (its message is in the error)."""
-        if not self.can_save_state:
-            raise FmuError(f"{self.model.path.name} cannot restore a state (canGetAndSetFMUstate/"
-                           "canSerializeFMUstate are not declared)", component=self.name, time=time)
-        state = None
-        try:
-            state = self.fmu.deSerializeFMUstate(data)
+        self._check_state_support("restore a state", time)
+        with self._state_handle("restoring the FMU state", time, lambda: self.fmu.deSerializeFMUstate(data)) as state:
             self.fmu.setFMUstate(state)
-        except fmpy.fmi1.FMICallException as error:
-            raise self.fail("restoring the FMU state", error.status, time) from None
-        finally:
-            if state is not None:
-                try:
-                    self.fmu.freeFMUstate(state)
-                except fmpy.fmi1.FMICallException:
-                    pass
 
     def terminate(self) -> None:
         # after Error only fmi2FreeInstance/fmi2Reset may follow, after Fatal nothing (FMI 2.0 §2.1.3)
