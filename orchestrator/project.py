@@ -30,6 +30,9 @@ DEFAULT_LIMITS: dict[str, tuple[float, float]] = {
     "*.z": (-1e3, 1e3),
 }
 
+#: where `quadcosim build` writes each FMI version's FMUs (under its --out-dir, build/ by default)
+FMU_FOLDERS = {2: "fmus", 3: "fmus3"}
+
 #: the whole default loop as one FMU (`quadcosim build --container`)
 CONTAINER_FMU = "QuadrotorClosedLoop.fmu"
 
@@ -111,20 +114,24 @@ def project_files() -> dict[str, bytes]:
             "Wind", wind.VARIABLES, description="a moderate gusty wind in +x: 0.5 N mean, 0.25 N RMS gusts in x and y"),
     }
 
-    def spec(name, block, fmu, ssv, connections):
-        return ComponentSpec(name, block, f"../build/fmus/{fmu}.fmu", f"parameters/{ssv}.ssv",
+    def spec(name, block, fmu, ssv, connections, fmi_version=2):
+        return ComponentSpec(name, block, f"../build/{FMU_FOLDERS[fmi_version]}/{fmu}.fmu", f"parameters/{ssv}.ssv",
                              _inputs_of(connections, name))
 
-    def fig3(attitude_block, attitude_fmu, attitude_ssv, connections=FIG3_CONNECTIONS, plant_inputs=None):
-        comps = [spec("Reference", ref, "ReferenceTrajectory", "Reference", connections),
-                 spec("PositionController", pd, "PdPositionController", "PositionController", connections),
-                 spec("AttitudeController", attitude_block, attitude_fmu, attitude_ssv, connections),
-                 spec("Plant", plant, "QuadrotorPlant", "Plant", connections)]
+    def fig3(attitude_block, attitude_fmu, attitude_ssv, connections=FIG3_CONNECTIONS, fmi_version=2):
+        comps = [spec("Reference", ref, "ReferenceTrajectory", "Reference", connections, fmi_version),
+                 spec("PositionController", pd, "PdPositionController", "PositionController", connections,
+                      fmi_version),
+                 spec("AttitudeController", attitude_block, attitude_fmu, attitude_ssv, connections, fmi_version),
+                 spec("Plant", plant, "QuadrotorPlant", "Plant", connections, fmi_version)]
         return comps
 
     files["SystemStructure.ssd"] = system_structure(
         "QuadrotorIsmcLoop", "Fig. 3: reference, PD position loop with inversion, ISMC attitude loop, quadrotor",
         fig3(ismc, "IsmcAttitudeController", "AttitudeController"), FIG3_CONNECTIONS, 30.0, 1e-3)
+    files["SystemStructure-fmi3.ssd"] = system_structure(
+        "QuadrotorIsmcLoopFmi3", "Fig. 3 on the FMI 3.0 FMUs of the same blocks (build/fmus3/)",
+        fig3(ismc, "IsmcAttitudeController", "AttitudeController", fmi_version=3), FIG3_CONNECTIONS, 30.0, 1e-3)
     no_omega = tuple(c for c in FIG3_CONNECTIONS if c[3] != "Omega_d")  # the PID has no gyroscopic input
     with_wind = FIG3_CONNECTIONS + WIND_CONNECTIONS
     files["Wind.ssd"] = system_structure(

@@ -98,11 +98,14 @@ def test_a_build_without_a_c_compiler_says_what_is_missing(tmp_path, how):
     assert "Traceback" not in done.stderr and not list((tmp_path / "b").rglob("*.fmu"))
 
 
-def test_an_fmu_bundles_exactly_the_modules_it_imports(fmu_paths):
-    with zipfile.ZipFile(fmu_paths["QuadrotorPlant"]) as zf:
-        bundled = {n.split("/", 2)[2] for n in zf.namelist() if n.startswith("resources/qcfmu_") and not n.endswith("__init__.py")}
+@pytest.mark.parametrize("version", [2, 3])
+def test_an_fmu_bundles_exactly_the_modules_it_imports(built, version):
+    """The block's modules and its FMI version's binding (fmus/fmi/fmi2.py or fmi3.py), nothing else."""
+    folder, prefix = ("fmus", "resources/qcfmu_") if version == 2 else ("fmus3", "resources/qcfmu3_")
+    with zipfile.ZipFile(built / folder / "QuadrotorPlant.fmu") as zf:
+        bundled = {n.split("/", 2)[2] for n in zf.namelist() if n.startswith(prefix) and not n.endswith("__init__.py")}
     assert bundled == {"core/mixer.py", "core/parameters.py", "core/plant.py", "fmi/slave.py", "fmi/variables.py",
-                       "plant/quadrotor_plant.py"}
+                       "plant/quadrotor_plant.py", f"fmi/fmi{version}.py"}
     assert "fmus.core.ismc" not in import_closure(BLOCKS["QuadrotorPlant"])
 
 

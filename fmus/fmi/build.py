@@ -1,4 +1,5 @@
-"""Reproducible FMU builder on top of pythonfmu's runtime.
+"""Reproducible FMU builder on top of pythonfmu's runtimes: every block as an FMI 2.0 FMU (pythonfmu 0.7) and
+as an FMI 3.0 FMU (pythonfmu3), from the same block class and the same Variable declarations.
 
 pythonfmu 0.7 writes no units, no output dependencies, no InitialUnknowns, a random GUID and
 time-stamped zip entries, and its linux64 binary runs only in a process that has loaded libpython.
@@ -12,6 +13,11 @@ own builder does) and writes:
   compiler): it brings the Python runtime up in any host and forwards FMI to pythonfmu's library,
   which sits beside it; resources/python_runtime.txt records the libpython it loads;
 * a zip with sorted entries and fixed time stamps: the same sources give the same bytes.
+
+The FMI 3.0 FMU is built the same way from pythonfmu3 (`fmi_version=3`): a modelDescription.xml of FMI 3.0
+(Float64/Int32/Boolean with units, the independent variable `time`, dependencies by value reference), the
+FMI 3.0 launcher (launcher3.c, with the standard FMI 3.0 headers shipped in pythonfmu3) as
+binaries/x86_64-linux/<model>.so, and an entry module that puts the block together with fmus/fmi/fmi3.py.
 """
 
 from __future__ import annotations
@@ -33,11 +39,14 @@ import sysconfig
 import tempfile
 import uuid
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from lxml import etree
 
 import pythonfmu
+import pythonfmu3
 
 from .. import __version__
 from ..blocks import BLOCKS, block_class
@@ -47,7 +56,12 @@ log = logging.getLogger(__name__)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the `fmus` package directory
 PACKAGE_NAME = "fmus"
-LAUNCHER_SOURCE = Path(__file__).resolve().parent / "launcher" / "launcher.c"
+LAUNCHER_DIR = Path(__file__).resolve().parent / "launcher"
+LAUNCHER_SOURCE = LAUNCHER_DIR / "launcher.c"
+#: the FMI 3.0 launcher, and the FMI 3.0 standard headers it includes (shipped with pythonfmu3)
+LAUNCHER3_SOURCE = LAUNCHER_DIR / "launcher3.c"
+FMI3_HEADERS = Path(pythonfmu3.__file__).parent / "pythonfmu-export" / "src" / "fmi"
+FMI_VERSIONS = (2, 3)
 #: pythonfmu's linux64 library, beside the launcher in binaries/linux64/ (the launcher loads it by this name)
 PYTHONFMU_LIBRARY = "libpythonfmu-export.so"
 #: the Python runtime the FMU was built with, read by the launcher (resources/<this>)
@@ -129,9 +143,7 @@ def model_description(cls: type, guid: str) -> bytes:
         "fmiVersion": "2.0",
         "modelName": cls.__name__,
         "guid": guid,
-        "description": (cls.__doc__ or "").strip().splitlines()[0]
-        + f" Runs Python in the host process (pythonfmu): needs a CPython {sysconfig.get_config_var('VERSION')}"
-          " shared library (libpython), which the FMU loads itself.",
+        "description": _description(cls, "pythonfmu"),
         "author": "quadcosim",
         "version": __version__,
         "license": "MIT",
@@ -199,9 +211,112 @@ def model_description(cls: type, guid: str) -> bytes:
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 
-def check_declarations(cls: type) -> None:
-    """Refuse inconsistent declarations early (unknown dependency names, duplicate names)."""
+#: FMI 3.0's names of the declared types
+FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+
+
+def _description(cls: type, runtime: str) -> str:
+    return ((cls.__doc__ or "").strip().splitlines()[0]
+            + f" Runs Python in the host process ({runtime}): needs a CPython {sysconfig.get_config_var('VERSION')}"
+              " shared library (libpython), which the FMU loads itself.")
+
+
+def model_description3(cls: type, token: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml of a block class: the FMI 2.0 one's variables (same names, value
+    references, units, start values and dependencies) as Float64/Int32/Boolean, plus the independent
+    variable `time`."""
+    from .fmi3 import TIME, time_reference
+
+    variables: tuple[Variable, ...] = cls.VARIABLES
+    root = etree.Element("fmiModelDescription", {
+        "fmiVersion": "3.0",
+        "modelName": cls.__name__,
+        "instantiationToken": token,
+        "description": _description(cls, "pythonfmu3"),
+        "author": "quadcosim",
+        "version": __version__,
+        "license": "MIT",
+        "generationTool": f"quadcosim {__version__} (pythonfmu3 {pythonfmu3.__version__} runtime)",
+        "variableNamingConvention": "structured",
+    })
+    etree.SubElement(root, "CoSimulation", {
+        "modelIdentifier": cls.__name__,
+        "needsExecutionTool": "false",  # as for FMI 2.0 (docs/interop.md)
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canGetAndSetFMUState": "true",  # Block._get_fmu_state (fmus/fmi/slave.py)
+        "canSerializeFMUState": "true",
+        "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false",
+        "providesPerElementDependencies": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false",
+        "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+        "hasEventMode": "false",  # the controllers sample inside doStep, as in FMI 2.0 (docs/interop.md)
+        "providesEvaluateDiscreteStates": "false",
+    })
+    units = etree.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in variables if v.type == "Real"} | {"s"}):
+        unit = etree.SubElement(units, "Unit", {"name": name})
+        etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    categories = etree.SubElement(root, "LogCategories")
+    for name, text in _LOG_CATEGORIES.items():
+        etree.SubElement(categories, "Category", {"name": name, "description": text.replace("fmi2", "fmi3")})
+    ex = cls.DEFAULT_EXPERIMENT
+    etree.SubElement(root, "DefaultExperiment", {
+        "startTime": repr(ex.start_time), "stopTime": repr(ex.stop_time), "stepSize": repr(ex.step_size)})
+
+    model_variables = etree.SubElement(root, "ModelVariables")
+    etree.SubElement(model_variables, "Float64", {
+        "name": TIME, "valueReference": str(time_reference(cls)), "description": "simulation time",
+        "causality": "independent", "variability": "continuous", "unit": "s"})
+    for vr, v in enumerate(variables):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality, "variability": v.fmi_variability}
+        if v.causality == "parameter":
+            attrs["initial"] = "exact"
+        elif v.causality == "output":
+            attrs["initial"] = "calculated"
+        if v.type == "Real":
+            attrs["unit"] = v.unit
+        if v.min is not None:
+            attrs["min"] = _fmt(v.min, v.type)
+        if v.max is not None:
+            attrs["max"] = _fmt(v.max, v.type)
+        if v.causality != "output":
+            attrs["start"] = _fmt(v.start, v.type)
+        etree.SubElement(model_variables, FMI3_TYPE[v.type], attrs)
+
+    structure = etree.SubElement(root, "ModelStructure")
+    vr_of = {v.name: i for i, v in enumerate(variables)}
+    outputs = [v for v in variables if v.causality == "output"]
+    parameters = [vr_of[v.name] for v in variables if v.causality == "parameter"]
+    for v in outputs:
+        deps = sorted(vr_of[name] for name in v.depends_on)
+        etree.SubElement(structure, "Output", {"valueReference": str(vr_of[v.name]),
+                                               "dependencies": " ".join(map(str, deps))})
+    for v in outputs:  # during initialization the outputs also depend on the parameters
+        deps = sorted(set(vr_of[name] for name in v.depends_on) | set(parameters))
+        etree.SubElement(structure, "InitialUnknown", {"valueReference": str(vr_of[v.name]),
+                                                       "dependencies": " ".join(map(str, deps))})
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def check_declarations(cls: type, fmi_version: int = 2) -> None:
+    """Refuse inconsistent declarations early (unknown dependency names, duplicate names; for FMI 3.0 a variable
+    named like the independent variable, and Block methods overridden where fmi3.py takes Block's own)."""
     names = [v.name for v in cls.VARIABLES]
+    if fmi_version == 3:
+        from .fmi3 import TIME, Fmi3Block
+
+        if TIME in names:
+            raise ValueError(f"{cls.__name__}: a variable may not be named {TIME!r} (FMI 3.0's independent variable)")
+        for alias in ("get_float64", "set_float64", "get_int32", "set_int32"):
+            original = getattr(Fmi3Block, alias)
+            if getattr(cls, original.__name__) is not original:
+                raise ValueError(f"{cls.__name__} overrides {original.__name__}, which its FMI 3.0 FMU would not "
+                                 f"call ({alias} is Block's own)")
     duplicates = {n for n in names if names.count(n) > 1}
     if duplicates:
         raise ValueError(f"{cls.__name__}: duplicate variable names {sorted(duplicates)}")
@@ -258,11 +373,15 @@ def c_compiler() -> list[str]:
                      "apt-get install gcc; Fedora: dnf install gcc) or set CC")
 
 
-@functools.lru_cache(maxsize=4)
-def _compile_launcher(compiler: tuple[str, ...], source: bytes) -> bytes:
+@functools.lru_cache(maxsize=8)
+def _compile_launcher(compiler: tuple[str, ...], sources: tuple[tuple[str, bytes], ...]) -> bytes:
+    """Compile `sources` ((file name, bytes), the first the C file, the others the headers it includes) into a
+    shared library."""
     with tempfile.TemporaryDirectory(prefix="quadcosim-launcher-") as tmp:
-        (Path(tmp) / "launcher.c").write_bytes(source)
-        command = [*compiler, *LAUNCHER_FLAGS, "-o", "launcher.so", "launcher.c", "-ldl", "-lpthread"]
+        for file_name, data in sources:
+            (Path(tmp) / file_name).write_bytes(data)
+        main = sources[0][0]
+        command = [*compiler, *LAUNCHER_FLAGS, "-I.", "-o", "launcher.so", main, "-ldl", "-lpthread"]
         try:
             done = subprocess.run(command, cwd=tmp, capture_output=True, text=True, timeout=300)
         except OSError as error:
@@ -274,9 +393,20 @@ def _compile_launcher(compiler: tuple[str, ...], source: bytes) -> bytes:
         return (Path(tmp) / "launcher.so").read_bytes()
 
 
-def launcher_binary() -> bytes:
-    """The launcher compiled for this machine (linux64): the same source and compiler give the same bytes."""
-    return _compile_launcher(tuple(c_compiler()), LAUNCHER_SOURCE.read_bytes())
+def launcher_sources(fmi_version: int = 2) -> tuple[tuple[str, bytes], ...]:
+    """The launcher's C file of an FMI version and the headers it includes, as (file name, bytes)."""
+    shared = (("python_runtime.h", (LAUNCHER_DIR / "python_runtime.h").read_bytes()),)
+    if fmi_version == 2:
+        return (("launcher.c", LAUNCHER_SOURCE.read_bytes()), *shared)
+    headers = tuple((h, (FMI3_HEADERS / h).read_bytes())
+                    for h in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"))
+    return (("launcher3.c", LAUNCHER3_SOURCE.read_bytes()), *shared, *headers)
+
+
+def launcher_binary(fmi_version: int = 2) -> bytes:
+    """The launcher of an FMI version compiled for this machine (linux64 / x86_64-linux): the same sources and
+    compiler give the same bytes."""
+    return _compile_launcher(tuple(c_compiler()), launcher_sources(fmi_version))
 
 
 def libpython_path() -> Path | None:
@@ -312,30 +442,74 @@ def runtime_record() -> bytes:
 
 
 # ---- packaging -----------------------------------------------------------------------------------
-def _pythonfmu_runtime() -> dict[str, bytes]:
+@dataclass(frozen=True)
+class FmiRuntime:
+    """What distinguishes an FMI version's FMUs: the pythonfmu runtime, its binaries' folder, the binding."""
+
+    version: int
+    package: Any  # the pythonfmu module bundled into resources/
+    platform: str  # binaries/<platform>/ of the launcher, as the FMI version names linux64
+    native_platform: str  # pythonfmu's own folder for the same binary
+    binding: str  # fmus.fmi.fmi2 or fmus.fmi.fmi3
+    bundle_prefix: str  # of the content-addressed package name
+
+
+RUNTIMES = {
+    2: FmiRuntime(2, pythonfmu, "linux64", "linux64", "fmus.fmi.fmi2", "qcfmu_"),
+    3: FmiRuntime(3, pythonfmu3, "x86_64-linux", "x86_64-linux", "fmus.fmi.fmi3", "qcfmu3_"),
+}
+
+
+def _pythonfmu_runtime(runtime: FmiRuntime) -> dict[str, bytes]:
     """pythonfmu's Python package (bundled as pythonfmu's own builder does), its binaries and the launcher.
 
-    linux64: the launcher is the FMU's binary and pythonfmu's library sits beside it. win64: pythonfmu's
-    DLL as it is (the host must provide python3x.dll; untested here).
+    linux64 / x86_64-linux: the launcher is the FMU's binary and pythonfmu's library sits beside it. win64 /
+    x86_64-windows: pythonfmu's DLL as it is (the host must provide python3x.dll; untested here).
     """
-    here = Path(pythonfmu.__file__).parent
-    files = {f"resources/pythonfmu/{f.name}": f.read_bytes() for f in sorted(here.glob("*.py"))}
+    here = Path(runtime.package.__file__).parent
+    files = {f"resources/{here.name}/{f.name}": f.read_bytes() for f in sorted(here.glob("*.py"))}
     binaries = here / "resources" / "binaries"
     for lib in sorted(binaries.rglob("*")):
-        if lib.parent.name == "linux64" and lib.suffix == ".so":
-            files[f"binaries/linux64/{PYTHONFMU_LIBRARY}"] = lib.read_bytes()
+        if lib.parent.name == runtime.native_platform and lib.suffix == ".so":
+            files[f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}"] = lib.read_bytes()
         elif lib.suffix in (".so", ".dll", ".dylib"):
             files[f"binaries/{lib.parent.name}/{{model}}{lib.suffix}"] = lib.read_bytes()
-    files["binaries/linux64/{model}.so"] = launcher_binary()
+    files[f"binaries/{runtime.platform}/{{model}}.so"] = launcher_binary(runtime.version)
     files[f"resources/{RUNTIME_RECORD}"] = runtime_record()
     return files
 
 
-def fmu_contents(name: str) -> dict[str, bytes]:
-    """Archive name -> bytes of the FMU of block `name`."""
+def _entry_module(runtime: FmiRuntime, name: str, bundle: str) -> bytes:
+    """The module slavemodule.txt names: the block class put together with its FMI binding.
+
+    pythonfmu 0.7 finds the class among the names the module defines (it re-executes the file on every
+    instantiation and then releases the module's dict once too often: compensated each time); pythonfmu3 by
+    a `class <name>(... Fmi3Slave ...):` line. Modules are imported, not names, so that the only class the
+    module defines is the FMU's."""
+    block_module = ".".join([bundle] + BLOCKS[name].split(".")[1:])
+    doc = f"The FMI {runtime.version}.0 FMU of {name}."
+    if runtime.version == 2:
+        return ("# Entry module named by slavemodule.txt (pythonfmu 0.7).\n"
+                f"from {bundle}.fmi import fmi2 as _fmi2\n"
+                f"from {bundle}.fmi.slave import compensate_pythonfmu_decref\n"
+                f"import {block_module} as _block\n\n\n"
+                f"class {name}(_block.{name}, _fmi2.Fmi2Block):\n"
+                f"    \"\"\"{doc}\"\"\"\n\n\n"
+                "compensate_pythonfmu_decref(globals(), locals())\n").encode()
+    return ("# Entry module named by slavemodule.txt (pythonfmu3).\n"
+            "import pythonfmu3 as _pythonfmu3\n"
+            f"from {bundle}.fmi import fmi3 as _fmi3\n"
+            f"import {block_module} as _block\n\n\n"
+            f"class {name}(_fmi3.Fmi3Block, _block.{name}, _pythonfmu3.Fmi3Slave):\n"
+            f"    \"\"\"{doc}\"\"\"\n").encode()
+
+
+def fmu_contents(name: str, fmi_version: int = 2) -> dict[str, bytes]:
+    """Archive name -> bytes of the FMU of block `name` for FMI 2.0 or 3.0."""
+    runtime = RUNTIMES[fmi_version]
     cls = block_class(name)
-    check_declarations(cls)
-    modules = import_closure(BLOCKS[name])
+    check_declarations(cls, fmi_version)
+    modules = sorted(set(import_closure(BLOCKS[name])) | set(import_closure(runtime.binding)))
     sources = {m: _module_path(m).read_bytes() for m in modules}
     packages = set()
     for m in modules:  # every enclosing package needs an __init__.py
@@ -346,7 +520,7 @@ def fmu_contents(name: str) -> dict[str, bytes]:
     for m in sorted(sources):
         digest.update(m.encode() + b"\0" + sources[m] + b"\0")
     tag = digest.hexdigest()[:12]
-    bundle = f"qcfmu_{tag}"  # content-addressed package name: no clash with other builds in one process
+    bundle = f"{runtime.bundle_prefix}{tag}"  # content-addressed package name: no clash with other builds in one process
 
     def arcname(module: str, is_package: bool) -> str:
         rel = "/".join([bundle] + module.split(".")[1:])
@@ -358,15 +532,9 @@ def fmu_contents(name: str) -> dict[str, bytes]:
     for m, src in sources.items():
         files[arcname(m, _module_path(m).name == "__init__.py")] = src
     entry = f"quadcosim_{name}_{tag}"
-    module_rel = ".".join([bundle] + BLOCKS[name].split(".")[1:])
-    files[f"resources/{entry}.py"] = (
-        "# Entry module named by slavemodule.txt. pythonfmu 0.7 re-executes this file on every\n"
-        "# instantiation and then releases the module's dict once too often: compensate each time.\n"
-        f"from {bundle}.fmi.slave import compensate_pythonfmu_decref\n"
-        f"from {module_rel} import {name}  # noqa: F401\n"
-        "compensate_pythonfmu_decref(globals(), locals())\n").encode()
+    files[f"resources/{entry}.py"] = _entry_module(runtime, name, bundle)
     files["resources/slavemodule.txt"] = entry.encode()
-    for arc, data in _pythonfmu_runtime().items():
+    for arc, data in _pythonfmu_runtime(runtime).items():
         files[arc.replace("{model}", name)] = data
     files["documentation/index.html"] = documentation_html(cls)
 
@@ -374,7 +542,8 @@ def fmu_contents(name: str) -> dict[str, bytes]:
     for arc in sorted(files):
         content_hash.update(arc.encode() + b"\0" + files[arc] + b"\0")
     guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, content_hash.hexdigest())) + "}"
-    files["modelDescription.xml"] = model_description(cls, guid)
+    files["modelDescription.xml"] = (model_description(cls, guid) if fmi_version == 2
+                                     else model_description3(cls, guid))
     return files
 
 
@@ -397,11 +566,12 @@ def write_zip(path: Path, files: dict[str, bytes]) -> Path:
     return path
 
 
-def build_fmu(name: str, out_dir: Path) -> Path:
-    """Build block `name` into out_dir/<name>.fmu and return the path."""
-    return write_zip(Path(out_dir) / f"{name}.fmu", fmu_contents(name))
+def build_fmu(name: str, out_dir: Path, fmi_version: int = 2) -> Path:
+    """Build block `name` into out_dir/<name>.fmu (FMI 2.0 or 3.0) and return the path."""
+    return write_zip(Path(out_dir) / f"{name}.fmu", fmu_contents(name, fmi_version))
 
 
-def build_all(out_dir: Path, names: list[str] | None = None) -> list[Path]:
+def build_all(out_dir: Path, names: list[str] | None = None, fmi_version: int = 2) -> list[Path]:
+    """Build every registered block (or `names`) into out_dir for one FMI version."""
     importlib.invalidate_caches()
-    return [build_fmu(name, out_dir) for name in (names or list(BLOCKS))]
+    return [build_fmu(name, out_dir, fmi_version) for name in (names or list(BLOCKS))]

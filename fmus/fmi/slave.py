@@ -1,7 +1,9 @@
-"""Thin pythonfmu base classes shared by the blocks.
+"""The base classes shared by the blocks, the same for FMI 2.0 and FMI 3.0.
 
-`Block` registers the declared Variables with pythonfmu and serves getReal/setReal from plain
-attributes. Outputs are recomputed lazily: a get after a set returns the fresh output (direct
+`Block` maps the declared Variables to value references and serves getReal/setReal from plain
+attributes. It imports no FMI runtime: an FMU's entry module puts it together with its FMI binding,
+pythonfmu 0.7's `Fmi2Slave` (fmus/fmi/fmi2.py) or pythonfmu3's `Fmi3Slave` with the FMI 3.0 names of
+the same methods (fmus/fmi/fmi3.py), so one block class makes both FMUs. Outputs are recomputed lazily: a get after a set returns the fresh output (direct
 feedthrough) and several gets cost one evaluation.
 
 `SampledBlock` is a discrete-time system y_k = g(x_k, u_k), x_k+1 = f(x_k, u_k) with sample period
@@ -23,15 +25,22 @@ import ctypes
 import json
 from typing import Any, ClassVar, NamedTuple
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
-from pythonfmu.enums import Fmi2Status
+from enum import IntEnum
 
 from .variables import Variable
 
-_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input, "output": Fmi2Causality.output}
-_VARIABILITY = {name: getattr(Fmi2Variability, name) for name in ("fixed", "tunable", "discrete", "continuous")}
-_KIND = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool}
+
+
+class Status(IntEnum):
+    """The status of a logged message: FMI 2.0's and 3.0's numbers, and names that both pythonfmu runtimes turn
+    into the log categories (logStatusError, ...)."""
+
+    ok = 0
+    warning = 1
+    discard = 2
+    error = 3
+    fatal = 4
 
 
 def compensate_pythonfmu_decref(namespace: dict, local_namespace: dict) -> None:
@@ -105,13 +114,19 @@ class DefaultExperiment(NamedTuple):
     step_size: float
 
 
-class Block(Fmi2Slave):
-    """Base of every quadcosim FMU: declarative variables, lazy outputs, clean error reporting."""
+class Block:
+    """Base of every quadcosim FMU: declarative variables, lazy outputs, clean error reporting.
+
+    A cooperative base: `super().__init__(**kwargs)` reaches the FMI binding's pythonfmu class, which takes
+    the instance name, resources and logger and provides `log()`."""
 
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
     DEFAULT_EXPERIMENT: ClassVar[DefaultExperiment] = DefaultExperiment(0.0, 10.0, 1e-3)
     #: False when no output depends directly on an input (setting inputs leaves outputs valid)
     FEEDTHROUGH: ClassVar[bool] = True
+    #: the names of the state calls in messages (the FMI 3.0 binding has its own)
+    GET_STATE_CALL: ClassVar[str] = "fmi2GetFMUstate"
+    SET_STATE_CALL: ClassVar[str] = "fmi2SetFMUstate"
     author = "quadcosim"
     license = "MIT"
 
@@ -121,19 +136,11 @@ class Block(Fmi2Slave):
         self.description = (type(self).__doc__ or "").strip().splitlines()[0]
         by_type: dict[str, dict[int, str]] = {"Real": {}, "Integer": {}, "Boolean": {}}
         parameter_vrs = set()
-        for v in self.VARIABLES:
+        for vr, v in enumerate(self.VARIABLES):  # value reference = declaration index, as the builder writes
             setattr(self, v.name, _CAST[v.type](v.start))
-            fmi_var = _KIND[v.type](
-                v.name,
-                causality=_CAUSALITY[v.causality],
-                variability=_VARIABILITY[v.fmi_variability],
-                description=v.description,
-                start=v.start if v.causality != "output" else None,
-            )
-            self.register_variable(fmi_var)
-            by_type[v.type][fmi_var.value_reference] = v.name
+            by_type[v.type][vr] = v.name
             if v.causality == "parameter":
-                parameter_vrs.add(fmi_var.value_reference)
+                parameter_vrs.add(vr)
         self._real_names = by_type["Real"]
         self._real_input_names = {vr: n for vr, n in self._real_names.items() if vr not in parameter_vrs}
         self._integer_names = by_type["Integer"]
@@ -156,7 +163,7 @@ class Block(Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         """Advance the state over [current_time, current_time + step_size]; raise BlockError to refuse."""
 
-    # ---- pythonfmu entry points -----------------------------------------------------------------
+    # ---- the FMI entry points (pythonfmu calls them; fmi3.py gives them their FMI 3.0 names) --------------
     def setup_experiment(self, start_time: float, stop_time: float | None = None, tolerance: float | None = None) -> None:
         self.start_time = start_time
         self._outputs_valid = False
@@ -168,7 +175,7 @@ class Block(Fmi2Slave):
         self._configured()
         self._initialized = True
 
-    # No exception may leave these entry points: pythonfmu 0.7 turns one into fmi2Fatal and leaves the
+    # No exception may leave these entry points: pythonfmu turns one into Fatal and leaves the
     # interpreter's state inconsistent (its GIL state is not released), which corrupts the heap of a host
     # that goes on, e.g. a sweep worker running the next case. A failure is logged as an error and
     # reported by the next doStep returning False (fmi2Discard); the instance can then be reset or freed.
@@ -182,7 +189,7 @@ class Block(Fmi2Slave):
                 return False  # logged when it happened
             self.advance(current_time, step_size)
         except BlockError as error:
-            self.log(f"{self.instance_name}: {error}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {error}", Status.error)
             return False
         except (ArithmeticError, ValueError) as error:  # e.g. an overflow in a diverging flight
             self._fail(f"numerical failure in the step from t = {current_time:.6g} s: {type(error).__name__}: {error}")
@@ -192,7 +199,7 @@ class Block(Fmi2Slave):
 
     def _fail(self, message: str) -> None:
         self._failure = message
-        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+        self.log(f"{self.instance_name}: {message}", Status.error)
 
     def _configured(self) -> Any:
         if self._config is None and self._failure is None:
@@ -334,28 +341,28 @@ class Block(Fmi2Slave):
         self._failure = block["failure"]
         self._outputs_valid = block["outputs_valid"]
 
-    # pythonfmu's state hooks (called by fmi2GetFMUstate, fmi2SetFMUstate and the serialization)
+    # pythonfmu's state hooks (called by fmi2GetFMUstate/fmi3GetFMUState and friends, and the serialization)
     def _get_fmu_state(self) -> dict[str, Any]:
         try:
             return self._state_snapshot()
-        except Exception as error:  # never into pythonfmu (fmi2Fatal); the logged error makes it fmi2Error
+        except Exception as error:  # never into pythonfmu (Fatal); the logged error makes it Error
             message = f"cannot save the state: {type(error).__name__}: {error}"
-            self.log(f"{self.instance_name}: fmi2GetFMUstate: {message}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {self.GET_STATE_CALL}: {message}", Status.error)
             return {"error": message}
 
     def _set_fmu_state(self, state: Any) -> None:
         try:
             checked = self._checked(state)
         except StateError as error:
-            self.log(f"{self.instance_name}: fmi2SetFMUstate refused the state: {error}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {self.SET_STATE_CALL} refused the state: {error}", Status.error)
             return
         saved = self._state_snapshot()
         try:
             self._apply(checked)
         except Exception as error:  # a malformed block part: back to the state before the call
             self._apply(saved)
-            self.log(f"{self.instance_name}: fmi2SetFMUstate refused the state: {type(error).__name__}: {error}",
-                     Fmi2Status.error)
+            self.log(f"{self.instance_name}: {self.SET_STATE_CALL} refused the state: {type(error).__name__}: {error}",
+                     Status.error)
 
     @staticmethod
     def _fmu_state_to_bytes(state: Any) -> bytes:

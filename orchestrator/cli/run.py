@@ -19,7 +19,7 @@ from ..studies.metrics import metrics_text
 from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
 
 EPILOG = """examples:
-  quadcosim build                      build the FMUs and build/quadrotor.ssp
+  quadcosim build                      build the FMUs (FMI 2.0 and 3.0) and build/quadrotor.ssp
   quadcosim run                        the default closed loop (ISMC with sat, 30 s helix)
   quadcosim run --switching sign --stop-time 5 --out results/sign
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
@@ -33,9 +33,11 @@ EPILOG = """examples:
 
 def cmd_build(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
-    fmu_dir = out_dir / "fmus"
+    fmu_dir = out_dir / project.FMU_FOLDERS[2]
     for path in build_all(fmu_dir):
         print(f"built {path}")
+    for path in build_all(out_dir / project.FMU_FOLDERS[3], fmi_version=3):  # the same blocks as FMI 3.0 FMUs
+        print(f"built {path} (FMI 3.0)")
     ssd = project.default_system()
     if ssd.exists():
         ssp = pack(ssd, out_dir / "quadrotor.ssp", fmu_dir=fmu_dir)
@@ -132,7 +134,7 @@ def cmd_diagram(args: argparse.Namespace) -> int:
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp")
+    p = sub.add_parser("build", help="build the FMUs into build/fmus/ (FMI 2.0) and build/fmus3/ (FMI 3.0) and pack build/quadrotor.ssp")
     p.add_argument("--out-dir", default="build", metavar="DIR", help="output folder (default: build)")
     p.add_argument("--container", action="store_true",
                    help="also build build/QuadrotorClosedLoop.fmu, the whole loop as one FMU for single-FMU "

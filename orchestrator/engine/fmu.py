@@ -1,8 +1,14 @@
 """FMUs as the orchestrator sees them: a safely extracted archive, its model description, and instances.
 
 `FmuModel` is the static view (variables, units, declared output dependencies); `FmuInstance` wraps
-an fmpy FMU2Slave and exposes the raw FMI functions for the step loop, with a logger that keeps the
-FMU's last messages so that a failure can be reported with its cause.
+an fmpy FMU2Slave or FMU3Slave and exposes the raw FMI functions for the step loop, with a logger that keeps
+the FMU's last messages so that a failure can be reported with its cause.
+
+FMI 3.0 co-simulation FMUs are run as FMI 2.0 ones are: the step loop calls getReal/setReal/doStep-shaped
+functions, which for an FMI 3.0 FMU call fmi3GetFloat64/fmi3SetFloat64/fmi3DoStep (with their extra
+arguments). The rest of the master sees FMI 2.0 type names: Float64 is Real, Int32 is Integer. What the master
+does not carry (clocks, arrays, model exchange or scheduled execution only, the other FMI 3.0 types) is
+refused with a message naming it (`FmuModel.load`, and `System` for a variable of another type).
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
     fmi2StepFinishedTYPE,
 )
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.model_description import ModelDescription, read_model_description
 
 from ..errors import FmuError, SspError
@@ -41,6 +48,9 @@ _LEVEL = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.E
 #: how each FMI 2.0 type travels: Real as fmi2Real (double), Integer and Enumeration as fmi2Integer (int),
 #: Boolean as fmi2Boolean (int), String as fmi2String
 BINARY_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+#: the FMI 3.0 types the master carries, and the FMI 2.0 name the rest of the master knows them by
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+SUPPORTED_FMI3 = "Float64, Int32, Boolean and String"
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,18 @@ class FmuVariable:
     #: an Enumeration's items, name -> value (None for other types)
     items: tuple[tuple[str, int], ...] | None = None
     declared_type: str | None = None
+    #: the type as the FMU declares it (FMI 3.0: Float64, Int32, ..., where `type` says Real, Integer, ...)
+    fmi_type: str | None = None
+
+    @property
+    def supported(self) -> bool:
+        """The master can carry this variable's values (every FMI 2.0 type; FMI 3.0: Float64, Int32, Boolean,
+        String)."""
+        return self.type in BINARY_TYPE
+
+    def unsupported_reason(self) -> str:
+        return (f"{self.name} is an FMI 3.0 {self.fmi_type}, which our master does not carry "
+                f"(it carries {SUPPORTED_FMI3})")
 
     def enumeration_value(self, value: object) -> int:
         """An Enumeration's value from an item name or number; raises ValueError naming the items."""
@@ -84,16 +106,21 @@ class FmuModel:
         self.identifier = md.coSimulation.modelIdentifier if md.coSimulation else None
         #: set when an instance returned fmi2Fatal: FMI 2.0 then forbids every call to any instance of the FMU
         self.fatal = False
+        self.fmi_version = 3 if md.fmiVersion.startswith("3.") else 2
         self.variables: dict[str, FmuVariable] = {}
         self.unit_exponents: dict[str, tuple[int, ...]] = {}
         for v in md.modelVariables:
+            if v.causality == "independent":  # FMI 3.0's time: the master's own clock
+                continue
             unit = v.unit if v.unit is not None else (v.declaredType.unit if v.declaredType is not None else None)
             items = None
-            if v.type == "Enumeration" and v.declaredType is not None:
+            if v.type == "Enumeration" and v.declaredType is not None and self.fmi_version == 2:
                 items = tuple((i.name, int(i.value)) for i in v.declaredType.items)
-            self.variables[v.name] = FmuVariable(v.name, v.valueReference, v.type, v.causality, v.variability,
+            kind = FMI3_TYPES.get(v.type, v.type) if self.fmi_version == 3 else v.type
+            self.variables[v.name] = FmuVariable(v.name, v.valueReference, kind, v.causality, v.variability,
                                                  unit, v.start, v.description or "", items,
-                                                 v.declaredType.name if v.declaredType is not None else None)
+                                                 v.declaredType.name if v.declaredType is not None else None,
+                                                 v.type)
         for u in md.unitDefinitions:
             b = u.baseUnit
             if b is not None:
@@ -125,10 +152,16 @@ class FmuModel:
             md = read_model_description(str(unzip_dir), validate=True)
         except Exception as error:  # fmpy raises plain Exceptions with the validation messages
             raise SspError(f"invalid modelDescription.xml: {error}", file=path) from None
-        if md.fmiVersion != "2.0":
-            raise SspError(f"FMI {md.fmiVersion} FMUs are not supported (FMI 2.0 only)", file=path)
+        if md.fmiVersion not in ("2.0", "3.0"):
+            raise SspError(f"FMI {md.fmiVersion} FMUs are not supported (FMI 2.0 and 3.0 co-simulation)", file=path)
         if md.coSimulation is None:
-            raise SspError("the FMU does not support co-simulation", file=path)
+            others = [kind for kind, interface in (("model exchange", md.modelExchange),
+                                                   ("scheduled execution", getattr(md, "scheduledExecution", None)))
+                      if interface is not None]
+            only = f" (it has {' and '.join(others)} only, which our master does not run)" if others else ""
+            raise SspError(f"the FMU does not support co-simulation{only}", file=path)
+        if md.fmiVersion == "3.0":
+            _refuse_fmi3_features(md, path)
         return cls(path, unzip_dir, md)
 
     def validation_problems(self) -> list[str]:
@@ -136,14 +169,35 @@ class FmuModel:
         from fmpy.validation import validate_fmu
 
         problems = [f"{self.path}: {p}" for p in validate_fmu(str(self.unzip_dir))]
-        binary = self.unzip_dir / "binaries" / fmpy.platform / f"{self.identifier}{fmpy.sharedLibraryExtension}"
+        platform = fmpy.platform_tuple if self.fmi_version == 3 else fmpy.platform  # x86_64-linux / linux64
+        binary = self.unzip_dir / "binaries" / platform / f"{self.identifier}{fmpy.sharedLibraryExtension}"
         if self.identifier and not binary.is_file():
-            problems.append(f"{self.path}: no binary for this platform ({fmpy.platform}): "
-                            f"binaries/{fmpy.platform}/{binary.name} is missing, so it cannot run here")
+            problems.append(f"{self.path}: no binary for this platform ({platform}): "
+                            f"binaries/{platform}/{binary.name} is missing, so it cannot run here")
         return problems
 
     def unit_dimension(self, unit: str | None) -> tuple[int, ...] | None:
         return None if unit is None else self.unit_exponents.get(unit)
+
+
+def _refuse_fmi3_features(md: ModelDescription, path: Path) -> None:
+    """Raise SspError naming the FMI 3.0 features of `md` that our master does not support: clocks (and so
+    clocked variables), arrays, a co-simulation interface that needs event mode."""
+    def listed(names: list[str]) -> str:
+        return ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
+    if clocks:
+        raise SspError(f"FMI 3.0 clocks are not supported by our master (clocks and clocked variables: "
+                       f"{listed(clocks)}): it runs co-simulation without event mode", file=path)
+    arrays = [v.name for v in md.modelVariables if v.dimensions]
+    if arrays:
+        raise SspError(f"FMI 3.0 arrays are not supported by our master (array variables: {listed(arrays)})",
+                       file=path)
+    structural = [v.name for v in md.modelVariables if v.causality == "structuralParameter"]
+    if structural:
+        raise SspError(f"FMI 3.0 structural parameters are not supported by our master ({listed(structural)})",
+                       file=path)
 
 
 class FmuInstance:
@@ -164,39 +218,89 @@ class FmuInstance:
                 fmu_log.log(level, "%s [%s] %s: %s", instance_name, kind, STATUS.get(status, status), text,
                             extra={"component": instance_name, "category": kind})
 
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        self._callbacks.stepFinished = fmi2StepFinishedTYPE()
-        self._callbacks.componentEnvironment = None
+        self._setup: tuple[float, float | None] = (0.0, None)  # FMI 3.0: given to fmi3EnterInitializationMode
         try:
-            self.fmu = FMU2Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
-                                 modelIdentifier=model.identifier, instanceName=instance_name)
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)  # error messages need it (cppfmu)
+            if model.fmi_version == 3:
+                self._log3 = fmi3LogMessageCallback(lambda env, status, category, message:
+                                                    log(env, None, status, category, message))
+                self.fmu = FMU3Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
+                                     modelIdentifier=model.identifier, instanceName=instance_name)
+                self.fmu.instantiate(loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False,
+                                     logMessage=self._log3)
+            else:
+                self._callbacks = fmi2CallbackFunctions()
+                self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+                self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+                self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+                self._callbacks.stepFinished = fmi2StepFinishedTYPE()
+                self._callbacks.componentEnvironment = None
+                self.fmu = FMU2Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
+                                     modelIdentifier=model.identifier, instanceName=instance_name)
+                self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)  # error messages need it (cppfmu)
         except Exception as error:
             raise FmuError(f"cannot instantiate {model.path.name}: {error}{self.last_messages()}",
                                   component=instance_name) from None
-        f = self.fmu._functions
         self.c = self.fmu.component
         # getReal/setReal/doStep, the step loop's calls: every pointer a void* (ctypes converts integer
         # addresses fastest; arrays are accepted too). A pythonfmu binary takes the GIL back at once, so it
         # is called holding it (PYFUNCTYPE): no hand-over to another Python thread on every call. Other FMUs
         # are called with the GIL released.
-        proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
-        vp, size = ctypes.c_void_p, ctypes.c_size_t
-
-        def void_pointers(name: str, *argtypes):
-            return proto(ctypes.c_int, *argtypes)(ctypes.cast(f[name], vp).value)
-
-        self.get_real_fn = void_pointers("fmi2GetReal", vp, vp, size, vp)
-        self.set_real_fn = void_pointers("fmi2SetReal", vp, vp, size, vp)
-        self.get_integer_fn = void_pointers("fmi2GetInteger", vp, vp, size, vp)
-        self.set_integer_fn = void_pointers("fmi2SetInteger", vp, vp, size, vp)
-        self.get_boolean_fn = void_pointers("fmi2GetBoolean", vp, vp, size, vp)
-        self.set_boolean_fn = void_pointers("fmi2SetBoolean", vp, vp, size, vp)
-        self.do_step_fn = void_pointers("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+        if model.fmi_version == 3:
+            self._bind_fmi3()
+        else:
+            self._bind_fmi2()
         self.freed = False
+
+    def _void_pointers(self, name: str, *argtypes):
+        proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
+        return proto(ctypes.c_int, *argtypes)(ctypes.cast(self.fmu._functions[name], ctypes.c_void_p).value)
+
+    def _bind_fmi2(self) -> None:
+        vp, size, fn = ctypes.c_void_p, ctypes.c_size_t, self._void_pointers
+        self.get_real_fn = fn("fmi2GetReal", vp, vp, size, vp)
+        self.set_real_fn = fn("fmi2SetReal", vp, vp, size, vp)
+        self.get_integer_fn = fn("fmi2GetInteger", vp, vp, size, vp)
+        self.set_integer_fn = fn("fmi2SetInteger", vp, vp, size, vp)
+        self.get_boolean_fn = fn("fmi2GetBoolean", vp, vp, size, vp)
+        self.set_boolean_fn = fn("fmi2SetBoolean", vp, vp, size, vp)
+        self.do_step_fn = fn("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+
+    def _bind_fmi3(self) -> None:
+        """The step loop's functions with FMI 2.0's shapes (instance, value references, count, values) over the
+        FMI 3.0 ones: nValues is the count (no arrays), an fmi3Boolean is a C bool (converted from and to the
+        master's int buffer), and fmi3DoStep's terminateSimulation comes back as Discard, which the loop then
+        asks `termination_requested` about (FMI 2.0's way)."""
+        vp, size, fn = ctypes.c_void_p, ctypes.c_size_t, self._void_pointers
+        get64, set64 = fn("fmi3GetFloat64", vp, vp, size, vp, size), fn("fmi3SetFloat64", vp, vp, size, vp, size)
+        get32, set32 = fn("fmi3GetInt32", vp, vp, size, vp, size), fn("fmi3SetInt32", vp, vp, size, vp, size)
+        getb, setb = fn("fmi3GetBoolean", vp, vp, size, vp, size), fn("fmi3SetBoolean", vp, vp, size, vp, size)
+        step = fn("fmi3DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_bool, vp, vp, vp, vp)
+        self._step_flags = (ctypes.c_bool * 3)()  # eventHandlingNeeded, terminateSimulation, earlyReturn
+        self._last_successful = ctypes.c_double()
+        flags, last = ctypes.addressof(self._step_flags), ctypes.addressof(self._last_successful)
+        terminated = self._step_flags
+
+        def ints(buf, n: int):
+            return (ctypes.c_int * n).from_address(buf if isinstance(buf, int) else ctypes.addressof(buf))
+
+        def get_boolean(c, vrs, n, buf):
+            values = (ctypes.c_bool * n)()
+            status = getb(c, vrs, n, values, n)
+            ints(buf, n)[:] = [int(v) for v in values]
+            return status
+
+        def set_boolean(c, vrs, n, buf):
+            return setb(c, vrs, n, (ctypes.c_bool * n)(*ints(buf, n)), n)
+
+        def do_step(c, t, h, no_set_prior):
+            status = step(c, t, h, no_set_prior, flags, flags + 1, flags + 2, last)
+            return 2 if status <= 1 and terminated[1] else status
+
+        self.get_real_fn = lambda c, vrs, n, buf: get64(c, vrs, n, buf, n)
+        self.set_real_fn = lambda c, vrs, n, buf: set64(c, vrs, n, buf, n)
+        self.get_integer_fn = lambda c, vrs, n, buf: get32(c, vrs, n, buf, n)
+        self.set_integer_fn = lambda c, vrs, n, buf: set32(c, vrs, n, buf, n)
+        self.get_boolean_fn, self.set_boolean_fn, self.do_step_fn = get_boolean, set_boolean, do_step
 
     @property
     def runs_python(self) -> bool:
@@ -233,13 +337,22 @@ class FmuInstance:
             raise self.fail(what, error.status, time) from None
 
     def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        if self.model.fmi_version == 3:  # FMI 3.0 passes them to fmi3EnterInitializationMode
+            self._setup = (start_time, stop_time)
+            return
         self._call("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time), start_time)
 
     def enter_initialization_mode(self, time: float) -> None:
+        if self.model.fmi_version == 3:
+            start, stop = self._setup
+            self._call("fmi3EnterInitializationMode",
+                       lambda: self.fmu.enterInitializationMode(startTime=start, stopTime=stop), time)
+            return
         self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode, time)
 
     def exit_initialization_mode(self, time: float) -> None:
-        self._call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, time)
+        name = "fmi3ExitInitializationMode" if self.model.fmi_version == 3 else "fmi2ExitInitializationMode"
+        self._call(name, self.fmu.exitInitializationMode, time)
 
     def reset(self) -> None:
         if self.model.fatal:
@@ -268,7 +381,10 @@ class FmuInstance:
             values = self.fmu.getString(vrs)
         except fmpy.fmi1.FMICallException as error:
             raise self.fail("fmi2GetString", error.status, time) from None
-        return [v.decode("utf-8", "replace") if v is not None else "" for v in values]
+        except UnicodeDecodeError as error:  # fmpy's FMI 3.0 getString decodes strictly
+            raise FmuError(f"fmi3GetString returned text that is not UTF-8: {error}", component=self.name,
+                           time=time) from None
+        return [(v.decode("utf-8", "replace") if isinstance(v, bytes) else v) if v is not None else "" for v in values]
 
     def set_strings(self, vrs: list[int], values: list[str], time: float | None = None) -> None:
         """fmi2SetString of `vrs` to `values`."""
@@ -298,6 +414,9 @@ class FmuInstance:
 
         pythonfmu binaries do not implement the status functions (their answer is not a value): a Discard of
         theirs is always a refusal, which the FMU has logged."""
+        if self.model.fmi_version == 3:  # fmi3DoStep said so itself (`_bind_fmi3`)
+            ended = self._last_successful.value
+            return ended if self._step_flags[1] and ended > time else None
         if self.runs_python:
             return None
         try:
@@ -321,15 +440,16 @@ class FmuInstance:
             raise FmuError(f"{self.model.path.name} cannot save its state (canGetAndSetFMUstate/"
                            "canSerializeFMUstate are not declared)", component=self.name, time=time)
         state = None
+        fmu, v3 = self.fmu, self.model.fmi_version == 3
         try:
-            state = self.fmu.getFMUstate()
-            return self.fmu.serializeFMUstate(state)
+            state = fmu.getFMUState() if v3 else fmu.getFMUstate()
+            return fmu.serializeFMUState(state) if v3 else fmu.serializeFMUstate(state)
         except fmpy.fmi1.FMICallException as error:
             raise self.fail("saving the FMU state", error.status, time) from None
         finally:
             if state is not None:
                 try:
-                    self.fmu.freeFMUstate(state)
+                    fmu.freeFMUState(state) if v3 else fmu.freeFMUstate(state)
                 except fmpy.fmi1.FMICallException:
                     pass
 
@@ -340,15 +460,16 @@ class FmuInstance:
             raise FmuError(f"{self.model.path.name} cannot restore a state (canGetAndSetFMUstate/"
                            "canSerializeFMUstate are not declared)", component=self.name, time=time)
         state = None
+        fmu, v3 = self.fmu, self.model.fmi_version == 3
         try:
-            state = self.fmu.deSerializeFMUstate(data)
-            self.fmu.setFMUstate(state)
+            state = fmu.deserializeFMUState(data) if v3 else fmu.deSerializeFMUstate(data)
+            fmu.setFMUState(state) if v3 else fmu.setFMUstate(state)
         except fmpy.fmi1.FMICallException as error:
             raise self.fail("restoring the FMU state", error.status, time) from None
         finally:
             if state is not None:
                 try:
-                    self.fmu.freeFMUstate(state)
+                    fmu.freeFMUState(state) if v3 else fmu.freeFMUstate(state)
                 except fmpy.fmi1.FMICallException:
                     pass
 
@@ -368,6 +489,9 @@ class FmuInstance:
         if self.model.fatal:  # calling into a fatally failed FMU can crash the process; leave it to the exit
             return
         try:
-            self.fmu.fmi2FreeInstance(self.c)
+            if self.model.fmi_version == 3:
+                self.fmu.fmi3FreeInstance(self.c)
+            else:
+                self.fmu.fmi2FreeInstance(self.c)
         except Exception:
             pass

@@ -54,6 +54,8 @@ def resolve_overrides(system: System, overrides: dict[str, object], what: str = 
     resolved: Resolved = {}
     for name, raw in overrides.items():
         comp, var = split_name(system, name, what)
+        if not var.supported:
+            raise InputError(f"{what}: {var.unsupported_reason()}")
         if var.causality not in ("parameter", "input"):
             raise InputError(f"{what}: {name} is {a_or_an(var.causality)}; only parameters and inputs take values")
         resolved.setdefault(comp, []).append((var, parse_value(var, raw, f"{what} {name}")))

@@ -55,7 +55,8 @@ class System:
         return model.variables[name]
 
     def outputs(self, component: str) -> list[str]:
-        return [v.name for v in self.models[component].variables.values() if v.causality == "output"]
+        """The outputs the master reads (an FMI 3.0 output of a type it does not carry is left out)."""
+        return [v.name for v in self.models[component].variables.values() if v.causality == "output" and v.supported]
 
     @property
     def origin(self) -> Path:
@@ -125,6 +126,9 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
                 problems.add(SspError(f"{where}: {model.path.name} has no variable of that name"
                                       f"{did_you_mean(conn.name, model.variables)}", file=label, line=conn.line))
                 continue
+            if not var.supported:
+                problems.add(SspError(f"{where}: {var.unsupported_reason()}", file=label, line=conn.line))
+                continue
             if conn.kind not in _KIND_TO_CAUSALITY:
                 problems.add(SspError(f"{where}: kind {conn.kind!r} is not one of {', '.join(_KIND_TO_CAUSALITY)} "
                                       f"(the FMU variable is {a_or_an(var.causality)})", file=label, line=conn.line))
@@ -146,6 +150,9 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
             if var is None:
                 problems.add(SspError(f"{where}: {model.path.name} has no variable of that name"
                                       f"{did_you_mean(p.name, model.variables)}", file=p.file, line=p.line))
+                continue
+            if not var.supported:
+                problems.add(SspError(f"{where}: {var.unsupported_reason()}", file=p.file, line=p.line))
                 continue
             if var.causality not in ("parameter", "input"):
                 problems.add(SspError(f"{where}: the FMU variable is {a_or_an(var.causality)}; only parameters and inputs "

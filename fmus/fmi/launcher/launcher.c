@@ -32,16 +32,11 @@
  * logs while setting a state makes fmi2SetFMUstate return fmi2Error (pythonfmu itself only returns OK
  * or Fatal).
  */
-#define _GNU_SOURCE
-#include <dlfcn.h>
+#include "python_runtime.h" /* bringing Python up: shared with the FMI 3.0 launcher (launcher3.c) */
+
 #include <pthread.h>
 #include <stdarg.h>
-#include <stddef.h>
 #include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <sys/stat.h>
 
 /* ---- FMI 2.0 types (as fmi2TypesPlatform.h and fmi2FunctionTypes.h define them) ------------------ */
 typedef void *fmi2Component;
@@ -72,16 +67,6 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-
-/* ---- the CPython API the launcher calls (stable since 3.2; resolved at run time, no Python.h) ----- */
-typedef struct {
-    int (*IsInitialized)(void);
-    void (*InitializeEx)(int);
-    void *(*SaveThread)(void);
-    const char *(*GetVersion)(void);
-    void (*SetPythonHome)(const wchar_t *);
-    wchar_t *(*DecodeLocale)(const char *, size_t *);
-} PythonApi;
 
 /* ---- pythonfmu's FMI functions ------------------------------------------------------------------ */
 typedef struct {
@@ -123,22 +108,15 @@ typedef struct {
     void (*finalizePythonInterpreter)(void);
 } PythonFmu;
 
-#define PYTHONFMU_FILE "libpythonfmu-export.so"
-#define RUNTIME_RECORD "python_runtime.txt"
-#define LIBPYTHON_VARIABLE "QUADCOSIM_LIBPYTHON"
 #define STATE_MAGIC 0x71637374617465ULL /* "qcstate" */
 #define STATE_HEADER "quadcosim-fmu-state 1 "
-#define MESSAGE_SIZE 4096
-#define PATH_SIZE 4096
 
 /* runtime_lock guards bringing the runtime up and `instantiating`; it is never held while pythonfmu runs
  * Python (a caller holding the GIL may wait for it without deadlocking an instantiation on another thread). */
 static pthread_mutex_t runtime_lock = PTHREAD_MUTEX_INITIALIZER;
 static int runtime_ready;
 static int instantiating; /* pythonfmu fmi2Instantiate calls in progress: its PyState may not be reset then */
-static PythonApi py;
 static PythonFmu fmu;
-static void *python_thread_state; /* the launcher's interpreter's main thread state, kept for ever */
 
 typedef struct {
     fmi2Component inner; /* pythonfmu's instance */
@@ -204,121 +182,6 @@ static void proxy_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2
         host_log(&inst->host, instance, status, category, "%s", message ? message : "");
 }
 
-/* ---- bringing the runtime up ----------------------------------------------------------------------- */
-typedef struct {
-    char python_version[32];
-    char libpython[PATH_SIZE];
-    char libpython_soname[256];
-    char python_home[PATH_SIZE];
-} RuntimeRecord;
-
-static void copy_value(char *dst, size_t size, const char *src) {
-    size_t n = strcspn(src, "\r\n");
-    if (n >= size) n = size - 1;
-    memcpy(dst, src, n);
-    dst[n] = '\0';
-}
-
-static int read_record(const char *resources, RuntimeRecord *rec, char *why, size_t why_size) {
-    char path[PATH_SIZE + 64], line[PATH_SIZE + 64];
-    FILE *f;
-    memset(rec, 0, sizeof *rec);
-    snprintf(path, sizeof path, "%s/%s", resources, RUNTIME_RECORD);
-    f = fopen(path, "r");
-    if (f == NULL) {
-        snprintf(why, why_size, "cannot read %s (written by `quadcosim build`)", path);
-        return 0;
-    }
-    while (fgets(line, sizeof line, f) != NULL) {
-        char *eq = strchr(line, '=');
-        if (line[0] == '#' || eq == NULL) continue;
-        *eq = '\0';
-        if (strcmp(line, "python_version") == 0) copy_value(rec->python_version, sizeof rec->python_version, eq + 1);
-        else if (strcmp(line, "libpython") == 0) copy_value(rec->libpython, sizeof rec->libpython, eq + 1);
-        else if (strcmp(line, "libpython_soname") == 0)
-            copy_value(rec->libpython_soname, sizeof rec->libpython_soname, eq + 1);
-        else if (strcmp(line, "python_home") == 0) copy_value(rec->python_home, sizeof rec->python_home, eq + 1);
-    }
-    fclose(f);
-    return 1;
-}
-
-static int hex_digit(char c) {
-    if (c >= '0' && c <= '9') return c - '0';
-    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-    return -1;
-}
-
-/* file:///a/b, file:/a/b or file://localhost/a/b -> /a/b, percent-decoded. */
-static int resource_directory(fmi2String uri, char *out, size_t size) {
-    const char *p = uri;
-    size_t n = 0;
-    if (uri == NULL) return 0;
-    if (strncmp(p, "file:", 5) == 0) {
-        p += 5;
-        if (strncmp(p, "//", 2) == 0) {
-            p += 2;
-            p = strchr(p, '/'); /* skip the authority (empty or localhost) */
-            if (p == NULL) return 0;
-        }
-    }
-    if (*p != '/') return 0;
-    for (; *p != '\0' && n + 1 < size; p++) {
-        if (p[0] == '%' && hex_digit(p[1]) >= 0 && hex_digit(p[2]) >= 0) {
-            out[n++] = (char)(hex_digit(p[1]) * 16 + hex_digit(p[2]));
-            p += 2;
-        } else {
-            out[n++] = *p;
-        }
-    }
-    out[n] = '\0';
-    while (n > 1 && out[n - 1] == '/') out[--n] = '\0';
-    return 1;
-}
-
-static void *python_symbol(void *lib, const char *name) {
-    void *f = lib ? dlsym(lib, name) : NULL;
-    return f ? f : dlsym(RTLD_DEFAULT, name);
-}
-
-static int resolve_python_api(void *lib) {
-    py.IsInitialized = (int (*)(void))python_symbol(lib, "Py_IsInitialized");
-    py.InitializeEx = (void (*)(int))python_symbol(lib, "Py_InitializeEx");
-    py.SaveThread = (void *(*)(void))python_symbol(lib, "PyEval_SaveThread");
-    py.GetVersion = (const char *(*)(void))python_symbol(lib, "Py_GetVersion");
-    py.SetPythonHome = (void (*)(const wchar_t *))python_symbol(lib, "Py_SetPythonHome");
-    py.DecodeLocale = (wchar_t * (*)(const char *, size_t *)) python_symbol(lib, "Py_DecodeLocale");
-    return py.IsInitialized && py.InitializeEx && py.SaveThread && py.GetVersion;
-}
-
-static void *open_global(const char *path, char *tried, size_t tried_size) {
-    void *lib = dlopen(path, RTLD_NOW | RTLD_GLOBAL);
-    if (lib == NULL) {
-        size_t used = strlen(tried);
-        const char *error = dlerror();
-        snprintf(tried + used, tried_size - used, "%s%s", used ? "; " : "", error ? error : path);
-    }
-    return lib;
-}
-
-static int directory_exists(const char *path) {
-    struct stat st;
-    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
-}
-
-/* The directory of this library (pythonfmu's library is beside it). */
-static int own_directory(char *out, size_t size) {
-    Dl_info info;
-    char *slash;
-    if (dladdr((void *)&own_directory, &info) == 0 || info.dli_fname == NULL) return 0;
-    snprintf(out, size, "%s", info.dli_fname);
-    slash = strrchr(out, '/');
-    if (slash == NULL) return 0;
-    *slash = '\0';
-    return 1;
-}
-
 #define RESOLVE(name)                                                                                    \
     do {                                                                                                 \
         *(void **)(&fmu.name) = dlsym(lib, "fmi2" #name);                                                \
@@ -329,19 +192,9 @@ static int own_directory(char *out, size_t size) {
     } while (0)
 
 static int load_pythonfmu(char *why, size_t why_size) {
-    char dir[PATH_SIZE], path[PATH_SIZE + 64];
-    void *lib;
-    if (!own_directory(dir, sizeof dir)) {
-        snprintf(why, why_size, "cannot find the directory of the FMU's binary (dladdr failed)");
-        return 0;
-    }
-    snprintf(path, sizeof path, "%s/%s", dir, PYTHONFMU_FILE);
-    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        const char *error = dlerror();
-        snprintf(why, why_size, "cannot load pythonfmu's library: %s", error ? error : path);
-        return 0;
-    }
+    char dir[PATH_SIZE];
+    void *lib = open_pythonfmu(dir, sizeof dir, why, why_size);
+    if (lib == NULL) return 0;
     RESOLVE(Instantiate);
     RESOLVE(FreeInstance);
     RESOLVE(SetupExperiment);
@@ -375,83 +228,35 @@ static int load_pythonfmu(char *why, size_t why_size) {
     RESOLVE(GetStringStatus);
     *(void **)(&fmu.finalizePythonInterpreter) = dlsym(lib, "finalizePythonInterpreter");
     if (fmu.finalizePythonInterpreter == NULL) {
-        snprintf(why, why_size, "%s has no finalizePythonInterpreter (not pythonfmu 0.7's library)", path);
+        snprintf(why, why_size, "%s/%s has no finalizePythonInterpreter (not pythonfmu 0.7's library)", dir,
+                 PYTHONFMU_FILE);
         return 0;
     }
     return 1;
 }
 
+typedef struct {
+    const fmi2CallbackFunctions *cb;
+    fmi2String instance;
+} Warner;
+
+static void warn_host(void *context, const char *text) {
+    Warner *w = (Warner *)context;
+    host_log(w->cb, w->instance, fmi2Warning, "logStatusWarning", "%s", text);
+}
+
 /* Steps 1-4 of the header comment; called with runtime_lock held. Returns 0 with the reason in `why`. */
 static int bring_up_runtime(const fmi2CallbackFunctions *cb, fmi2String instance, fmi2String resource_uri,
                             char *why, size_t why_size) {
-    char resources[PATH_SIZE], tried[3 * MESSAGE_SIZE / 4] = "";
-    RuntimeRecord rec;
-    void *lib = NULL;
-    int recorded_library = 0;
-    const char *override = getenv(LIBPYTHON_VARIABLE);
-
+    char resources[PATH_SIZE];
+    Warner warner = {cb, instance};
     if (runtime_ready) return 1;
     if (!resource_directory(resource_uri, resources, sizeof resources)) {
         snprintf(why, why_size, "the resource location %s is not a file URI of a directory",
                  resource_uri ? resource_uri : "(null)");
         return 0;
     }
-    if (!read_record(resources, &rec, why, why_size)) return 0;
-
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) { /* no Python in the process: load libpython */
-        if (override != NULL && override[0] != '\0') {
-            lib = open_global(override, tried, sizeof tried);
-        } else {
-            if (rec.libpython[0] != '\0') {
-                lib = open_global(rec.libpython, tried, sizeof tried);
-                recorded_library = lib != NULL;
-            }
-            if (lib == NULL && rec.libpython_soname[0] != '\0') lib = open_global(rec.libpython_soname, tried, sizeof tried);
-        }
-        if (lib == NULL) {
-            if (override != NULL && override[0] != '\0')
-                snprintf(why, why_size,
-                         "cannot load the Python runtime named by %s=%s (%s). Point %s at a CPython %s shared "
-                         "library (libpython%s.so), or unset it to use the one recorded in %s/%s",
-                         LIBPYTHON_VARIABLE, override, tried, LIBPYTHON_VARIABLE, rec.python_version,
-                         rec.python_version, resources, RUNTIME_RECORD);
-            else
-                snprintf(why, why_size,
-                         "cannot load the Python runtime this FMU was built with: tried %s%s%s (%s). Install "
-                         "CPython %s with its shared library, or set %s to the path of a libpython%s.so",
-                         rec.libpython[0] ? rec.libpython : "", rec.libpython[0] ? " and " : "",
-                         rec.libpython_soname[0] ? rec.libpython_soname : "(no soname recorded)", tried,
-                         rec.python_version, LIBPYTHON_VARIABLE, rec.python_version);
-            return 0;
-        }
-    }
-    if (!resolve_python_api(lib)) {
-        snprintf(why, why_size, "the Python runtime in the process lacks Py_InitializeEx, PyEval_SaveThread, "
-                                "or Py_GetVersion: not a CPython 3 shared library");
-        return 0;
-    }
-    if (rec.python_version[0] != '\0') {
-        const char *version = py.GetVersion();
-        size_t n = strlen(rec.python_version);
-        if (strncmp(version, rec.python_version, n) != 0 || (version[n] != '.' && version[n] != ' '))
-            host_log(cb, instance, fmi2Warning, "logStatusWarning",
-                     "this FMU was built with Python %s and runs on Python %.40s: it may not work", rec.python_version,
-                     version);
-    }
-    if (!py.IsInitialized()) { /* a host without Python, or one that only loaded libpython */
-        if (recorded_library && getenv("PYTHONHOME") == NULL && py.SetPythonHome && py.DecodeLocale &&
-            directory_exists(rec.python_home)) {
-            static wchar_t *home; /* Python keeps the pointer */
-            home = py.DecodeLocale(rec.python_home, NULL);
-            if (home != NULL) py.SetPythonHome(home);
-        }
-        py.InitializeEx(0);
-        if (!py.IsInitialized()) {
-            snprintf(why, why_size, "Py_InitializeEx did not initialise Python");
-            return 0;
-        }
-        python_thread_state = py.SaveThread(); /* release the GIL: any thread may call the FMU */
-    }
+    if (!bring_up_python(resources, warn_host, &warner, why, why_size)) return 0;
     if (!load_pythonfmu(why, why_size)) return 0;
     runtime_ready = 1;
     return 1;
