@@ -86,3 +86,15 @@ def _build_reference_fmus(fmi_version: int) -> Path:
 def reference_fmus() -> dict[str, Path]:
     """name -> .fmu of the FMI 2.0 Reference FMUs (BouncingBall, Dahlquist, Feedthrough, Resource, Stair, VanDerPol)."""
     return {p.stem: p for p in sorted(_build_reference_fmus(2).glob("*.fmu"))}
+
+
+@pytest.fixture(scope="session")
+def reference_fmus3() -> dict[str, Path]:
+    """name -> .fmu of the FMI 3.0 Reference FMUs (-DFMI_VERSION=3: also Clocks and StateSpace)."""
+    return {p.stem: p for p in sorted(_build_reference_fmus(3).glob("*.fmu"))}
+
+
+@pytest.fixture(scope="session")
+def fmu3_paths(built: Path) -> dict[str, Path]:
+    """name -> build/fmus3/<name>.fmu, the FMI 3.0 FMUs of the same blocks."""
+    return {name: built / "fmus3" / f"{name}.fmu" for name in FMU_NAMES}

@@ -184,6 +184,7 @@ def system_of(path: Path, components: dict[str, Path], connections: list[tuple[s
     Enumeration connectors as ssc:Integer (what libcosim reads)."""
     from fmpy import read_model_description
 
+    from orchestrator.engine.fmu import FMI3_TYPES
     from orchestrator.ssp.literals import format_literal
 
     ssd, ssc, ssv, osp = (f"{{{NS[p]}}}" for p in ("ssd", "ssc", "ssv", "osp"))
@@ -199,6 +200,10 @@ def system_of(path: Path, components: dict[str, Path], connections: list[tuple[s
         connectors = etree.SubElement(comp, f"{ssd}Connectors")
         types = {}
         for v in md.modelVariables:
+            if md.fmiVersion.startswith("3."):  # SSP 1.0's names of FMI 3.0's types; no connector for the others
+                if v.type not in FMI3_TYPES:
+                    continue
+                v.type = FMI3_TYPES[v.type]
             types[v.name] = v
             if v.causality in ("input", "output"):
                 c = etree.SubElement(connectors, f"{ssd}Connector", name=v.name, kind=v.causality)

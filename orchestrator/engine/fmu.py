@@ -68,12 +68,8 @@ class FmuVariable:
     declared_type: str | None = None
     #: the type as the FMU declares it (FMI 3.0: Float64, Int32, ..., where `type` says Real, Integer, ...)
     fmi_type: str | None = None
-
-    @property
-    def supported(self) -> bool:
-        """The master can carry this variable's values (every FMI 2.0 type; FMI 3.0: Float64, Int32, Boolean,
-        String)."""
-        return self.type in BINARY_TYPE
+    #: the master can carry this variable's values (every FMI 2.0 type; FMI 3.0: Float64, Int32, Boolean, String)
+    supported: bool = True
 
     def unsupported_reason(self) -> str:
         return (f"{self.name} is an FMI 3.0 {self.fmi_type}, which our master does not carry "
@@ -120,7 +116,7 @@ class FmuModel:
             self.variables[v.name] = FmuVariable(v.name, v.valueReference, kind, v.causality, v.variability,
                                                  unit, v.start, v.description or "", items,
                                                  v.declaredType.name if v.declaredType is not None else None,
-                                                 v.type)
+                                                 v.type, self.fmi_version == 2 or v.type in FMI3_TYPES)
         for u in md.unitDefinitions:
             b = u.baseUnit
             if b is not None:
