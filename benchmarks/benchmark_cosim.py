@@ -36,6 +36,7 @@ from orchestrator.engine.simulation import Simulation  # noqa: E402
 from orchestrator.engine.system import load_system as load  # noqa: E402
 
 SSD = REPO / "ssp" / "SystemStructure.ssd"
+SSD3 = REPO / "ssp" / "SystemStructure-fmi3.ssd"  # the same loop on the FMI 3.0 FMUs (build/fmus3/)
 SSP = REPO / "build" / "quadrotor.ssp"
 
 
@@ -72,8 +73,8 @@ def direct(stop: float) -> float:
     return timed(lambda: sum(1 for _ in run(LoopConfig(), stop)))
 
 
-def ours(stop: float, csv: Path | None, algorithm: str = "ordered") -> float:
-    with load(SSD) as bound:
+def ours(stop: float, csv: Path | None, algorithm: str = "ordered", ssd: Path = SSD) -> float:
+    with load(ssd) as bound:
         sim = Simulation(bound, RunSettings(stop_time=stop, algorithm=algorithm))
         sim.instantiate()
         try:
@@ -239,12 +240,15 @@ def main() -> int:
     t_ours = ours(stop, None)
     t_csv = ours(stop, tmp / "ours.csv")
     t_jacobi = ours(stop, None, "jacobi")
+    t_fmi3 = ours(stop, None, ssd=SSD3)
     print(f"\n{stop:g} s of the default loop, 1 ms step (wall time):")
     print(f"  direct loop, same functions, no FMI   {t_direct:7.2f} s")
     print(f"  quadcosim, ordered, no recording      {t_ours:7.2f} s   {t_ours / t_direct:5.2f}x the direct loop")
     print(f"  quadcosim, ordered, results.csv       {t_csv:7.2f} s   {t_csv / t_direct:5.2f}x the direct loop")
     print(f"  quadcosim, jacobi, no recording       {t_jacobi:7.2f} s")
-    figures["wall_s"] = {"direct": t_direct, "ours": t_ours, "ours_csv": t_csv, "ours_jacobi": t_jacobi}
+    print(f"  quadcosim, ordered, FMI 3.0 FMUs      {t_fmi3:7.2f} s   {t_fmi3 / t_ours:5.2f}x the FMI 2.0 run")
+    figures["wall_s"] = {"direct": t_direct, "ours": t_ours, "ours_csv": t_csv, "ours_jacobi": t_jacobi,
+                         "ours_fmi3": t_fmi3}
 
     for name in ("libcosim", "fmpy-ssp"):
         t = engine(name, stop, tmp / f"{name}.csv")

@@ -33,8 +33,13 @@ DEFAULT_LIMITS: dict[str, tuple[float, float]] = {
 #: where `quadcosim build` writes each FMI version's FMUs (under its --out-dir, build/ by default)
 FMU_FOLDERS = {2: "fmus", 3: "fmus3"}
 
-#: the whole default loop as one FMU (`quadcosim build --container`)
+#: the whole default loop as one FMU (`quadcosim build --container`), FMI 2.0 and FMI 3.0
 CONTAINER_FMU = "QuadrotorClosedLoop.fmu"
+CONTAINER_FMU3 = "QuadrotorClosedLoop3.fmu"
+#: Fig. 3 on the FMI 3.0 FMUs (ssp/, beside the default system)
+FMI3_SYSTEM = "SystemStructure-fmi3.ssd"
+#: that system packed with the FMI 3.0 FMUs by `quadcosim build` (under its --out-dir)
+FMI3_ARCHIVE = "quadrotor-fmi3.ssp"
 
 #: our sampled blocks' sample period: a Real parameter `Tc` in seconds (the step must divide it)
 SAMPLE_PERIOD_PARAMETER = "Tc"

@@ -317,3 +317,19 @@ def test_the_fmi3_launcher_refuses_what_the_fmu_lacks_without_ending_the_host(fm
         assert "fmi3EnterEventMode: this FMU has no event mode" in inst.last_messages()
     finally:
         inst.free()
+
+
+# ---- other tools -------------------------------------------------------------------------------------
+def test_the_fmi3_container_fmu_equals_our_jacobi_run(built):
+    """fmu-manipulation-toolbox's FMI 3.0 container around the FMI 3.0 FMUs (`quadcosim build --container`),
+    run by fmpy as a single-FMU importer would, equals our Jacobi run of the FMI 2.0 loop bit for bit."""
+    container = built / "QuadrotorClosedLoop3.fmu"
+    assert validate_fmu(str(container)) == []
+    md = read_model_description(str(container))
+    assert md.fmiVersion == "3.0" and {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs
+                                       }["Plant.x"] == []  # the plant's outputs depend on no container input
+    ours = simulate(SSD2, stop_time=1.0, algorithm="jacobi")
+    theirs = simulate_fmu(str(container), stop_time=1.0, step_size=1e-3, output_interval=1e-3, fmi_type="CoSimulation")
+    assert len(theirs) == len(ours["time"])
+    for column in ours.values.dtype.names[1:]:
+        assert np.array_equal(theirs[column], ours[column]), column

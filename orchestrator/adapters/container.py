@@ -1,4 +1,4 @@
-"""A system of FMUs as one FMI 2.0 co-simulation FMU: fmu-manipulation-toolbox's FMU container around
+"""A system of FMUs as one FMI 2.0 (or FMI 3.0) co-simulation FMU: fmu-manipulation-toolbox's FMU container around
 the system's FMUs, wired as the .ssd says, with the .ssv values as start values, every output and parameter
 (and every unconnected input) exposed as ``Component.variable``. The container steps its FMUs Jacobi-type
 ("parallel" mode, one thread) on the .ssd's step. Its inner FMUs are pythonfmu FMUs: the importing process
@@ -35,8 +35,9 @@ class _Collect(logging.Handler):
         self.records.append(record)
 
 
-def build_container(ssp: Path, out: Path, *, step: float | None = None) -> Path:
-    """The system of an .ssd/.ssp as one FMI 2.0 co-simulation FMU (fmu-manipulation-toolbox's container).
+def build_container(ssp: Path, out: Path, *, step: float | None = None, fmi_version: int = 2) -> Path:
+    """The system of an .ssd/.ssp as one FMI 2.0 co-simulation FMU (fmu-manipulation-toolbox's container), or
+    as an FMI 3.0 one (`fmi_version=3`; the toolbox embeds FMUs of the container's FMI version).
 
     Components are embedded in feedthrough order (so the container initializes each FMU after the
     ones it depends on), connections become the container's links, the .ssv values its start values;
@@ -79,7 +80,7 @@ def build_container(ssp: Path, out: Path, *, step: float | None = None) -> Path:
         try:
             for comp in order:
                 shutil.copyfile(structure.components[comp].fmu_path, work / f"{comp}.fmu")
-            container = FMUContainer(identifier, work, fmi_version=2)
+            container = FMUContainer(identifier, work, fmi_version=fmi_version)
             container.start_time = structure.start_time
             container.stop_time = structure.stop_time
             for comp in order:
@@ -114,12 +115,15 @@ def build_container(ssp: Path, out: Path, *, step: float | None = None) -> Path:
 
 
 def _finish_container(built: Path, out: Path, bound, order: list[str], system_name: str) -> Path:
-    """Units and output dependencies from the inner FMUs, a content-derived GUID, fixed time stamps."""
+    """Units and output dependencies from the inner FMUs, a content-derived GUID (FMI 3.0: instantiation token),
+    fixed time stamps."""
     with zipfile.ZipFile(built) as zf:
         files = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
     root = etree.fromstring(files["modelDescription.xml"])
+    fmi3 = root.get("fmiVersion", "").startswith("3.")
     variables = root.find("ModelVariables")
     index = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
+    vr_of = {sv.get("name"): sv.get("valueReference") for sv in variables}
     units: set[str] = set()
     for sv in variables:
         comp, sep, var = sv.get("name").partition(".")
@@ -127,17 +131,23 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
         if not sep or model is None or var not in model.variables:
             continue  # the container's own variables (time, links)
         unit = model.variables[var].unit
-        real = sv.find("Real")
+        real = sv if fmi3 and sv.tag == "Float64" else sv.find("Real")
         if real is not None and unit in UNITS:
             real.set("unit", unit)
             units.add(unit)
-    if units:  # UnitDefinitions come right after CoSimulation (fmi2ModelDescription.xsd)
+    if units:  # UnitDefinitions come right after CoSimulation (fmi2ModelDescription.xsd, fmi3ModelDescription.xsd)
         definitions = etree.Element("UnitDefinitions")
         for name in sorted(units):
             u = etree.SubElement(definitions, "Unit", name=name)
             etree.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
         root.find("CoSimulation").addnext(definitions)
     # an output depends directly on a container input only through its own FMU's declared feedthrough
+    if fmi3:
+        by_vr = {sv.get("valueReference"): sv.get("name") for sv in variables}
+        for unknown in root.findall("ModelStructure/Output"):
+            comp, _, var = by_vr[unknown.get("valueReference")].partition(".")
+            deps = bound.models[comp].output_dependencies.get(var, ())
+            unknown.set("dependencies", " ".join(vr_of[f"{comp}.{d}"] for d in deps if f"{comp}.{d}" in vr_of))
     outputs = root.find("ModelStructure/Outputs")
     if outputs is not None:
         for unknown in outputs:
@@ -149,14 +159,13 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
                             "the inner FMUs are pythonfmu FMUs and need Python in the host process)")
     if "generationDateAndTime" in root.attrib:
         del root.attrib["generationDateAndTime"]
-    root.set("guid", "")
+    token = "instantiationToken" if fmi3 else "guid"
+    root.set(token, "")
     digest = hashlib.sha256()
     for name in sorted(files):
         if name != "modelDescription.xml":
             digest.update(name.encode() + b"\0" + files[name] + b"\0")
     digest.update(etree.tostring(root))
-    root.set("guid", "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "quadcosim:" + digest.hexdigest())) + "}")
+    root.set(token, "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "quadcosim:" + digest.hexdigest())) + "}")
     files["modelDescription.xml"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
     return write_zip(out, files)
-
-

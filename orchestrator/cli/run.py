@@ -25,7 +25,8 @@ EPILOG = """examples:
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller
   quadcosim validate build/quadrotor.ssp
   quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
-  quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
+  quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu (and
+                                       its FMI 3.0 twin build/QuadrotorClosedLoop3.fmu)
   quadcosim sweep ssp/sweeps/quick.toml   a parameter sweep on a local Dask cluster, with a report
   quadcosim compare                    the five switching functions side by side: table, figures, conclusion
 """
@@ -33,18 +34,24 @@ EPILOG = """examples:
 
 def cmd_build(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
-    fmu_dir = out_dir / project.FMU_FOLDERS[2]
+    fmu_dir, fmu3_dir = out_dir / project.FMU_FOLDERS[2], out_dir / project.FMU_FOLDERS[3]
     for path in build_all(fmu_dir):
         print(f"built {path}")
-    for path in build_all(out_dir / project.FMU_FOLDERS[3], fmi_version=3):  # the same blocks as FMI 3.0 FMUs
+    for path in build_all(fmu3_dir, fmi_version=3):  # the same blocks as FMI 3.0 FMUs
         print(f"built {path} (FMI 3.0)")
     ssd = project.default_system()
+    ssd3 = ssd.with_name(project.FMI3_SYSTEM)
     if ssd.exists():
         ssp = pack(ssd, out_dir / "quadrotor.ssp", fmu_dir=fmu_dir)
         print(f"packed {ssp} (from {ssd})")
+    if ssd3.exists():
+        ssp3 = pack(ssd3, out_dir / project.FMI3_ARCHIVE, fmu_dir=fmu3_dir)
+        print(f"packed {ssp3} (from {ssd3})")
     if args.container:
         container = build_container(out_dir / "quadrotor.ssp", out_dir / project.CONTAINER_FMU)
         print(f"built {container} (the whole loop as one FMU; its inner FMUs need Python in the host process)")
+        container = build_container(out_dir / project.FMI3_ARCHIVE, out_dir / project.CONTAINER_FMU3, fmi_version=3)
+        print(f"built {container} (the same as an FMI 3.0 FMU, around the FMI 3.0 FMUs)")
     return 0
 
 
