@@ -51,6 +51,11 @@ BINARY_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "
 #: the FMI 3.0 types the master carries, and the FMI 2.0 name the rest of the master knows them by
 FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
 SUPPORTED_FMI3 = "Float64, Int32, Boolean and String"
+#: the FMI 3.0 function behind each FMI 2.0 name the master uses (in messages about an FMI 3.0 FMU)
+FMI3_CALLS = {"fmi2GetReal": "fmi3GetFloat64", "fmi2SetReal": "fmi3SetFloat64", "fmi2GetInteger": "fmi3GetInt32",
+              "fmi2SetInteger": "fmi3SetInt32", "fmi2GetBoolean": "fmi3GetBoolean", "fmi2SetBoolean": "fmi3SetBoolean",
+              "fmi2GetString": "fmi3GetString", "fmi2SetString": "fmi3SetString", "fmi2DoStep": "fmi3DoStep",
+              "fmi2Reset": "fmi3Reset"}
 
 
 @dataclass(frozen=True)
@@ -307,7 +312,15 @@ class FmuInstance:
         text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())
         return f" (FMU says: {text})" if text else ""
 
+    def _named(self, what: str) -> str:
+        """`what` with an FMI 2.0 function name the master uses turned into the FMI 3.0 one for an FMI 3.0 FMU."""
+        if self.model.fmi_version == 3:
+            head, sep, rest = what.partition(" ")
+            return FMI3_CALLS.get(head, head) + sep + rest
+        return what
+
     def fail(self, what: str, status: int, time: float | None, variable: str | None = None) -> FmuError:
+        what = self._named(what)
         self.worst_status = max(self.worst_status, status)
         if status >= 4:
             self.model.fatal = True
@@ -318,6 +331,7 @@ class FmuInstance:
         """A Python exception a pythonfmu FMU left set: called holding the GIL, it surfaces at the call.
         Treated as Error: only fmi2FreeInstance/fmi2Reset may follow."""
         self.worst_status = max(self.worst_status, 3)
+        what = self._named(what)
         return FmuError(f"{what} left a Python exception: {type(error).__name__}: {error}{self.last_messages()}",
                                component=self.name, time=time)
 
