@@ -21,6 +21,10 @@ Generated from the blocks' declarations by `python -m fmus.interface_doc docs/bl
 
 Runtime requirement of every FMU: a host process with a Python 3 interpreter (pythonfmu executes the
 block's Python code in the importing process); the blocks need nothing beyond the standard library.
+
+Every block is built twice from the same declarations: as an FMI 2.0 FMU (`build/fmus/`, the types below) and
+as an FMI 3.0 FMU (`build/fmus3/`: Real is Float64, Integer is Int32, Boolean stays; the same names, units,
+value references and dependencies, plus FMI 3.0's independent variable `time`).
 """
 
 

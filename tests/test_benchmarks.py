@@ -16,7 +16,7 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
                           cwd=REPO, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     figures = json.loads(out.read_text())
-    assert set(figures["wall_s"]) == {"direct", "ours", "ours_csv", "ours_jacobi", "libcosim", "fmpy-ssp"}
+    assert set(figures["wall_s"]) == {"direct", "ours", "ours_csv", "ours_jacobi", "ours_fmi3", "libcosim", "fmpy-ssp"}
     assert all(v > 0 for v in figures["wall_s"].values())
     parts = figures["breakdown_us"]
     assert "orchestration (loop minus FMI calls and recording)" in parts and parts["total per step"] > 0
