@@ -333,3 +333,18 @@ def test_the_fmi3_container_fmu_equals_our_jacobi_run(built):
     assert len(theirs) == len(ours["time"])
     for column in ours.values.dtype.names[1:]:
         assert np.array_equal(theirs[column], ours[column]), column
+
+
+def test_a_block_that_declares_a_variable_named_time_is_refused_for_fmi3():
+    from fmus.fmi.build import check_declarations
+    from fmus.fmi.slave import Block
+    from fmus.fmi.variables import output
+
+    class Clocked(Block):
+        """A block whose output is named like FMI 3.0's independent variable."""
+
+        VARIABLES = (output("time", "s", "the block's own time"),)
+
+    check_declarations(Clocked, 2)  # fine in FMI 2.0
+    with pytest.raises(ValueError, match="a variable may not be named 'time' \\(FMI 3.0's independent variable\\)"):
+        check_declarations(Clocked, 3)

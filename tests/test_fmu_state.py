@@ -1,4 +1,5 @@
-"""FMU state of every block, through fmpy's getFMUstate/setFMUstate/serializeFMUstate/deSerializeFMUstate.
+"""FMU state of every block, FMI 2.0 and FMI 3.0, through fmpy's getFMUstate/setFMUstate/serializeFMUstate/
+deSerializeFMUstate (FMI 3.0: getFMUState/... /deserializeFMUState).
 
 Each block is driven with inputs that vary at every step, with steps of Tc/4 (the controllers are
 between samples when the state is taken, the plant sub-steps, the wind's gusts cross several samples):
@@ -9,6 +10,7 @@ leaves the instance as it was.
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import pytest
@@ -23,8 +25,20 @@ H = 2.5e-4  # a quarter of the controllers' Tc
 T1_STEPS, T2_STEPS = 201, 800  # t1 = 50.25 ms (between samples), t2 = 0.2 s (wind gusts every 50 ms)
 
 
+class StateCalls:
+    """fmpy's state functions of an FMI 2.0 or FMI 3.0 instance under the FMI 2.0 names."""
+
+    def __init__(self, fmu, version: int) -> None:
+        three = version == 3
+        self.getFMUstate = fmu.getFMUState if three else fmu.getFMUstate
+        self.setFMUstate = fmu.setFMUState if three else fmu.setFMUstate
+        self.freeFMUstate = fmu.freeFMUState if three else fmu.freeFMUstate
+        self.serializeFMUstate = fmu.serializeFMUState if three else fmu.serializeFMUstate
+        self.deSerializeFMUstate = fmu.deserializeFMUState if three else fmu.deSerializeFMUstate
+
+
 class Driven:
-    """One initialized instance of a block with its Real inputs and outputs."""
+    """One initialized instance of a block with its Real (FMI 3.0: Float64) inputs and outputs."""
 
     def __init__(self, model: FmuModel, name: str) -> None:
         self.model = model
@@ -33,16 +47,22 @@ class Driven:
         real = [v for v in model.variables.values() if v.type == "Real"]
         self.inputs = [v.vr for v in real if v.causality == "input"]
         self.outputs = [v.vr for v in real if v.causality == "output"]
-        self.fmu = self.inst.fmu
+        self.fmu = StateCalls(self.inst.fmu, model.fmi_version)
+        self._out_vrs = (ctypes.c_uint * len(self.outputs))(*self.outputs)
+        self._in_vrs = (ctypes.c_uint * len(self.inputs))(*self.inputs)
 
     def read(self) -> list[float]:
-        return list(self.fmu.getReal(self.outputs))
+        values = (ctypes.c_double * len(self.outputs))()
+        self.inst.check(self.inst.get_real_fn(self.inst.c, self._out_vrs, len(self.outputs), values), "getReal")
+        return list(values)
 
     def step(self, k: int) -> list[float]:
         """Inputs of step k (small, different per input and step), doStep, the outputs after it."""
         if self.inputs:
-            self.fmu.setReal(self.inputs, [0.02 * math.sin(0.37 * k + i) for i in range(len(self.inputs))])
-        self.fmu.doStep(k * H, H)
+            values = (ctypes.c_double * len(self.inputs))(*[0.02 * math.sin(0.37 * k + i)
+                                                            for i in range(len(self.inputs))])
+            self.inst.check(self.inst.set_real_fn(self.inst.c, self._in_vrs, len(self.inputs), values), "setReal")
+        self.inst.check(self.inst.do_step_fn(self.inst.c, k * H, H, 1), "doStep", k * H)
         return self.read()
 
     def run(self, first: int, last: int) -> list[list[float]]:
@@ -56,9 +76,10 @@ class Driven:
         self.inst.free()
 
 
-@pytest.fixture
-def models(fmu_paths, tmp_path):
-    return lambda name: FmuModel.load(fmu_paths[name], tmp_path / name)
+@pytest.fixture(params=[2, 3], ids=["FMI 2.0", "FMI 3.0"])
+def models(request, fmu_paths, fmu3_paths, tmp_path):
+    paths = fmu_paths if request.param == 2 else fmu3_paths
+    return lambda name: FmuModel.load(paths[name], tmp_path / name)
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
