@@ -9,6 +9,8 @@ fmpy.simulate_fmu of a Reference FMU, this Python process for the C host.
 from __future__ import annotations
 
 import hashlib
+import re
+import sys
 import shutil
 import subprocess
 import zipfile
@@ -286,8 +288,6 @@ def test_a_plain_c_fmi3_host_runs_every_fmi3_fmu_as_this_process_does(fmi3_host,
 def test_the_fmi3_hosts_are_valgrind_clean_at_exit(fmi3_host, fmu3_paths, tmp_path, built):
     """fmpy simulate of an FMI 3.0 FMU and the plain C host: no invalid access at exit (pythonfmu3's PyState
     is released by the launcher, as pythonfmu 0.7's is)."""
-    import sys
-
     fmpy = Path(sys.executable).with_name("fmpy")
     report, _ = memcheck([str(fmpy), "simulate", str(fmu3_paths["ReferenceTrajectory"]), "--stop-time", "0.02",
                           "--output-file", str(tmp_path / "out.csv")], tmp_path / "fmpy.log")
@@ -348,3 +348,57 @@ def test_a_block_that_declares_a_variable_named_time_is_refused_for_fmi3():
     check_declarations(Clocked, 2)  # fine in FMI 2.0
     with pytest.raises(ValueError, match="a variable may not be named 'time' \\(FMI 3.0's independent variable\\)"):
         check_declarations(Clocked, 3)
+
+
+@pytest.mark.parametrize("name", [*FMU_NAMES, "QuadrotorClosedLoop3"])
+def test_fmutool_check_passes_on_every_fmi3_fmu_we_build(built, name):
+    """fmu-manipulation-toolbox's checker (FMI 3.0 XSD and semantic rules), an independent reader."""
+    path = built / f"{name}.fmu" if name == "QuadrotorClosedLoop3" else built / "fmus3" / f"{name}.fmu"
+    done = subprocess.run([str(Path(sys.executable).with_name("fmutool")), "-input", str(path), "-check"],
+                          capture_output=True, text=True, timeout=300)
+    log = done.stdout + done.stderr
+    assert done.returncode == 0, log
+    assert "compliant with FMI-3.0" in log and "No semantic error against the FMI-3 standard" in log, log
+
+
+_FMI3_LOADED = """
+# a plain fmpy script: two FMI 3.0 instances, one left alive at exit
+import sys, tempfile
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+keep = []
+for i, path in enumerate(sys.argv[1:] * 2):
+    md = read_model_description(path)
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(path, unzipdir=tempfile.mkdtemp(dir={tmp!r})),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"i{{i}}")
+    fmu.instantiate()
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    for k in range(5):
+        fmu.doStep(k * 1e-3, 1e-3)
+    keep.append(fmu)
+keep[0].terminate()
+keep[0].freeInstance()
+print(len(keep), "instances")
+"""
+
+
+def test_pythonfmu3s_own_binary_has_the_exit_fault_and_the_launcher_does_not(fmu3_paths, tmp_path):
+    """The control for FMI 3.0: with pythonfmu3's library itself as the FMU's binary, valgrind shows its library
+    destructor reading the freed PyState at exit (pythonfmu 0.7's fault); through the launcher: no error."""
+    raw = tmp_path / "ReferenceTrajectory.fmu"
+    with zipfile.ZipFile(fmu3_paths["ReferenceTrajectory"]) as zin, zipfile.ZipFile(raw, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "binaries/x86_64-linux/ReferenceTrajectory.so":
+                data = zin.read("binaries/x86_64-linux/libpythonfmu-export.so")
+            zout.writestr(info, data)
+    script = tmp_path / "fmi3_loaded.py"
+    script.write_text(_FMI3_LOADED.format(tmp=str(tmp_path)))
+    report, out = memcheck([sys.executable, str(script), str(raw)], tmp_path / "raw.log")
+    assert "2 instances" in out
+    assert re.search(r"Invalid read of size \d+\n==\d+==\s+at 0x[0-9A-F]+: finalizePythonInterpreter", report), \
+        report[-3000:]
+    report, out = memcheck([sys.executable, str(script), str(fmu3_paths["ReferenceTrajectory"])], tmp_path / "ok.log")
+    assert "2 instances" in out
+    assert_clean(report)
