@@ -1,7 +1,8 @@
 """Declarative description of a block's FMI interface: one Variable per input, output and parameter.
 
-The same declarations drive the pythonfmu registration at run time, the generated
-modelDescription.xml (units, ModelStructure with output dependencies) and the docs tables.
+The same declarations drive the blocks' value references and attributes at run time, the generated
+modelDescription.xml of the FMI 2.0 and the FMI 3.0 FMU (units, ModelStructure with output dependencies)
+and the docs tables.
 """
 
 from __future__ import annotations
