@@ -22,14 +22,15 @@ from ..studies.metrics import metrics_text
 from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
 
 EPILOG = f"""examples:
-  quadcosim build                      build the FMUs and build/quadrotor.ssp
+  quadcosim build                      build the FMUs (FMI 2.0 and 3.0) and build/quadrotor.ssp
   quadcosim run                        the default closed loop (ISMC with sat, 30 s helix)
   quadcosim run --switching sign --stop-time 5 --out results/sign
   quadcosim run ssp/PidAttitude.ssd    the same loop with another attitude controller (or: run PidAttitude)
   quadcosim init my-loop               copies of the systems and parameter sets to edit, in my-loop/
   quadcosim validate build/quadrotor.ssp
   quadcosim run build/quadrotor.ssp --engine libcosim --stop-time 5 --out results/libcosim
-  quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu
+  quadcosim build --container          also the whole loop as one FMU: build/QuadrotorClosedLoop.fmu (and
+                                       its FMI 3.0 twin build/QuadrotorClosedLoop3.fmu)
   quadcosim sweep ssp/sweeps/quick.toml   a parameter sweep on a local Dask cluster, with a report
   quadcosim compare                    the five switching functions side by side: table, figures, conclusion
 
@@ -41,17 +42,25 @@ one quadcosim is installed from in editable mode); for an installed wheel in the
 
 def cmd_build(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir) if args.out_dir else project.build_folder()
-    fmu_dir = out_dir / "fmus"
+    fmu_dir, fmu3_dir = out_dir / project.FMU_FOLDERS[2], out_dir / project.FMU_FOLDERS[3]
     for path in build_all(fmu_dir):
         print(f"built {path}")
+    for path in build_all(fmu3_dir, fmi_version=3):  # the same blocks as FMI 3.0 FMUs
+        print(f"built {path} (FMI 3.0)")
     ssd = project.default_system()
+    ssd3 = ssd.with_name(project.FMI3_SYSTEM)
     ssp = pack(ssd, out_dir / "quadrotor.ssp", fmu_dir=fmu_dir)
     print(f"packed {ssp} (from {ssd})")
+    if ssd3.exists():
+        ssp3 = pack(ssd3, out_dir / project.FMI3_ARCHIVE, fmu_dir=fmu3_dir)
+        print(f"packed {ssp3} (from {ssd3})")
     if fmu_dir.resolve() != project.fmu_folder().resolve():
         print(f"note: the systems in {ssd.parent} use the FMUs in {project.fmu_folder()}, not these")
     if args.container:
         container = build_container(out_dir / "quadrotor.ssp", out_dir / project.CONTAINER_FMU)
         print(f"built {container} (the whole loop as one FMU; its inner FMUs need Python in the host process)")
+        container = build_container(out_dir / project.FMI3_ARCHIVE, out_dir / project.CONTAINER_FMU3, fmi_version=3)
+        print(f"built {container} (the same as an FMI 3.0 FMU, around the FMI 3.0 FMUs)")
     return 0
 
 
@@ -175,7 +184,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("build", help="build the FMUs into build/fmus/ and pack build/quadrotor.ssp",
+    p = sub.add_parser("build", help="build the FMUs into build/fmus/ (FMI 2.0) and build/fmus3/ (FMI 3.0) and pack build/quadrotor.ssp",
                        description="Build the FMUs (byte-reproducible) and pack the default system into quadrotor.ssp. "
                                    "In a checkout they go to its build/; for an installed wheel to the user cache "
                                    f"folder <cache>/quadcosim/<version>/build (${project.HOME_VARIABLE} names another "

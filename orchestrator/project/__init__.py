@@ -35,7 +35,7 @@ from ..engine.settings import RunSettings
 from ..errors import InputError, did_you_mean
 from ..ssp.model import NS
 from ..ssp.safety import parse_xml
-from .files import project_files, write_project_files  # noqa: F401 (the project's ssp/ files)
+from .files import FMU_FOLDERS, project_files, write_project_files  # noqa: F401 (the project's ssp/ files)
 
 #: the folder of the repository (a checkout) this package lives in, if it lives in one
 CHECKOUT = Path(__file__).resolve().parents[2]
@@ -56,8 +56,13 @@ DEFAULT_LIMITS: dict[str, tuple[float, float]] = {
     "*.z": (-1e3, 1e3),
 }
 
-#: the whole default loop as one FMU (`quadcosim build --container`)
+#: the whole default loop as one FMU (`quadcosim build --container`), FMI 2.0 and FMI 3.0
 CONTAINER_FMU = "QuadrotorClosedLoop.fmu"
+CONTAINER_FMU3 = "QuadrotorClosedLoop3.fmu"
+#: Fig. 3 on the FMI 3.0 FMUs (ssp/, beside the default system)
+FMI3_SYSTEM = "SystemStructure-fmi3.ssd"
+#: that system packed with the FMI 3.0 FMUs by `quadcosim build` (under its --out-dir)
+FMI3_ARCHIVE = "quadrotor-fmi3.ssp"
 
 #: our sampled blocks' sample period: a Real parameter `Tc` in seconds (the step must divide it)
 SAMPLE_PERIOD_PARAMETER = "Tc"
