@@ -33,7 +33,7 @@ from orchestrator.ssp.model import NS
 
 from .conftest import FMU_NAMES, REPO
 from .helpers import edited_copy, fmu_alone, system_of
-from .test_hosts import assert_clean, host_environment, memcheck
+from .test_hosts import C_HOST_CASES, assert_clean, host_environment, memcheck  # one table of C-host cases
 
 SSD2 = REPO / "ssp" / "SystemStructure.ssd"
 SSD3 = REPO / "ssp" / "SystemStructure-fmi3.ssd"
@@ -261,11 +261,6 @@ def _host_argv(host: Path, directory: Path, output: str, steps: int, start: dict
     binary = directory / "binaries" / "x86_64-linux" / f"{md.coSimulation.modelIdentifier}.so"
     return [str(host), str(binary), md.guid, str(directory / "resources") + "/", str(vrs[output]), str(steps),
             "0.001", *(f"{vrs[k]}={v!r}" for k, v in start.items())]
-
-
-C_HOST_CASES = {"QuadrotorPlant": ("phi", {"u2": 1e-3}), "IsmcAttitudeController": ("u2", {}),
-                "PdPositionController": ("theta_d", {"x_d": 2.0}), "ReferenceTrajectory": ("x_d", {}),
-                "WindDisturbance": ("Fx", {}), "PidAttitudeController": ("u2", {})}
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)

@@ -105,7 +105,7 @@ def test_systems_and_sweeps_by_name(tmp_path, monkeypatch):
     (tmp_path / "quick").write_text("")  # a file of that name wins
     assert project.sweep_path("quick") == Path("quick")
     with pytest.raises(InputError, match=r'no system of that name \(did you mean "Wind"\?\).*PidAttitude, .*'
-                                         r'SystemStructure, Wind'):
+                                         r'SystemStructure, .*Wind\)'):
         project.system_path("Wnd")
 
 
