@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from . import project
 from .adapters import ENGINES, run_engine
@@ -30,10 +30,13 @@ from .outputs import compare_figures
 from .outputs.compare_report import write_report as write_compare_report
 from .outputs.compare_report import write_summary
 from .outputs.sweep_report import write_report as write_sweep_report
-from .studies.compare import Case, Outcome, Plan, run_compare
+from .studies.compare import FUNCTIONS, Case, Outcome, Plan, run_compare
 from .studies.metrics import result_metrics
 from .studies.sweep import SweepResult
 from .studies.sweep import run_sweep as _run_sweep
+
+if TYPE_CHECKING:  # the analysis needs the `analysis` extra (scipy, python-control): imported when used
+    from .studies.analysis import Analysis, Flight
 
 Limits = dict[str, tuple[float, float]]
 
@@ -263,3 +266,50 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
         figures = compare_figures.comparison_figures(plan, outcomes, series, report_dir)
     report = write_compare_report(plan, outcomes, report_dir, figures)
     return CompareResult(plan, outcomes, report, summary, figures)
+
+
+@dataclasses.dataclass
+class AnalyzeResult:
+    """A linear analysis: what was computed (the loop, margins.csv's rows, the flights) and the files written."""
+
+    analysis: "Analysis"
+    margins: Path
+    report: Path | None = None
+    figures: dict[str, Path] = dataclasses.field(default_factory=dict)
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        return self.analysis.rows
+
+
+def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | None = None,
+            widths: list[float] | None = None, motor_time_constants: list[float] | None = None,
+            functions: list[str] | tuple[str, ...] = FUNCTIONS, out: str | Path = "results/analyze",
+            flights: bool = True, plots: bool = True, stop_time: float = 4.0, workers: int | None = None,
+            on_flight: "Callable[[Flight], None] | None" = None, command: str | None = None) -> AnalyzeResult:
+    """SPEC §18's linear analysis of a system's ISMC attitude loop, with the sign limit cycle measured.
+
+    Parameters: `path` the system (a path or a shipped name; None: the default one); `parameters`
+    'Component.variable' -> value applied to the loop and to the flights; `widths` [rad/s] and
+    `motor_time_constants` [s] the grid (default: SPEC's, plus the system's own); `functions` the switching
+    functions; `flights` fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and
+    put the measured limit cycle next to the describing function's; `stop_time` of each flight; `out` the
+    folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png, limit_cycle.png).
+    Returns: an AnalyzeResult (`rows` are margins.csv's, numbers as numbers).
+    Raises: InputError for bad options or parameters, or a system without the ISMC.
+    """
+    from .outputs.analysis_report import analysis_figures, write_analysis_report, write_margins
+    from .studies.analysis import analyze as _analyze
+
+    resolved = system_path(path)
+    out = Path(out)
+    analysis = _analyze(resolved, parameters=named_parameters(parameters), widths=widths,
+                        motor_time_constants=motor_time_constants, functions=functions, flights=flights,
+                        stop_time=stop_time, executor="processes" if (workers or 1) > 1 else "serial",
+                        workers=workers, on_flight=on_flight)
+    out.mkdir(parents=True, exist_ok=True)
+    margins = write_margins(analysis.rows, out / "margins.csv")
+    figures = analysis_figures(analysis, out) if plots else {}
+    command = command or f"quadcosim analyze {resolved}"
+    report = write_analysis_report(analysis, out, figures, command)
+    return AnalyzeResult(analysis, margins, report, figures)

@@ -14,6 +14,7 @@ from scipy import optimize, signal
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
 from fmus.core.switching import CODES
 from orchestrator.studies.metrics import sign_changes_per_second
+from orchestrator.outputs import analysis_report
 from orchestrator.studies import linear as la
 from orchestrator.studies.statistics import dominant_frequency
 
@@ -295,12 +296,12 @@ def test_relay_cycle_predictions_against_a_run_of_the_discrete_loop(tau, delay, 
 def test_bode_and_nyquist_figures_are_plain_figures(tmp_path):
     backend = matplotlib.get_backend()
     loops = [la.axis_loop("roll", "sat", 0.01, 1e-3, 0.02), la.axis_loop("roll", "sat", 0.001, 1e-3, 0.02)]
-    bode = la.bode_figure(loops)
+    bode = analysis_report.bode_figure(loops)
     assert isinstance(bode, Figure) and len(bode.axes) == 2
     line = bode.axes[0].get_lines()[0]
     w, mag = line.get_data()
     assert np.allclose(mag, 20 * np.log10(np.abs(la.frequency_response(la.open_loop(loops[0]), w))))
-    nyq = la.nyquist_figure(loops)
+    nyq = analysis_report.nyquist_figure(loops)
     assert isinstance(nyq, Figure) and len(nyq.axes) == 1
     bode.savefig(tmp_path / "bode.png")
     nyq.savefig(tmp_path / "nyquist.png")

@@ -49,7 +49,6 @@ from itertools import pairwise
 from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 from scipy import integrate, optimize
 
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
@@ -93,6 +92,7 @@ MARGINS_COLUMNS: tuple[str, ...] = (
     "limit_cycle_amplitude_rad_s", "limit_cycle_frequency_hz", "limit_cycle_torque_Nm", "limit_cycle_rotor_ripple_rad_s",
     "sampled_cycle_amplitude_rad_s", "sampled_cycle_frequency_hz", "sampled_cycle_period_samples",
     "sampled_cycle_family_min_samples", "sampled_cycle_family_max_samples",
+    "measured_cycle_amplitude_rad_s", "measured_cycle_frequency_hz",
 )
 
 
@@ -855,69 +855,3 @@ def margins_table(widths: Iterable[float], periods: Iterable[float], motor_time_
                         log.debug("margins %s %s w=%g Tc=%g tau=%g: %s", axis, name, w, period, tau,
                                   rows[-1]["regime"])
     return rows
-
-
-# ---- figures --------------------------------------------------------------------------------------------------
-def _label(loop: AxisLoop) -> str:
-    parts = [loop.switching if loop.switching == "sign" else f"{loop.switching} w={loop.width:g}"]
-    parts.append(f"Tc={1e3 * loop.period_s:g} ms" if loop.discrete else "continuous")
-    parts.append(f"tau_m={1e3 * loop.tau_m:g} ms")
-    if loop.delay_samples:
-        parts.append(f"+{loop.delay_samples} sample delay")
-    return ", ".join(parts)
-
-
-def bode_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = None, points: int = 2000) -> Figure:
-    """Bode diagram of L for each loop (magnitude and phase against frequency, crossovers marked).
-
-    Returns a matplotlib Figure (no pyplot state); save it with fig.savefig(path).
-    """
-    labels = list(labels) if labels is not None else [_label(lp) for lp in loops]
-    fig = Figure(figsize=(8.0, 6.5), layout="constrained")
-    mag, ph = fig.subplots(2, 1, sharex=True)
-    for loop, label in zip(loops, labels):
-        omega = sweep_frequencies(loop, points)
-        Lw = frequency_response(open_loop(loop), omega)
-        line, = mag.semilogx(omega, 20 * np.log10(np.abs(Lw)), label=label)
-        phase = np.degrees(np.unwrap(np.angle(Lw)))
-        phase -= 360.0 * np.round((phase[-1] + 180.0) / 360.0 - 0.5)  # land the high end in (-540, -180]
-        ph.semilogx(omega, phase, color=line.get_color())
-        m = loop_margins(loop)
-        if math.isfinite(m.crossover_rad_s):
-            mag.plot([m.crossover_rad_s], [0.0], "o", color=line.get_color())
-    mag.axhline(0.0, color="0.5", lw=0.8)
-    ph.axhline(-180.0, color="0.5", lw=0.8)
-    mag.set_ylabel("|L| [dB]")
-    ph.set_ylabel("phase of L [deg]")
-    ph.set_xlabel("frequency [rad/s]")
-    mag.set_ylim(-60, 120)
-    mag.legend(fontsize=7)
-    mag.set_title("Attitude loop broken at the actuator (SPEC §18)")
-    return fig
-
-
-def nyquist_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = None, points: int = 4000,
-                   radius: float = 3.0) -> Figure:
-    """Nyquist diagram of L near the critical point -1 (within `radius`), with the unit circle.
-
-    Returns a matplotlib Figure (no pyplot state).
-    """
-    labels = list(labels) if labels is not None else [_label(lp) for lp in loops]
-    fig = Figure(figsize=(6.5, 6.0), layout="constrained")
-    ax = fig.subplots()
-    t = np.linspace(0, 2 * math.pi, 361)
-    ax.plot(np.cos(t), np.sin(t), color="0.7", lw=0.8)
-    ax.plot([-1.0], [0.0], "k+", ms=12)
-    for loop, label in zip(loops, labels):
-        Lw = frequency_response(open_loop(loop), sweep_frequencies(loop, points))
-        Lw = np.where(np.abs(Lw) <= 4 * radius, Lw, np.nan)
-        line, = ax.plot(Lw.real, Lw.imag, label=label)
-        ax.plot(Lw.real, -Lw.imag, color=line.get_color(), ls=":", lw=0.8)
-    ax.set_xlim(-radius, radius)
-    ax.set_ylim(-radius, radius)
-    ax.set_aspect("equal")
-    ax.set_xlabel("Re L")
-    ax.set_ylabel("Im L")
-    ax.legend(fontsize=7, loc="lower left")
-    ax.set_title("Nyquist diagram near -1 (solid: w > 0)")
-    return fig

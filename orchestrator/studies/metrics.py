@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -107,6 +107,84 @@ def chattering(u: np.ndarray, dt: float) -> Chattering:
     )
 
 
+# ---- chattering in physical units (SPEC §19) --------------------------------------------------------
+RIPPLE_CUTOFF_HZ = 10.0
+#: alpha below 1 - this counts as saturated (alpha = 1 exactly when the allocator does not scale)
+SATURATION_TOLERANCE = 1e-9
+
+
+def ripple_amplitude(x: np.ndarray, dt: float, cutoff_hz: float = RIPPLE_CUTOFF_HZ) -> float:
+    """Amplitude of the sinusoid that has the RMS of x above `cutoff_hz`: sqrt(2) x RMS (a sine of amplitude
+    A above the cutoff gives A) [unit of x]."""
+    return math.sqrt(2.0) * rms_above(np.asarray(x, dtype=float), dt, cutoff_hz)
+
+
+def dominant_frequency(x: np.ndarray, dt: float, above_hz: float = 0.0) -> float:
+    """Frequency [Hz] of the largest bin of the detrended power spectrum above `above_hz` (resolution
+    1 / (len(x) dt)); nan when there is no power there."""
+    f, p = power_spectrum(np.asarray(x, dtype=float), dt)
+    keep = f > above_hz
+    if not np.any(keep) or not np.any(p[keep] > 0.0):
+        return math.nan
+    return float(f[keep][np.argmax(p[keep])])
+
+
+def saturation_share(alpha: np.ndarray, tolerance: float = SATURATION_TOLERANCE) -> float:
+    """Share of samples in which the allocator scales the torques (alpha < 1 - tolerance)."""
+    a = np.asarray(alpha, dtype=float)
+    return float(np.count_nonzero(a < 1.0 - tolerance) / len(a)) if len(a) else math.nan
+
+
+@dataclass(frozen=True)
+class PhysicalChattering:
+    """SPEC §19's chattering measures; the rotor figures are those of the worst rotor (nan when absent)."""
+
+    torque_ripple_rms_Nm: float  # RMS of the torque above the cutoff
+    rotor_ripple_amplitude_rad_s: float  # the largest rotor's ripple_amplitude
+    rotor_ripple_frequency_hz: float  # dominant frequency above the cutoff of that rotor's speed
+    rotor_tv_rate_rad_s2: float  # the largest sum |dOmega| / T
+    saturation_share: float  # share of samples with alpha < 1
+
+
+def physical_chattering(dt: float, torque: np.ndarray | None = None,
+                        rotor_speeds: Sequence[np.ndarray] = (), alpha: np.ndarray | None = None,
+                        cutoff_hz: float = RIPPLE_CUTOFF_HZ) -> PhysicalChattering:
+    """The measures of one run from its signals, sampled every dt [s] (one sample per control step).
+
+    Args:
+        dt: sample period [s].
+        torque: a realised torque [N m] (e.g. u2).
+        rotor_speeds: Omega1..Omega4 [rad/s] after the motor model.
+        alpha: the allocator's torque scaling (1 = unsaturated).
+        cutoff_hz: the ripple is what lies above this frequency (10 Hz, SPEC §12).
+    """
+    nan = math.nan
+    torque_rms = rms_above(np.asarray(torque, dtype=float), dt, cutoff_hz) if torque is not None else nan
+    amp = freq = tv = nan
+    if len(rotor_speeds):
+        amps = [ripple_amplitude(w, dt, cutoff_hz) for w in rotor_speeds]
+        worst = int(np.argmax(amps))
+        amp = amps[worst]
+        freq = dominant_frequency(rotor_speeds[worst], dt, cutoff_hz) if amp > 0.0 else nan
+        tv = max(total_variation_rate(np.asarray(w, dtype=float), dt * (len(w) - 1)) for w in rotor_speeds)
+    share = saturation_share(alpha) if alpha is not None else nan
+    return PhysicalChattering(torque_rms, amp, freq, tv, share)
+
+
+def physical_chattering_of(results: Mapping[str, np.ndarray], torque: str = "u2",
+                           cutoff_hz: float = RIPPLE_CUTOFF_HZ) -> PhysicalChattering:
+    """physical_chattering of recorded results ({'time': ..., 'Component.variable': ...}): the realised
+    `torque`, the rotor speeds `Omega1`..`Omega4` (of a `Motors` component when there is one, else of the
+    plant) and the allocator's `alpha`, each where recorded."""
+    t = np.asarray(results["time"], dtype=float)
+    if len(t) < 3:
+        raise ValueError(f"too few samples for spectra ({len(t)} rows)")
+    dt = float(np.median(np.diff(t)))
+    speeds = [column(results, f"Omega{i}", ("Motors", "Plant")) for i in range(1, 5)]
+    return physical_chattering(dt, realised(results, torque), [w for w in speeds if w is not None],
+                               column(results, "alpha", ("Allocator",)), cutoff_hz)
+
+
 # ---- tracking --------------------------------------------------------------------------------------
 @dataclass
 class LoopMetrics:
@@ -185,11 +263,22 @@ STUDY_METRICS: dict[str, str] = {
     "rmse_position_last_quarter_m": "RMS of the position error vector over the last quarter of the run (steady state)",
     "rmse_z_last_quarter_m": "RMS of the height error over the last quarter of the run (steady state)",
     "max_abs_s_phi": "peak of |s_phi|, the roll sliding variable [rad/s] (NaN without a sliding variable)",
+    "s_phi_ripple_amplitude_rad_s": "sqrt(2) x RMS above 10 Hz of s_phi over the last quarter of the run: the amplitude "
+                                    "of a limit cycle or oscillation of the roll sliding variable [rad/s]",
+    "s_phi_ripple_frequency_hz": "dominant frequency above 10 Hz of s_phi over the last quarter of the run [Hz]",
+    "u2_command_tv_rate": "TV rate of the roll torque the attitude controller commands, before allocation and "
+                          "motors [N m/s]",
+    "rotor_ripple_amplitude_rad_s": "SPEC §19: sqrt(2) x RMS above 10 Hz of the rotor speed, the largest of the four "
+                                    "(after the motor model) [rad/s]",
+    "rotor_ripple_frequency_hz": "SPEC §19: dominant frequency above 10 Hz of that rotor's speed [Hz]",
+    "rotor_tv_rate_rad_s2": "SPEC §19: the largest total-variation rate of a rotor speed [rad/s^2]",
+    "saturation_share": "SPEC §19: share of samples in which the allocator scales the torques (alpha < 1)",
 }
 
 #: output variables the metrics read (recording only these keeps the workers fast)
 METRIC_VARIABLES = frozenset({"x", "y", "z", "x_d", "y_d", "z_d", "phi", "theta", "psi", "phi_d", "theta_d",
-                              "psi_d", "u2", "u3", "u4", "u2_realised", "u3_realised", "u4_realised", "s_phi"})
+                              "psi_d", "u2", "u3", "u4", "u2_realised", "u3_realised", "u4_realised", "s_phi",
+                              "Omega1", "Omega2", "Omega3", "Omega4", "alpha"})
 
 
 def metric_names() -> list[str]:
@@ -221,6 +310,22 @@ def metrics_row(results: Mapping[str, np.ndarray]) -> dict[str, float]:
     row["rmse_z_last_quarter_m"] = float(np.sqrt(np.mean(errors[2] ** 2))) if known else float("nan")
     s_phi = column(results, "s_phi")
     row["max_abs_s_phi"] = float(np.max(np.abs(s_phi))) if s_phi is not None and len(s_phi) else float("nan")
+    nan = float("nan")
+    dt = float(np.median(np.diff(t))) if len(t) > 2 else nan
+    tail = s_phi[late] if s_phi is not None and late.any() else None
+    if tail is not None and len(tail) > 2:
+        row["s_phi_ripple_amplitude_rad_s"] = ripple_amplitude(tail, dt)
+        row["s_phi_ripple_frequency_hz"] = dominant_frequency(tail, dt, RIPPLE_CUTOFF_HZ)
+    else:
+        row["s_phi_ripple_amplitude_rad_s"] = row["s_phi_ripple_frequency_hz"] = nan
+    command = column(results, "u2", ("AttitudeController",))
+    duration = float(t[-1] - t[0]) if len(t) else 0.0
+    row["u2_command_tv_rate"] = total_variation_rate(command, duration) if command is not None else nan
+    physical = physical_chattering_of(results) if len(t) >= 3 else None
+    row["rotor_ripple_amplitude_rad_s"] = physical.rotor_ripple_amplitude_rad_s if physical else nan
+    row["rotor_ripple_frequency_hz"] = physical.rotor_ripple_frequency_hz if physical else nan
+    row["rotor_tv_rate_rad_s2"] = physical.rotor_tv_rate_rad_s2 if physical else nan
+    row["saturation_share"] = physical.saturation_share if physical else nan
     return row
 
 

@@ -6,10 +6,10 @@ claim "A beats B" holds only when the confidence interval of the paired differen
 (the paired t test at the 5 % level). Pairing removes the seed-to-seed variation that both
 controllers share (a strong gust is strong for both), which is most of it.
 
-Chattering in physical units, beside SPEC §12's figures of the torque signal: the torque ripple RMS
-above 10 Hz [N m]; at the rotor (after the motor model) the speed ripple amplitude [rad/s], its
-dominant frequency [Hz] and the TV rate of Omega [rad/s^2]; the share of time the allocator saturates
-(alpha < 1). The spectra are those of `orchestrator/metrics.py` (one power spectrum in the project).
+Chattering in physical units (the torque ripple RMS above 10 Hz, the rotor-speed ripple amplitude, its
+dominant frequency and TV rate, the allocator's saturation share) is measured where every metric is,
+in `orchestrator/studies/metrics.py` (one power spectrum in the project); its functions are re-exported
+here.
 """
 
 from __future__ import annotations
@@ -22,12 +22,10 @@ from itertools import combinations
 import numpy as np
 from scipy import stats
 
-from .metrics import column, power_spectrum, realised, rms_above, total_variation_rate
+from .metrics import (RIPPLE_CUTOFF_HZ, SATURATION_TOLERANCE, PhysicalChattering, dominant_frequency,  # noqa: F401
+                      physical_chattering, physical_chattering_of, ripple_amplitude, saturation_share)
 
 CONFIDENCE = 0.95
-RIPPLE_CUTOFF_HZ = 10.0
-#: alpha below 1 - this counts as saturated (alpha = 1 exactly when the allocator does not scale)
-SATURATION_TOLERANCE = 1e-9
 
 
 # ---- means and paired differences -------------------------------------------------------------------------
@@ -170,76 +168,3 @@ def pair_by_seed(rows: Iterable[Mapping[str, object]], metric: str, controller_k
             raise ValueError(f"{controller_key} {ctrl!r} has no run for {seed_key} {', '.join(map(repr, missing))}: "
                              "paired statistics need every controller on every seed")
     return {ctrl: np.array([per[s] for s in seeds]) for ctrl, per in table.items()}
-
-
-# ---- chattering in physical units -------------------------------------------------------------------------------
-def ripple_amplitude(x: np.ndarray, dt: float, cutoff_hz: float = RIPPLE_CUTOFF_HZ) -> float:
-    """Amplitude of the sinusoid that has the RMS of x above `cutoff_hz`: sqrt(2) x RMS (a sine of amplitude
-    A above the cutoff gives A) [unit of x]."""
-    return math.sqrt(2.0) * rms_above(np.asarray(x, dtype=float), dt, cutoff_hz)
-
-
-def dominant_frequency(x: np.ndarray, dt: float, above_hz: float = 0.0) -> float:
-    """Frequency [Hz] of the largest bin of the detrended power spectrum above `above_hz` (resolution
-    1 / (len(x) dt)); nan when there is no power there."""
-    f, p = power_spectrum(np.asarray(x, dtype=float), dt)
-    keep = f > above_hz
-    if not np.any(keep) or not np.any(p[keep] > 0.0):
-        return math.nan
-    return float(f[keep][np.argmax(p[keep])])
-
-
-def saturation_share(alpha: np.ndarray, tolerance: float = SATURATION_TOLERANCE) -> float:
-    """Share of samples in which the allocator scales the torques (alpha < 1 - tolerance)."""
-    a = np.asarray(alpha, dtype=float)
-    return float(np.count_nonzero(a < 1.0 - tolerance) / len(a)) if len(a) else math.nan
-
-
-@dataclass(frozen=True)
-class PhysicalChattering:
-    """SPEC §19's chattering measures; the rotor figures are those of the worst rotor (nan when absent)."""
-
-    torque_ripple_rms_Nm: float  # RMS of the torque above the cutoff
-    rotor_ripple_amplitude_rad_s: float  # the largest rotor's ripple_amplitude
-    rotor_ripple_frequency_hz: float  # dominant frequency above the cutoff of that rotor's speed
-    rotor_tv_rate_rad_s2: float  # the largest sum |dOmega| / T
-    saturation_share: float  # share of samples with alpha < 1
-
-
-def physical_chattering(dt: float, torque: np.ndarray | None = None,
-                        rotor_speeds: Sequence[np.ndarray] = (), alpha: np.ndarray | None = None,
-                        cutoff_hz: float = RIPPLE_CUTOFF_HZ) -> PhysicalChattering:
-    """The measures of one run from its signals, sampled every dt [s] (one sample per control step).
-
-    Args:
-        dt: sample period [s].
-        torque: a realised torque [N m] (e.g. u2).
-        rotor_speeds: Omega1..Omega4 [rad/s] after the motor model.
-        alpha: the allocator's torque scaling (1 = unsaturated).
-        cutoff_hz: the ripple is what lies above this frequency (10 Hz, SPEC §12).
-    """
-    nan = math.nan
-    torque_rms = rms_above(np.asarray(torque, dtype=float), dt, cutoff_hz) if torque is not None else nan
-    amp = freq = tv = nan
-    if len(rotor_speeds):
-        amps = [ripple_amplitude(w, dt, cutoff_hz) for w in rotor_speeds]
-        worst = int(np.argmax(amps))
-        amp = amps[worst]
-        freq = dominant_frequency(rotor_speeds[worst], dt, cutoff_hz) if amp > 0.0 else nan
-        tv = max(total_variation_rate(np.asarray(w, dtype=float), dt * (len(w) - 1)) for w in rotor_speeds)
-    share = saturation_share(alpha) if alpha is not None else nan
-    return PhysicalChattering(torque_rms, amp, freq, tv, share)
-
-
-def physical_chattering_of(results: Mapping[str, np.ndarray], torque: str = "u2",
-                           cutoff_hz: float = RIPPLE_CUTOFF_HZ) -> PhysicalChattering:
-    """physical_chattering of recorded results ({'time': ..., 'Component.variable': ...}): the realised
-    `torque`, the rotor speeds `Omega1`..`Omega4` (of a `Motors` component when there is one, else of the
-    plant) and the allocator's `alpha`, each where recorded."""
-    t = np.asarray(results["time"], dtype=float)
-    if len(t) < 3:
-        raise ValueError(f"too few samples for spectra ({len(t)} rows)")
-    dt = float(np.median(np.diff(t)))
-    speeds = [column(results, f"Omega{i}", ("Motors", "Plant")) for i in range(1, 5)]
-    return physical_chattering(dt, realised(results, torque), [w for w in speeds if w is not None],
-                               column(results, "alpha", ("Allocator",)), cutoff_hz)
