@@ -122,10 +122,17 @@ def test_the_summary_and_the_report_are_computed_from_the_runs_own_results(compa
         assert f"| {m.chattering['u2'].tv_rate:.4g} |" in table_row
     smooth_rmse = [_tracking_m(runs[f]) for f in SMOOTH]
     smooth_tv = [float(rows[f]["u2_tv_rate"]) for f in SMOOTH]
-    # the verdicts on the paper's claims follow these numbers
-    sign_tracks = ("does not hold" if _tracking_m(runs["sign"]) > 1.05 * max(smooth_rmse) else
-                   "holds" if 1.05 * _tracking_m(runs["sign"]) < min(smooth_rmse) else "not distinguishable")
-    assert f'"the sign function presented better trajectory tracking and small error signal": **{sign_tracks}' in report
+    attitude = {f: float(rows[f]["rmse_attitude_rad"]) for f in FUNCTIONS}
+
+    def verdict(a: float, b: list[float]) -> str:
+        return ("does not hold" if a > 1.05 * max(b) else "holds" if 1.05 * a < min(b) else "not distinguishable")
+
+    # the verdicts on the paper's claims follow these numbers, on the attitude and on the position
+    on_attitude = verdict(attitude["sign"], [attitude[f] for f in SMOOTH])
+    on_position = verdict(_tracking_m(runs["sign"]), smooth_rmse)
+    claim = next(line for line in report.splitlines() if "presented better trajectory tracking" in line)
+    assert f"on the attitude **{on_attitude}" in claim and f"on the position **{on_position}" in claim
+    assert f"sign {math.degrees(attitude['sign']):.4g} deg" in claim
     assert '"the sign function showed the worst case in terms of chattering": **holds**' in report
     if max(smooth_tv) < 1.05 * min(smooth_tv):  # w = 0.01 at 1 ms: the approximations are alike
         assert "significant chattering reduction" in report and "**not distinguishable (within 5 %)**" in report

@@ -214,7 +214,8 @@ def test_realistic_loop_has_its_components_and_measures_through_its_sensors(real
 
 
 @pytest.mark.parametrize("variant", ["RealisticMotors", "RealisticSensors", "RealisticEstimator", "RealisticWind",
-                                     "RealisticMismatch", "RealisticCgOffset", "RealisticSta", "RealisticPidMatched"])
+                                     "RealisticMismatch", "RealisticCgOffset", "RealisticSta", "RealisticPidMatched",
+                                     "RealisticWindSta", "RealisticWindPidMatched"])
 def test_every_variant_flies_and_shows_its_effect(built, realistic, variant):
     d = simulate(SSP / f"{variant}.ssd", stop_time=5.0)
     assert np.all(np.isfinite(d["Plant.x"])) and len(d["time"]) == 5001
@@ -226,7 +227,7 @@ def test_every_variant_flies_and_shows_its_effect(built, realistic, variant):
     elif variant == "RealisticEstimator":  # the filter beats the raw measurement it is given
         raw = np.std(d["Sensors.phi"][late] - d["Plant.phi"][late])
         assert np.std(d["Estimator.phi"][late] - d["Plant.phi"][late]) < raw / 3
-    elif variant == "RealisticWind":
+    elif variant.startswith("RealisticWind"):  # with the ISMC, the super-twisting or the matched PID
         assert np.mean(d["Wind.Fx"]) == pytest.approx(0.5, abs=0.25) and _rmse_mm(d) > 2 * _rmse_mm(realistic)
     elif variant == "RealisticMismatch":  # the rotors give b / b_hat of the thrust the allocator counted on
         ratio = d["Plant.u1_realised"][late] / d["Allocator.u1_allocated"][late]

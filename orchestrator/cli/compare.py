@@ -29,6 +29,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     try:
         result = api.compare(args.path, out=out, report_dir=args.report_dir, plots=not args.no_plots,
                              workers=args.workers, on_start=started, on_outcome=finished, preset=args.preset,
+                             match_gain=args.match_gain,
                              functions=args.functions, width=args.width, stop_time=args.stop_time, step=args.step,
                              widths=args.widths or (), steps=args.steps or (), parameters=parse_parameters(args.set),
                              record=args.record or None, limits=parse_limits(args.limit or (), args.no_limits))
@@ -53,6 +54,7 @@ EXAMPLES = """examples:
   quadcosim compare                                    the five functions, 30 s each, w = 0.01, Tc = 1 ms
   quadcosim compare --stop-time 5 --out results/compare-short
   quadcosim compare --preset paper-literal --out results/compare-paper
+  quadcosim compare --preset paper-literal --match-gain --out results/compare-paper-matched
   quadcosim compare --functions sign sat tanh --widths 1e-4 3e-4 1e-3 1e-2 0.1 --steps 1e-3 1e-2
 
 outputs in --out (default results/compare):
@@ -61,7 +63,7 @@ outputs in --out (default results/compare):
 outputs in --report-dir (default: --out):
   report.md      the table, the figures and a conclusion computed from the numbers
   summary.csv    every run's case, status and metrics
-  tracking.png, controls.png, summary.png; sensitivity.png with a grid
+  tracking.png, controls.png, summary.png; sensitivity.png and pareto.png with a grid
 """
 
 
@@ -85,6 +87,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--preset", default="default", choices=tuple(PRESETS),
                    help="default: the corrected loop; paper-literal: SPEC §13's reproduction setting (zero desired-"
                         "angle derivatives, no yaw and acceleration feed-forward, tanh and erf with w = 1)")
+    p.add_argument("--match-gain", action="store_true",
+                   help="run every smooth function at the width that gives it sat's effective gain at --width "
+                        "(lambda = lambda2 + lambda1 c/w: erf at 1.128 w), the preset's widths included: the shapes "
+                        "compared at one linear gain, and the same for the grid")
     p.add_argument("--widths", nargs="+", metavar="W",
                    help="sensitivity grid: run every smooth function of --functions at each of these widths [rad/s] "
                         "(space- or comma-separated: --widths 1e-4,1e-3,1e-2,1e-1)")

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
-from ..studies.compare import CHATTERING_SIGNAL, FUNCTIONS, SIGN, Case, Outcome, Plan, onset_width
+from ..studies.compare import CHATTERING_SIGNAL, FUNCTIONS, SIGN, Case, Outcome, Plan, onset_width, pareto_front
 from ..studies.metrics import column, realised
 from .figures import controls as run_controls
 from .figures import save
@@ -245,6 +245,56 @@ def sensitivity(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path |
     return save(fig, path, tight=False)
 
 
+def pareto_figure(curves: Mapping[str, list[tuple[float, float, str]]], xlabel: str, ylabel: str, title: str,
+                  sign: Mapping[str, tuple[float, float]] | None = None) -> Figure | None:
+    """Tracking against chattering, one curve per function over its parameter (each point labelled, e.g. with
+    its width), the Pareto-optimal points of each curve filled; `sign` adds sign's points (label -> (x, y)).
+
+    Args:
+        curves: function -> [(chattering, tracking, label)], in the parameter's order.
+    """
+    if not any(curves.values()):
+        return None
+    fig = Figure(figsize=(7.6, 5.6), layout="constrained")
+    ax = fig.subplots()
+    for f, points in curves.items():
+        if not points:
+            continue
+        colour = COLOURS.get(f.split()[0])
+        xs, ys, labels = zip(*points)
+        ax.plot(xs, ys, "-", color=colour, lw=1.0, alpha=0.8, label=f)
+        front = set(pareto_front([(x, y) for x, y, _ in points]))
+        for i, (x, y, label) in enumerate(points):
+            ax.plot([x], [y], "o", ms=5, color=colour, mfc=colour if i in front else "white")
+            ax.annotate(label, (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6, color=colour)
+    for label, (x, y) in (sign or {}).items():
+        ax.plot([x], [y], "*", ms=11, color=COLOURS[SIGN], label=label)
+    ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def pareto(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None:
+    """Attitude RMSE against the TV rate of the torque over the grid's widths, per function and period."""
+    smooth = [f for f in plan.functions if f != SIGN]
+    if not plan.grid or not smooth or len(plan.grid_widths) < 2:
+        return None
+    curves, signs = {}, {}
+    for p in plan.grid_periods:
+        for f in smooth:
+            cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p and outcomes[c].ok),
+                           key=lambda o: o.case.width)
+            curves[f"{f}, Tc = {1e3 * p:g} ms"] = [(o.tv_rate(), math.degrees(o.attitude_rmse_rad()), f"{o.case.width:g}")
+                                                   for o in cells]
+        sign = outcomes.get(Case(SIGN, None, p))
+        if sign is not None and sign.ok:
+            signs[f"sign, Tc = {1e3 * p:g} ms"] = (sign.tv_rate(), math.degrees(sign.attitude_rmse_rad()))
+    fig = pareto_figure(curves, f"chattering: TV rate of {CHATTERING_SIGNAL} [N m/s]", "attitude RMSE [deg]",
+                        "Tracking against chattering over the width (filled: Pareto-optimal)", signs)
+    return None if fig is None else save(fig, path, tight=False)
+
+
 def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: dict[str, Series],
                        out_dir: Path) -> dict[str, Path]:
     """Every figure the runs allow, by name: tracking, controls, summary and (with a grid) sensitivity."""
@@ -261,5 +311,6 @@ def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: dict[s
         **{f"controls_{f}": controls_of(f, r, out_dir / f"controls_{f}.png") for f, r in series.items()},
         "summary": summary(plan, outcomes, out_dir / "summary.png"),
         "sensitivity": sensitivity(plan, outcomes, out_dir / "sensitivity.png"),
+        "pareto": pareto(plan, outcomes, out_dir / "pareto.png"),
     }
     return {name: p for name, p in made.items() if p is not None}

@@ -42,9 +42,37 @@ def _span(values: Sequence[float], scale: float = 1.0, unit: str = "") -> str:
     return (f"{lo:.4g}" if f"{lo:.4g}" == f"{hi:.4g}" else f"{lo:.4g}-{hi:.4g}") + (f" {unit}" if unit else "")
 
 
+def plan_gains(plan: Plan) -> dict[str, float]:
+    """Each compared function's effective gain lambda = lambda2 + lambda1 c / w [1/s] (NaN for sign)."""
+    return {c.function: plan.gain(c) for c in plan.comparison}
+
+
 def conclusion(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
     """Bullet points computed from the comparison's numbers, one per finding and per claim of Sect. 6."""
     runs = {c.function: outcomes[c] for c in plan.comparison}
+    return findings(runs, plan_gains(plan), paper_literal=plan.preset_name == "paper-literal")
+
+
+DEG = 180.0 / math.pi
+VERDICT_LOWER = {"lower": "holds", "tie": "not distinguishable (within 5 %)", "higher": "does not hold"}
+
+
+def gain_note(gains: dict[str, float]) -> str | None:
+    """Whether the smooth functions ran at one effective gain (None when fewer than two of them ran)."""
+    smooth = {f: g for f, g in gains.items() if f in SMOOTH and math.isfinite(g)}
+    if len(smooth) < 2:
+        return None
+    text = ", ".join(f"{f} {g:.4g}" for f, g in smooth.items())
+    if max(smooth.values()) > (1.0 + TIE) * min(smooth.values()):
+        return (f"**The approximations ran at different gains**: inside the boundary layer each one is the linear law "
+                f"lambda = lambda2 + lambda1 c / w, here {text} 1/s. Their tracking differences are differences of gain, "
+                "not of shape (the width confound); `--match-gain` runs them at one lambda.")
+    return (f"**One gain for every approximation** (lambda = {text} 1/s): what differs between them is the shape of "
+            "sw(s) outside its linear part.")
+
+
+def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: bool = False) -> list[str]:
+    """The conclusion of one comparison: {function: its run} at the effective gains `gains` (function -> lambda)."""
     ok = {f: o for f, o in runs.items() if o.ok}
     lines: list[str] = []
     for f, o in runs.items():
@@ -52,10 +80,13 @@ def conclusion(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
             lines.append(f"**{f}** did not finish: {o.describe()}.")
     if not ok:
         return lines + ["No run finished: nothing to compare."]
+    attitude = {f: o.attitude_rmse_rad() for f, o in ok.items()}
     track = {f: o.position_rmse_m() for f, o in ok.items()}
     chatter = {f: o.tv_rate() for f, o in ok.items()}
 
     def ranked(values: dict[str, float], scale: float, unit: str, what: str) -> str:
+        if not all(math.isfinite(v) for v in values.values()):
+            return f"**{what}**: not measured in every run."
         best = best_group(values)
         rest = sorted((f for f in values if f not in best), key=values.get)
         text = (f"{_names(best)} {'is' if len(best) == 1 else 'are'} best "
@@ -65,11 +96,15 @@ def conclusion(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
             text += "; then " + ", ".join(f"{f} {values[f] * scale:.4g} {unit} ({values[f] / low:.3g}x)" for f in rest)
         return f"**{what}**: {text}."
 
-    lines.append(ranked(track, 1e3, "mm", "Tracking (3-D position RMSE)"))
+    lines.append(ranked(attitude, DEG, "deg", "Tracking of the attitude (RMSE of the attitude error, the paper's Figs 7-8)"))
+    lines.append(ranked(track, 1e3, "mm", "Tracking of the position (3-D RMSE)"))
     lines.append(ranked(chatter, 1.0, "N m/s", f"Chattering (TV rate of {CHATTERING_SIGNAL})"))
     smooth = [f for f in SMOOTH if f in ok]
     if any(f not in best_group(chatter) for f in smooth):
         lines[-1] = lines[-1][:-1] + _not_chattering(ok, smooth) + "."
+    note = gain_note({f: g for f, g in gains.items() if f in ok})
+    if note:
+        lines.append(note)
     inside = [f for f in smooth if math.isfinite(ok[f].max_abs_s_phi) and ok[f].case.width
               and ok[f].max_abs_s_phi < ok[f].case.width]
     if len(smooth) > 1 and inside == smooth and len({ok[f].case.width for f in smooth}) == 1:
@@ -77,15 +112,17 @@ def conclusion(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
         lines.append(f"Why the approximations are alike here: the roll sliding variable never left the boundary "
                      f"layer (max |s_phi|/w = {_span(ratios)}), where each of them is close to its linear part "
                      f"(slope 1/w, erf 1.128/w), so they act as nearly the same linear law.")
-    if plan.preset_name == "paper-literal":
+    if paper_literal:
         xs = [ok[f].metrics["rmse_x_m"] for f in ok]
         ys = [ok[f].metrics["rmse_y_m"] for f in ok]
         zs = [ok[f].metrics["rmse_z_m"] for f in ok]
         lines.append(f"**Paper-literal PD lag** (SPEC §13 expects about 0.18 m RMSE): per-axis RMSE x {_span(xs, 1, 'm')}, "
                      f"y {_span(ys, 1, 'm')}, z {_span(zs, 1, 'm')}; 3-D {_span(list(track.values()), 1, 'm')}. "
-                     "Without acceleration feed-forward the PD alone follows the circle with a lag.")
-    lines.append("**The claims of the paper's Sect. 6**, checked on these runs:")
-    lines += [f"{i}. {text}" for i, text in enumerate(_claims(ok, track, chatter), start=1)]
+                     "Without acceleration feed-forward the PD alone follows the circle with a lag, the same for every "
+                     "attitude controller: the position cannot tell the switching functions apart, the attitude can.")
+    lines.append("**The claims of the paper's Sect. 6**, checked on these runs (tracking on the attitude, as the paper "
+                 "argues from its Figs 7-8, and on the position):")
+    lines += [f"{i}. {text}" for i, text in enumerate(claims(ok, attitude, track, chatter), start=1)]
     return lines
 
 
@@ -101,61 +138,75 @@ def _not_chattering(ok: dict[str, Outcome], names: Sequence[str]) -> str:
             "size of the slow torque swings, not chattering")
 
 
-def _claims(ok: dict[str, Outcome], track: dict[str, float], chatter: dict[str, float]) -> list[str]:
+def claims(ok: dict[str, Outcome], attitude: dict[str, float], track: dict[str, float],
+           chatter: dict[str, float]) -> list[str]:
+    """The five claims of Sect. 6, each judged on these numbers (function -> value of the ok runs)."""
     def need(*names: str) -> str | None:
         missing = [n for n in names if n not in ok]
         return f"not checked: needs {_names(missing)}, which did not run or did not finish" if missing else None
 
-    claims = []
+    metrics = (("attitude", attitude, DEG, "deg"), ("position", track, 1e3, "mm"))
+    out = []
     quote = '"the sign function presented better trajectory tracking and small error signal"'
     others = [f for f in SMOOTH if f in ok]
     if SIGN not in ok or not others:
-        claims.append(f"{quote}: {need(SIGN, *SMOOTH) or 'not checked'}.")
+        out.append(f"{quote}: {need(SIGN, *SMOOTH) or 'not checked'}.")
     else:
-        verdict = order_of([track[SIGN]], [track[f] for f in others])
-        word = {"lower": "holds", "tie": "not distinguishable (within 5 %)", "higher": "does not hold"}[verdict]
-        claims.append(f"{quote}: **{word}**: sign {1e3 * track[SIGN]:.4g} mm, the approximations "
-                      f"{_span([track[f] for f in others], 1e3, 'mm')}.")
+        parts = []
+        for name, values, scale, unit in metrics:
+            word = VERDICT_LOWER[order_of([values[SIGN]], [values[f] for f in others])]
+            parts.append(f"on the {name} **{word}** (sign {values[SIGN] * scale:.4g} {unit}, the approximations "
+                         f"{_span([values[f] for f in others], scale, unit)})")
+        out.append(f"{quote}: {'; '.join(parts)}.")
 
-    def pairs(quote: str, values: dict[str, float], scale: float, unit: str, better: str, chattering: bool) -> str:
+    def pairs(quote: str, judged: Sequence[tuple[str, dict[str, float], float, str]], chattering: bool) -> str:
         missing = need("sat", "quasi", "tanh", "erf")
         if missing:
             return f"{quote}: {missing}."
-        a, b = [values["sat"], values["quasi"]], [values["tanh"], values["erf"]]
-        verdict = order_of(a, b)
-        word = {"lower": "holds", "tie": "not distinguishable (within 5 %)", "higher": "does not hold (the reverse)"}[verdict]
-        note = _not_chattering(ok, SMOOTH) if chattering and verdict != "tie" else ""
-        return (f"{quote}: **{word}**: sat and quasi {_span(a, scale, unit)}, tanh and erf {_span(b, scale, unit)} "
-                f"({better}){note}.")
+        parts = []
+        tie = True
+        for name, values, scale, unit in judged:
+            a, b = [values["sat"], values["quasi"]], [values["tanh"], values["erf"]]
+            verdict = order_of(a, b)
+            tie = tie and verdict == "tie"
+            word = {"lower": "holds", "tie": "not distinguishable (within 5 %)",
+                    "higher": "does not hold (the reverse)"}[verdict]
+            parts.append(f"on the {name} **{word}** (sat and quasi {_span(a, scale, unit)}, tanh and erf "
+                         f"{_span(b, scale, unit)})")
+        note = _not_chattering(ok, SMOOTH) if chattering and not tie else ""
+        return f"{quote}: {'; '.join(parts)}{note}."
 
-    claims.append(pairs('"saturation and quasi-SMC functions showed better trajectory tracking", tanh and erf only '
-                        '"satisfactory"', track, 1e3, "mm", "position RMSE", False))
+    out.append(pairs('"saturation and quasi-SMC functions showed better trajectory tracking", tanh and erf only '
+                     '"satisfactory"', metrics, False))
     quote = '"the sign function showed the worst case in terms of chattering"'
     if SIGN not in ok or not others:
-        claims.append(f"{quote}: {need(SIGN, *SMOOTH) or 'not checked'}.")
+        out.append(f"{quote}: {need(SIGN, *SMOOTH) or 'not checked'}.")
     else:
         verdict = order_of([chatter[SIGN]], [chatter[f] for f in others])
         word = {"higher": "holds", "tie": "not distinguishable (within 5 %)", "lower": "does not hold"}[verdict]
         ratio = chatter[SIGN] / max(chatter[f] for f in others) if max(chatter[f] for f in others) > 0 else math.inf
-        claims.append(f"{quote}: **{word}**: TV({CHATTERING_SIGNAL}) of sign {chatter[SIGN]:.4g} N m/s, "
-                      f"{ratio:.3g}x the largest of the approximations ({_span([chatter[f] for f in others], 1, 'N m/s')}).")
-    claims.append(pairs('"the saturation and quasi-SMC functions showed significant chattering reduction, while tanh '
-                        'and error functions showed satisfactory chattering reduction"', chatter, 1.0, "N m/s",
-                        f"TV rate of {CHATTERING_SIGNAL}", True))
+        out.append(f"{quote}: **{word}**: TV({CHATTERING_SIGNAL}) of sign {chatter[SIGN]:.4g} N m/s, "
+                   f"{ratio:.3g}x the largest of the approximations ({_span([chatter[f] for f in others], 1, 'N m/s')}).")
+    out.append(pairs('"the saturation and quasi-SMC functions showed significant chattering reduction, while tanh '
+                     'and error functions showed satisfactory chattering reduction"',
+                     [("chattering", chatter, 1.0, f"N m/s, TV rate of {CHATTERING_SIGNAL}")], True))
     quote = '"the saturation and quasi-sliding control functions are the best, considering both"'
     missing = need(*FUNCTIONS)
     if missing:
-        claims.append(f"{quote}: {missing}.")
+        out.append(f"{quote}: {missing}.")
     else:
-        both = [f for f in FUNCTIONS if f in best_group(track) and f in best_group(chatter)]
-        if "sat" in both and "quasi" in both:
-            word = "holds" if set(both) == {"sat", "quasi"} else f"not distinguishable: {_names(both)} are all best in both"
-        else:
-            word = f"does not hold: best in both is {_names(both) if both else 'no single function'}"
+        parts = []
+        for name, values, _, _ in metrics:
+            both = [f for f in FUNCTIONS if f in best_group(values) and f in best_group(chatter)]
+            if "sat" in both and "quasi" in both:
+                word = "holds" if set(both) == {"sat", "quasi"} else f"not distinguishable: {_names(both)} are all best in both"
+            else:
+                word = f"does not hold: best in both is {_names(both) if both else 'no single function'}"
+            parts.append(f"with the {name} **{word}** (best {name}: {_names(best_group(values))})")
         split = any(f not in best_group(chatter) for f in SMOOTH)
-        claims.append(f"{quote}: **{word}** (best tracking: {_names(best_group(track))}; "
-                      f"least chattering: {_names(best_group(chatter))}){_not_chattering(ok, SMOOTH) if split else ''}.")
-    return claims
+        out.append(f"{quote}: {'; '.join(parts)}; least chattering: {_names(best_group(chatter))}"
+                   f"{_not_chattering(ok, SMOOTH) if split else ''}.")
+    return out
 
 
 def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
@@ -191,12 +242,16 @@ def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
                 text += "no run finished"
             calm = [o for o in cells if o.regime() == "smooth"]
             if len(calm) > 1:
-                best = min(calm, key=Outcome.position_rmse_m)
                 widest = max(calm, key=lambda o: o.case.width)
-                if widest is not best:
-                    text += (f"; among the smooth runs tracking is best at w = {best.case.width:g} "
-                             f"({1e3 * best.position_rmse_m():.4g} mm) and {widest.position_rmse_m() / best.position_rmse_m():.3g}x "
-                             f"worse at w = {widest.case.width:g}")
+                for what, value, scale, unit in (("attitude", Outcome.attitude_rmse_rad, DEG, "deg"),
+                                                 ("position", Outcome.position_rmse_m, 1e3, "mm")):
+                    best = min(calm, key=value)
+                    if widest is not best:
+                        text += (f"; among the smooth runs {what} tracking is best at w = {best.case.width:g} "
+                                 f"({scale * value(best):.4g} {unit}) and {value(widest) / value(best):.3g}x "
+                                 f"worse at w = {widest.case.width:g}")
+                    else:
+                        text += f"; among the smooth runs {what} tracking is best at the widest, w = {widest.case.width:g}"
             for o in bad:
                 text += f"; w = {o.case.width:g} {o.describe()}"
             lines.append(text + ".")
@@ -208,20 +263,22 @@ def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
 
 
 def comparison_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
-    head = ["function", "w [rad/s]", "position RMSE [mm]", "max \\|e_p\\| [mm]", "roll RMSE [deg]",
+    head = ["function", "w [rad/s]", "lambda [1/s]", "attitude RMSE [deg]", "roll RMSE [deg]", "position RMSE [mm]",
+            "max \\|e_p\\| [mm]",
             *(f"TV {u} [N m/s]" for u in TORQUES), f"{CHATTERING_SIGNAL} power > 10 Hz [%]",
             f"Δ{CHATTERING_SIGNAL} sign changes [1/s]", "max \\|s_phi\\|/w", "regime"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for case in plan.comparison:
         o = outcomes[case]
         w = "-" if case.width is None else f"{case.width:g}"
+        lam = _g(plan.gain(case))
         if not o.ok:
-            lines.append(f"| {case.function} | {w} | " + " | ".join(["-"] * (len(head) - 3)) + f" | {o.describe()} |")
+            lines.append(f"| {case.function} | {w} | {lam} | " + " | ".join(["-"] * (len(head) - 4)) + f" | {o.describe()} |")
             continue
         m = o.metrics
         lines.append("| " + " | ".join([
-            case.function, w, _g(1e3 * o.position_rmse_m()), _g(1e3 * m["max_position_error_m"]),
-            _g(math.degrees(m["rmse_phi_rad"])), *(_g(o.tv_rate(u)) for u in TORQUES),
+            case.function, w, lam, _g(DEG * o.attitude_rmse_rad()), _g(math.degrees(m["rmse_phi_rad"])),
+            _g(1e3 * o.position_rmse_m()), _g(1e3 * m["max_position_error_m"]), *(_g(o.tv_rate(u)) for u in TORQUES),
             _g(100 * m.get(f"{CHATTERING_SIGNAL}_power_above_10hz", math.nan), 3),
             _g(m.get(f"{CHATTERING_SIGNAL}_sign_changes_per_s", math.nan)),
             "-" if case.width is None else _g(o.max_abs_s_phi / case.width, 3), o.regime()]) + " |")
@@ -229,14 +286,15 @@ def comparison_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
 
 
 def grid_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
-    head = ["function", "w [rad/s]", "Tc [ms]", "onset estimate [rad/s]", "position RMSE [mm]",
+    head = ["function", "w [rad/s]", "Tc [ms]", "onset estimate [rad/s]", "attitude RMSE [deg]", "position RMSE [mm]",
             f"TV {CHATTERING_SIGNAL} [N m/s]", f"Δ{CHATTERING_SIGNAL} sign changes [1/s]", "regime"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for case in sorted(plan.grid, key=Case.key):
         o = outcomes[case]
         lines.append("| " + " | ".join([
             case.function, "-" if case.width is None else f"{case.width:g}", f"{1e3 * case.period:g}",
-            _g(onset_width(case.period, plan.lambda1, plan.lambda2), 3), _g(1e3 * o.position_rmse_m()),
+            _g(onset_width(case.period, plan.lambda1, plan.lambda2), 3), _g(DEG * o.attitude_rmse_rad()),
+            _g(1e3 * o.position_rmse_m()),
             _g(o.tv_rate()), _g(o.metrics.get(f"{CHATTERING_SIGNAL}_sign_changes_per_s", math.nan)),
             o.regime() if o.ok else o.describe()]) + " |")
     return lines
@@ -278,7 +336,11 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
         f"System `{p.path}`, {p.stop_time:g} s of the SPEC §10 helix per run, control period {ms(p.period)} "
         f"(both controllers' `Tc` and the communication step), boundary-layer width {p.width:g} rad/s"
         + (f" ({', '.join(f'{f} {w:g}' for f, w in p.preset.widths.items())} by the preset)" if p.preset.widths else "")
-        + f"; preset `{p.preset_name}`: {p.preset.description}. Chattering is measured on the realised torques "
+        + f"; preset `{p.preset_name}`: {p.preset.description}"
+        + ("; gain-matched: every approximation at the width that gives it sat's effective gain lambda = "
+           f"{p.gain(next(c for c in p.comparison if c.function != SIGN)):.4g} 1/s (erf at 1.128 w)"
+           if p.match_gain and any(c.function != SIGN for c in p.comparison) else "")
+        + ". Chattering is measured on the realised torques "
         f"(SPEC §12): TV rate = sum \\|Δu\\| / T; a run *chatters* when a torque's increments reverse sign more than "
         f"{CHATTER_REVERSALS:g} times per sample. Results of each run: `{Path(plan.csv(p.comparison[0])).parent.parent}/<function>/results.csv`.",
         "",
@@ -315,6 +377,9 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
         ]
         if "sensitivity" in figures:
             lines += [f"![Chattering against width]({os.path.relpath(figures['sensitivity'], report_dir)})", ""]
+        if "pareto" in figures:
+            lines += [f"![Attitude tracking against chattering over the width, per function (Pareto fronts)]"
+                      f"({os.path.relpath(figures['pareto'], report_dir)})", ""]
         lines += [*(f"* {line}" for line in grid_findings(p, outcomes)), ""]
     path = report_dir / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")

@@ -4,7 +4,8 @@ Fig. 3 with the allocation moved into the controller (ControlAllocator, nominal 
 dynamics (MotorDynamics) between it and the plant (input_mode 1: driven by rotor speeds), sensors
 (SensorModel) between the plant and the controllers, and the reference with smoothness 4. Each variant
 changes one thing: motors only, sensors only, the attitude estimator, wind, coefficient mismatch, a
-centre-of-gravity offset, and the attitude controller (super-twisting, bandwidth-matched PID).
+centre-of-gravity offset, and the attitude controller (super-twisting, bandwidth-matched PID), also in the wind
+(the study compares the three controllers on the same gusts).
 """
 
 from __future__ import annotations
@@ -170,6 +171,12 @@ def realistic_files() -> dict[str, bytes]:
     files["RealisticPidMatched.ssd"] = system(
         "QuadrotorRealisticPidMatched", "SPEC §20 with the bandwidth-matched PID attitude controller (SPEC §16)",
         controller="pid")
+    files["RealisticWindSta.ssd"] = system(
+        "QuadrotorRealisticWindSta", "SPEC §20 in the gusty wind of Wind.ssd, with the super-twisting attitude "
+        "controller", wind=True, controller="sta")
+    files["RealisticWindPidMatched.ssd"] = system(
+        "QuadrotorRealisticWindPidMatched", "SPEC §20 in the gusty wind of Wind.ssd, with the bandwidth-matched PID "
+        "attitude controller", wind=True, controller="pid")
     files["PidMatched.ssd"] = system(
         "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
         "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")

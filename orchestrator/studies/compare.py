@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
+from fmus.core.pid_attitude import linear_layer_slope
 from fmus.core.switching import NAMES, code_of
 
 from ..engine.overrides import expand_shortcuts, parameter_value
@@ -109,6 +110,10 @@ class Outcome:
     def position_rmse_m(self) -> float:
         return self.metrics.get("rmse_position_m", math.nan)
 
+    def attitude_rmse_rad(self) -> float:
+        """RMS of the attitude error vector (phi, theta, psi) over the run [rad]: what the paper's Figs 7-8 show."""
+        return self.metrics.get("rmse_attitude_rad", math.nan)
+
     def tv_rate(self, torque: str = CHATTERING_SIGNAL) -> float:
         return self.metrics.get(f"{torque}_tv_rate", math.nan)
 
@@ -130,6 +135,23 @@ class Outcome:
 def ms(period: float) -> str:
     """A period in seconds as milliseconds for labels: 0.001 -> '1 ms'."""
     return f"{1e3 * period:g} ms"
+
+
+def slope_factor(function: str) -> float:
+    """c of sw(s) ~ c s / w near 0: 1 for sat, quasi and tanh, 2/sqrt(pi) for erf (NaN for sign)."""
+    return math.nan if function == SIGN else linear_layer_slope(code_of(function), 1.0)
+
+
+def effective_gain(function: str, width: float | None, lambda1: float, lambda2: float) -> float:
+    """lambda = lambda2 + lambda1 c / w [1/s], the linear gain on s inside the layer (SPEC §18); NaN for sign."""
+    if function == SIGN or width is None:
+        return math.nan
+    return lambda2 + lambda1 * slope_factor(function) / width
+
+
+def matched_width(function: str, width: float) -> float:
+    """The width at which `function` has sat's effective gain at `width`: c w (erf: 1.128 w)."""
+    return width * slope_factor(function)
 
 
 def onset_width(period: float, lambda1: float, lambda2: float) -> float:
@@ -158,6 +180,11 @@ class Plan:
     record: list[str] | None = None
     limits: dict[str, tuple[float, float]] | None = None
     out: Path = Path("results/compare")
+    match_gain: bool = False
+
+    def gain(self, case: Case) -> float:
+        """The case's effective gain lambda = lambda2 + lambda1 c / w on the roll axis [1/s] (NaN for sign)."""
+        return effective_gain(case.function, case.width, self.lambda1, self.lambda2)
 
     def csv(self, case: Case) -> str:
         return self.cases[case]["output"]
@@ -174,6 +201,8 @@ class Plan:
             words += ["--functions", *self.functions]
         if self.preset_name != "default":
             words += ["--preset", self.preset_name]
+        if self.match_gain:
+            words.append("--match-gain")
         if self.grid:
             words += ["--widths", *(f"{w:g}" for w in self.grid_widths), "--steps", *(f"{p:g}" for p in self.grid_periods)]
         return " ".join(words)
@@ -225,12 +254,15 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
               width: float = DEFAULT_WIDTH, stop_time: float | None = None, step: float | None = None,
               widths: Sequence[str | float] = (), steps: Sequence[str | float] = (),
               parameters: dict[str, object] | None = None, record: list[str] | None = None,
-              limits: dict[str, tuple[float, float]] | None = None, out: Path = Path("results/compare")) -> Plan:
+              limits: dict[str, tuple[float, float]] | None = None, out: Path = Path("results/compare"),
+              match_gain: bool = False) -> Plan:
     """The cases of the comparison and of the grid, each checked against the system before anything runs.
 
     Parameters mirror `quadcosim compare`'s options: `functions` names or codes (commas allowed), `widths`
     and `steps` the sensitivity grid (numbers or comma-separated texts), `parameters` 'Component.variable'
-    -> value for every run (not the ones the cases set), `limits` None for the project's flight limits.
+    -> value for every run (not the ones the cases set), `limits` None for the project's flight limits,
+    `match_gain` every smooth function at the width that gives it sat's effective gain at `width` (erf at
+    1.128 w; the preset's widths are then not used): the shapes compared at one linear gain.
     Raises: InputError naming the option of a bad value.
     """
     structure = system.structure
@@ -246,7 +278,10 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
             raise InputError(f"--set {name}: compare sets {variable!r} in every case; use {CASE_PARAMETERS[variable]}")
         user[name] = value
     the_preset = PRESETS[preset]
-    comparison = [Case(f, None if f == SIGN else the_preset.widths.get(f, width), period) for f in chosen]
+    if match_gain:
+        comparison = [Case(f, None if f == SIGN else matched_width(f, width), period) for f in chosen]
+    else:
+        comparison = [Case(f, None if f == SIGN else the_preset.widths.get(f, width), period) for f in chosen]
     grid: list[Case] = []
     grid_widths = _positive(_numbers(widths, "--widths"), "--widths")
     grid_periods = _positive(_numbers(steps, "--steps"), "--steps")
@@ -255,7 +290,8 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
         grid_periods = grid_periods or [period]
         for p in grid_periods:
             for f in chosen:
-                grid += [Case(f, None, p)] if f == SIGN else [Case(f, w, p) for w in grid_widths]
+                grid += [Case(f, None, p)] if f == SIGN else [
+                    Case(f, matched_width(f, w) if match_gain else w, p) for w in grid_widths]
         if not any(f != SIGN for f in chosen):
             raise InputError("--widths/--steps: the sensitivity grid needs a smooth function in --functions")
 
@@ -279,7 +315,7 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
     overrides = next(iter(cases.values()))["assignments"]
     lambda1, lambda2 = (_parameter(system, overrides, ismc, name) for name in ("lambda1_phi", "lambda2_phi"))
     return Plan(path, preset, stop_time, period, width, chosen, grid_widths, grid_periods, comparison, grid,
-                cases, lambda1, lambda2, record, limits, out)
+                cases, lambda1, lambda2, record, limits, out, match_gain)
 
 
 def run_compare(path: Path, *, executor: str = "processes", workers: int | None = None,
@@ -318,3 +354,12 @@ def run_compare(path: Path, *, executor: str = "processes", workers: int | None 
     execute(pack_system(path), [dict(spec, settings={"step": case.period}) for case, spec in jobs], settings,
             finished, executor=executor, workers=workers)
     return plan, outcomes
+
+
+def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the points (cost a, cost b), both lower-is-better, that no other point beats in both: the
+    Pareto front of, e.g., attitude RMSE against chattering, sorted by the first cost. NaN points are left out."""
+    keep = [i for i, (a, b) in enumerate(points) if math.isfinite(a) and math.isfinite(b)]
+    front = [i for i in keep if not any(points[j][0] <= points[i][0] and points[j][1] <= points[i][1]
+                                        and points[j] != points[i] for j in keep)]
+    return sorted(front, key=lambda i: points[i])
