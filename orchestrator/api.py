@@ -313,3 +313,61 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
     command = command or f"quadcosim analyze {resolved}"
     report = write_analysis_report(analysis, out, figures, command)
     return AnalyzeResult(analysis, margins, report, figures)
+
+
+@dataclasses.dataclass
+class StudyResult:
+    """The study (`quadcosim study`): the runs, the numbers behind the report, and the files written."""
+
+    run: Any  # orchestrator.studies.study.StudyRun
+    findings: Any  # orchestrator.studies.findings.Findings
+    report: Path
+    margins: Path
+    figures: dict[str, Path] = dataclasses.field(default_factory=dict)
+    tables: dict[str, Path] = dataclasses.field(default_factory=dict)
+    conclusion: dict[str, list[str]] = dataclasses.field(default_factory=dict)  # category -> the report's sentences
+
+
+def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: str | None = None,
+          workers: int | None = None, executor: str | None = None, resume: bool = False, report_only: bool = False,
+          progress: bool = False, command: str | None = None,
+          on_part: Callable[[Any, SweepResult], None] | None = None) -> StudyResult:
+    """The paper's claims examined (issue 16, SPEC §18-§20): every part of the study run through the sweep machinery,
+    the linear analysis of the loop with the motor block, and the report with its figures and tables.
+
+    Parameters: `out` the study's folder (docs/study for the committed one); `quick` the CI version (3 seeds,
+    short flights, fewer levels); `scheduler` a Dask cluster's address (else `executor`: processes on `workers`,
+    default the cores; serial for one worker); `resume` keep the cases already in each part's results.csv;
+    `report_only` write the report from the results already in `out` (nothing runs); `progress` a bar per
+    part; `command` the command line the report shows; `on_part(part, sweep_result)` after each part.
+    Returns: a StudyResult (`findings` holds every number the report states).
+    Raises: InputError for bad options, or (`report_only`) missing results.
+    """
+    from .outputs.analysis_report import analysis_figures, write_margins
+    from .outputs.study_figures import study_figures
+    from .outputs.study_report import conclusion as study_conclusion
+    from .outputs.study_report import write_report as write_study_report
+    from .outputs.study_report import write_tables
+    from .studies.analysis import Flight, analyze as analyze_loop, attach_measurements
+    from .studies.findings import findings as study_findings
+    from .studies.study import load_study, run_study
+
+    out = Path(out)
+    if report_only:
+        run = load_study(out, quick if quick else None)
+    else:
+        run = run_study(out, quick=quick, executor=executor, scheduler=scheduler, workers=workers, resume=resume,
+                        progress=progress, command=command, on_part=on_part)
+    grid = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
+    analysis = analyze_loop(project.system_path("RealisticMotors"), flights=False, **grid)
+    measured = [Flight("sign", None, float(r["tau_m"]), metrics=r) for r in run.rows("motor_check")
+                if r["controller"] == "sign"]
+    attach_measurements(analysis.rows, measured)
+    margins = write_margins(analysis.rows, out / "margins.csv")
+    figures = analysis_figures(analysis, out)
+    numbers = study_findings(run)
+    figures.update(study_figures(numbers, out))
+    tables = write_tables(numbers, out)
+    shown = command or ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
+    report = write_study_report(numbers, analysis.rows, out, figures, tables, shown)
+    return StudyResult(run, numbers, report, margins, figures, tables, study_conclusion(numbers, analysis.rows))

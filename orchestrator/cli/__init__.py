@@ -1,4 +1,4 @@
-"""The `quadcosim` command: build | init | run | validate | pack | diagram | compare | sweep | analyze.
+"""The `quadcosim` command: build | init | run | validate | pack | diagram | compare | sweep | analyze | study.
 
 argparse only: each verb parses its options, calls the Python API (orchestrator.api) and prints. Bad input
 is one message naming the file, element and time, with exit code 2 (1 for a run that fails, 130 when
@@ -16,7 +16,7 @@ from typing import Sequence
 from fmus import __version__
 
 from ..errors import InputError, QuadcosimError
-from . import analyze, compare, run, sweep
+from . import analyze, compare, run, study, sweep
 
 
 class _MessageOnly(logging.Formatter):
@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_parser(sub)
     sweep.add_parser(sub)
     analyze.add_parser(sub)
+    study.add_parser(sub)
     for verb in sub.choices.values():  # every verb takes the log options
         add_log_options(verb)
     return parser

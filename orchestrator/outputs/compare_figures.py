@@ -260,15 +260,15 @@ def pareto_figure(curves: Mapping[str, list[tuple[float, float, str]]], xlabel: 
     for f, points in curves.items():
         if not points:
             continue
-        colour = COLOURS.get(f.split()[0])
         xs, ys, labels = zip(*points)
-        ax.plot(xs, ys, "-", color=colour, lw=1.0, alpha=0.8, label=f)
+        (line,) = ax.plot(xs, ys, "-", color=COLOURS.get(f.split(",")[0].split()[0]), lw=1.0, alpha=0.8, label=f)
+        colour = line.get_color()  # the function's colour, else the next of the cycle
         front = set(pareto_front([(x, y) for x, y, _ in points]))
         for i, (x, y, label) in enumerate(points):
             ax.plot([x], [y], "o", ms=5, color=colour, mfc=colour if i in front else "white")
             ax.annotate(label, (x, y), textcoords="offset points", xytext=(3, 3), fontsize=6, color=colour)
-    for label, (x, y) in (sign or {}).items():
-        ax.plot([x], [y], "*", ms=11, color=COLOURS[SIGN], label=label)
+    for i, (label, (x, y)) in enumerate((sign or {}).items()):
+        ax.plot([x], [y], "*", ms=11 - 2 * (i % 3), color=COLOURS[SIGN], alpha=1.0 - 0.25 * (i % 3), label=label)
     ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)

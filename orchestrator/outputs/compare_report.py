@@ -57,18 +57,24 @@ DEG = 180.0 / math.pi
 VERDICT_LOWER = {"lower": "holds", "tie": "not distinguishable (within 5 %)", "higher": "does not hold"}
 
 
-def gain_note(gains: dict[str, float]) -> str | None:
-    """Whether the smooth functions ran at one effective gain (None when fewer than two of them ran)."""
+def gain_note(gains: dict[str, float], attitude: dict[str, float] | None = None) -> str | None:
+    """Whether the smooth functions ran at one effective gain, and (with their attitude RMSE) whether the gains'
+    differences showed in the tracking (None when fewer than two of them ran)."""
     smooth = {f: g for f, g in gains.items() if f in SMOOTH and math.isfinite(g)}
     if len(smooth) < 2:
         return None
     text = ", ".join(f"{f} {g:.4g}" for f, g in smooth.items())
-    if max(smooth.values()) > (1.0 + TIE) * min(smooth.values()):
-        return (f"**The approximations ran at different gains**: inside the boundary layer each one is the linear law "
-                f"lambda = lambda2 + lambda1 c / w, here {text} 1/s. Their tracking differences are differences of gain, "
-                "not of shape (the width confound); `--match-gain` runs them at one lambda.")
-    return (f"**One gain for every approximation** (lambda = {text} 1/s): what differs between them is the shape of "
-            "sw(s) outside its linear part.")
+    if max(smooth.values()) <= (1.0 + TIE) * min(smooth.values()):
+        return (f"**One gain for every approximation** (lambda = {text} 1/s): what differs between them is the shape of "
+                "sw(s) outside its linear part.")
+    head = (f"**The approximations ran at different gains**: inside the boundary layer each one is the linear law "
+            f"lambda = lambda2 + lambda1 c / w, here {text} 1/s")
+    tracked = [v for f, v in (attitude or {}).items() if f in smooth and math.isfinite(v)]
+    if len(tracked) >= 2 and max(tracked) <= (1.0 + TIE) * min(tracked):
+        return head + (f"; their attitude RMSEs still agree within {100 * (max(tracked) / min(tracked) - 1):.2g} %: at "
+                       "these gains the tracking does not depend on the gain.")
+    return head + (". Their tracking differences are differences of gain, not of shape (the width confound); "
+                   "`--match-gain` runs them at one lambda.")
 
 
 def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: bool = False) -> list[str]:
@@ -102,7 +108,7 @@ def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: b
     smooth = [f for f in SMOOTH if f in ok]
     if any(f not in best_group(chatter) for f in smooth):
         lines[-1] = lines[-1][:-1] + _not_chattering(ok, smooth) + "."
-    note = gain_note({f: g for f, g in gains.items() if f in ok})
+    note = gain_note({f: g for f, g in gains.items() if f in ok}, attitude)
     if note:
         lines.append(note)
     inside = [f for f in smooth if math.isfinite(ok[f].max_abs_s_phi) and ok[f].case.width
@@ -189,7 +195,7 @@ def claims(ok: dict[str, Outcome], attitude: dict[str, float], track: dict[str, 
                    f"{ratio:.3g}x the largest of the approximations ({_span([chatter[f] for f in others], 1, 'N m/s')}).")
     out.append(pairs('"the saturation and quasi-SMC functions showed significant chattering reduction, while tanh '
                      'and error functions showed satisfactory chattering reduction"',
-                     [("chattering", chatter, 1.0, f"N m/s, TV rate of {CHATTERING_SIGNAL}")], True))
+                     [(f"chattering (TV rate of {CHATTERING_SIGNAL})", chatter, 1.0, "N m/s")], True))
     quote = '"the saturation and quasi-sliding control functions are the best, considering both"'
     missing = need(*FUNCTIONS)
     if missing:

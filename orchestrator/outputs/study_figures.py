@@ -1,0 +1,177 @@
+"""Figures of the study (`quadcosim study`): Pareto fronts, the realistic comparison with its confidence
+intervals, the lambda1 sweep and the mismatches. matplotlib `Figure` objects, built without pyplot."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..studies.findings import ATTITUDE, DEG, METRICS, ROTOR_RIPPLE, TORQUE_RIPPLE, Findings
+from ..studies.statistics import Estimate
+from ..studies.study import CG, CONTROLLERS, NOMINAL, SMOOTH, WIND
+from .compare_figures import COLOURS, pareto_figure
+from .figures import save
+
+CONTROLLER_COLOURS = {**COLOURS, "sat k2=0": "tab:cyan", "STA": "tab:brown", "PID matched": "tab:gray"}
+
+
+def _err(e: Estimate | None, scale: float) -> tuple[float, float, float]:
+    """(mean, lower error, upper error) for errorbar; NaN without an estimate."""
+    if e is None:
+        return math.nan, 0.0, 0.0
+    return scale * e.mean, scale * (e.mean - e.low), scale * (e.high - e.mean)
+
+
+def pareto_ideal(f: Findings, lambda1: float = 1.0) -> Figure | None:
+    """The ideal world's fronts at one lambda1: attitude RMSE against the TV rate of u2 over the width, per function."""
+    curves = {fn: [(p.chattering, DEG * p.attitude, f"{p.width:g}") for p in
+                   sorted((p for p in f.fronts.points if p.lambda1 == lambda1 and p.function == fn and p.regime == "smooth"),
+                          key=lambda p: p.width)] for fn in SMOOTH}
+    sign = f.fronts.sign.get(lambda1)
+    signs = {"sign": (sign.chattering, DEG * sign.attitude)} if sign is not None and sign.regime != "failed" else {}
+    return pareto_figure(curves, "chattering: TV rate of u2 [N m/s]", "attitude RMSE [deg]",
+                         f"Ideal world, lambda1 = {lambda1:g}: tracking against chattering over w (filled: Pareto-optimal)",
+                         signs)
+
+
+def pareto_ideal_lambda1(f: Findings, function: str = "sat") -> Figure | None:
+    """One function's front at every lambda1 of the study (and sign's point at each)."""
+    lambdas = sorted({p.lambda1 for p in f.fronts.points})
+    curves = {f"{function}, lambda1 = {l1:g}": [(p.chattering, DEG * p.attitude, f"{p.width:g}") for p in sorted(
+        (p for p in f.fronts.points if p.lambda1 == l1 and p.function == function and p.regime == "smooth"),
+        key=lambda p: p.width)] for l1 in lambdas}
+    signs = {f"sign, lambda1 = {l1:g}": (p.chattering, DEG * p.attitude) for l1, p in f.fronts.sign.items()
+             if p.regime != "failed"}
+    fig = pareto_figure(curves, "chattering: TV rate of u2 [N m/s]", "attitude RMSE [deg]",
+                        f"Ideal world: the front of {function} over w at each lambda1", signs)
+    return fig
+
+
+def pareto_realistic(f: Findings) -> Figure | None:
+    """sat over the width under noise and lag: attitude RMSE against the roll-torque ripple, means with 95 % CIs,
+    with the other controllers' nominal points."""
+    pts = [p for p in f.width_front.points if p.attitude is not None and p.ripple is not None]
+    if not pts:
+        return None
+    fig = Figure(figsize=(7.6, 5.6), layout="constrained")
+    ax = fig.subplots()
+    xs = [_err(p.ripple, 1e3) for p in pts]
+    ys = [_err(p.attitude, DEG) for p in pts]
+    ax.errorbar([x[0] for x in xs], [y[0] for y in ys], xerr=np.array([x[1:] for x in xs]).T,
+                yerr=np.array([y[1:] for y in ys]).T, fmt="o-", color=COLOURS["sat"], label="sat over w", capsize=3)
+    for p, x, y in zip(pts, xs, ys):
+        ax.annotate(f"w={p.width:g}", (x[0], y[0]), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    for c in CONTROLLERS:
+        if c == "sat" or not f.pool.has(NOMINAL, c):
+            continue
+        x = _err(f.pool.estimate(NOMINAL, c, TORQUE_RIPPLE), 1e3)
+        y = _err(f.pool.estimate(NOMINAL, c, ATTITUDE), DEG)
+        ax.errorbar([x[0]], [y[0]], xerr=[[x[1]], [x[2]]], yerr=[[y[1]], [y[2]]], fmt="s",
+                    color=CONTROLLER_COLOURS.get(c), label=f"{c} (w = 0.01)" if c in COLOURS and c != "sign" else c,
+                    capsize=3)
+    ax.set(xscale="log", xlabel="roll-torque ripple at the rotors, RMS above 10 Hz [mN m]",
+           ylabel="attitude RMSE [deg]", title="Realistic world (motors 20 ms, sensor noise): the width, 95 % CIs")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def realistic(f: Findings, conditions: Sequence[str] = (NOMINAL, CG, WIND),
+              metrics: Sequence[str] = (ATTITUDE, "rmse_position_m", TORQUE_RIPPLE, ROTOR_RIPPLE)) -> Figure | None:
+    """Means with 95 % CIs of each controller, one column per condition, one row per metric."""
+    conds = [c for c in conditions if c in f.pool.conditions()]
+    if not conds:
+        return None
+    fig = Figure(figsize=(4.3 * len(conds) + 0.5, 2.6 * len(metrics) + 0.6), layout="constrained")
+    axes = fig.subplots(len(metrics), len(conds), squeeze=False)
+    for j, cond in enumerate(conds):
+        present = [c for c in CONTROLLERS if f.pool.has(cond, c)]
+        for i, name in enumerate(metrics):
+            m = METRICS[name]
+            ax = axes[i, j]
+            vals = [_err(f.pool.estimate(cond, c, name), m.scale) for c in present]
+            ax.bar(range(len(present)), [v[0] for v in vals], yerr=np.array([v[1:] for v in vals]).T, capsize=3,
+                   color=[CONTROLLER_COLOURS.get(c, "0.5") for c in present])
+            ax.set_xticks(range(len(present)), present, rotation=35, fontsize=7, ha="right")
+            ax.grid(alpha=0.3, axis="y")
+            if j == 0:
+                ax.set_ylabel(f"{m.label} [{m.unit}]", fontsize=8)
+            if i == 0:
+                ax.set_title(cond, fontsize=10)
+    fig.suptitle("Realistic world: means over the seeds with 95 % confidence intervals", fontsize=11)
+    return fig
+
+
+def lambda1_figure(f: Findings) -> Figure | None:
+    """Attitude RMSE (95 % CI) against lambda1 under torque gusts, per controller kind, with I lambda1."""
+    kinds = list(dict.fromkeys(p.kind for p in f.lambda1))
+    if not kinds:
+        return None
+    fig = Figure(figsize=(7.4, 4.8), layout="constrained")
+    ax = fig.subplots()
+    colours = {"sign": COLOURS["sign"], "sat, fixed w": COLOURS["sat"], "sat, fixed lambda": "tab:cyan"}
+    for kind in kinds:
+        pts = sorted((p for p in f.lambda1 if p.kind == kind and p.estimate is not None), key=lambda p: p.lambda1)
+        if kind == "sat, fixed lambda":  # lambda1 = 1 is the fixed-width run
+            one = next((p for p in f.lambda1 if p.kind == "sat, fixed w" and p.lambda1 == 1.0 and p.estimate), None)
+            pts = sorted(pts + ([one] if one else []), key=lambda p: p.lambda1)
+        e = [_err(p.estimate, DEG) for p in pts]
+        ax.errorbar([p.lambda1 for p in pts], [v[0] for v in e], yerr=np.array([v[1:] for v in e]).T if e else None,
+                    fmt="o-", capsize=3, color=colours.get(kind), label=kind)
+    ax.set(xscale="log", yscale="log", xlabel="lambda1 [rad/s^2]  (I lambda1 = 7.5e-3 lambda1 N m)",
+           ylabel="attitude RMSE [deg]", title="lambda1 under roll/pitch torque gusts of 1e-2 N m RMS (95 % CIs)")
+    ax.axvline(1e-2 / 7.5e-3, color="0.4", ls=":", lw=1.0)
+    ax.annotate("I lambda1 = gust RMS", (1e-2 / 7.5e-3, ax.get_ylim()[0]), fontsize=7, rotation=90,
+                textcoords="offset points", xytext=(3, 8))
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def mismatch_figure(f: Findings) -> Figure | None:
+    """Each mismatch's effect on the attitude RMSE, relative to nominal on the same seeds (95 % CI), per controller."""
+    effects = [e for e in f.effects if e.difference is not None]
+    if not effects:
+        return None
+    conds = list(dict.fromkeys(e.condition for e in effects))
+    ctrls = [c for c in CONTROLLERS if any(e.controller == c for e in effects)]
+    fig = Figure(figsize=(max(7.0, 0.9 * len(conds) * max(1, len(ctrls)) / 2.5 + 2), 4.8), layout="constrained")
+    ax = fig.subplots()
+    width = 0.8 / max(1, len(ctrls))
+    for k, c in enumerate(ctrls):
+        xs, ys, lo, hi = [], [], [], []
+        for i, cond in enumerate(conds):
+            e = next((e for e in effects if e.condition == cond and e.controller == c), None)
+            if e is None:
+                continue
+            d, nominal = e.difference.difference, e.difference.b_mean.mean
+            xs.append(i + (k - (len(ctrls) - 1) / 2) * width)
+            ys.append(100 * d.mean / nominal)
+            lo.append(100 * (d.mean - d.low) / nominal)
+            hi.append(100 * (d.high - d.mean) / nominal)
+        ax.bar(xs, ys, width=width, yerr=[lo, hi], capsize=2, color=CONTROLLER_COLOURS.get(c, "0.5"), label=c)
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    ax.set_xticks(range(len(conds)), conds, rotation=30, ha="right", fontsize=8)
+    ax.set(ylabel="change of the attitude RMSE against nominal [%]",
+           title="Mismatches and the CG offset: paired against nominal on the same seeds (95 % CIs)")
+    ax.set_yscale("symlog", linthresh=10.0)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=7, ncol=3)
+    return fig
+
+
+def study_figures(f: Findings, out_dir: Path) -> dict[str, Path]:
+    """Every figure of the report, by name (pareto_ideal, pareto_ideal_lambda1, pareto_realistic, realistic,
+    lambda1, mismatch), written to out_dir."""
+    out_dir = Path(out_dir)
+    made = {}
+    for name, fig in (("pareto_ideal", pareto_ideal(f)), ("pareto_ideal_lambda1", pareto_ideal_lambda1(f)),
+                      ("pareto_realistic", pareto_realistic(f)), ("realistic", realistic(f)),
+                      ("lambda1", lambda1_figure(f)), ("mismatch", mismatch_figure(f))):
+        if fig is not None:
+            made[name] = save(fig, out_dir / f"{name}.png", tight=False)
+    return made

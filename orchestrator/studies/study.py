@@ -1,0 +1,419 @@
+"""The study of issue 16: the paper's claims examined as a control engineer would (SPEC §18-§20).
+
+A study is a list of *parts*, each a sweep (orchestrator.studies.spec) over one system, generated here and
+written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs through the sweep machinery
+(the executors: serial, processes, or Dask with a scheduler; resumable case by case), and
+`quadcosim sweep <out>/<part>/sweep.toml` repeats one part alone. The parts:
+
+* the ideal world (Fig. 3): the comparison in the paper-literal setting (our reproduction) and in the
+  default one (our extension), each also gain-matched; the Pareto fronts of tracking against chattering
+  over the width and lambda1 per function; the mismatch ablation k2 = 0;
+* the linear analysis' judge: the loop with the motor block (RealisticMotors) at widths around the
+  critical one and at four motor time constants, and sign's limit cycle;
+* the realistic world (SPEC §20): the five switching functions, the k2 = 0 ablation, the super-twisting
+  and the matched PID on the same seeds (sensor noise, gusts) in conditions: nominal, a centre-of-gravity
+  offset, inertia and mass mismatches at corners (not all in one direction), allocator coefficient
+  mismatches, gusty wind; a lambda1 sweep under torque gusts above the sliding margin I lambda1; the width
+  under noise (a Pareto front).
+
+Seeds are a grid axis (`seed`), the same levels for every controller and condition, so that every
+comparison is paired (SPEC §19). The findings are computed in orchestrator.studies.findings and written by
+orchestrator.outputs.study_report.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import resource
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from .. import project
+from ..errors import InputError
+from .sweep import SweepResult, run_sweep
+
+log = logging.getLogger(__name__)
+
+#: the attitude controller's boundary-layer width everywhere but where the width is the variable [rad/s]
+WIDTH = 0.01
+#: the paper-literal setting's shortcuts (SPEC §13), as the components of ssp/SystemStructure.ssd take them
+PAPER_LITERAL = {"AttitudeController.derivative_mode": 0, "AttitudeController.yaw_ff": False,
+                 "PositionController.c_ff": 0.0}
+#: SPEC §13: h = 1e-3 gives the same trajectories as 1e-4 to 1e-13, and runs faster
+FIXED = {"Plant.internal_step": 1e-3}
+ERF_MATCHED = WIDTH * 2.0 / math.sqrt(math.pi)  # erf's width with sat's lambda at WIDTH
+
+#: what the realistic parts collect (SPEC §12 and §19)
+REALISTIC_METRICS = (
+    "rmse_attitude_rad", "rmse_phi_rad", "rmse_theta_rad", "rmse_psi_rad", "max_attitude_error_rad",
+    "rmse_position_m", "rmse_x_m", "rmse_y_m", "rmse_z_m", "max_position_error_m", "rmse_z_last_quarter_m",
+    "u2_tv_rate", "u2_rms_above_10hz", "u2_power_above_10hz", "u2_command_tv_rate", "u4_rms_above_10hz",
+    "rotor_ripple_amplitude_rad_s", "rotor_ripple_frequency_hz", "rotor_tv_rate_rad_s2", "saturation_share",
+    "max_abs_s_phi", "s_phi_ripple_amplitude_rad_s", "s_phi_ripple_frequency_hz",
+)
+IDEAL_METRICS = REALISTIC_METRICS + (
+    "u2_sign_changes_per_s", "u3_tv_rate", "u4_tv_rate", "u3_sign_changes_per_s", "u4_sign_changes_per_s",
+    "u2_power_above_quarter_fs",
+)
+
+# ---- the controllers -------------------------------------------------------------------------------------
+SMOOTH = ("sat", "quasi", "tanh", "erf")
+ISMC = ("sign", *SMOOTH)
+ABLATION = "sat k2=0"
+STA = "STA"
+PID = "PID matched"
+#: the attitude controllers of the realistic comparison, in the report's order
+CONTROLLERS = (*ISMC, ABLATION, STA, PID)
+
+
+def ismc_level(function: str, width: float | None = WIDTH, **extra: object) -> dict[str, object]:
+    """The ISMC's values for one switching function (sign takes no width)."""
+    values: dict[str, object] = {"AttitudeController.switching": function}
+    if function != "sign" and width is not None:
+        values["AttitudeController.width"] = width
+    values.update(extra)
+    return values
+
+
+ISMC_LEVELS: dict[str, dict[str, object]] = {f: ismc_level(f) for f in ISMC}
+ISMC_LEVELS[ABLATION] = ismc_level("sat", **{"AttitudeController.k2_*": 0.0})
+
+# ---- the conditions ----------------------------------------------------------------------------------------
+NOMINAL = "nominal"
+CG = "CG 3 mm"
+WIND = "wind"
+#: the true plant's mass and inertias against the controllers' nominal 0.65 kg, 7.5e-3, 7.5e-3, 1.3e-2 kg m^2:
+#: four corners that move them in opposite directions (each factor up in two, down in two), and the robustness
+#: study's two in one direction
+INERTIA_CORNERS: dict[str, tuple[int, int, int, int]] = {
+    "m+ I-": (1, -1, -1, -1), "m- I+": (-1, 1, 1, 1), "m+ Ix+ Iy- Iz+": (1, 1, -1, 1), "m- Ix- Iy+ Iz-": (-1, -1, 1, -1),
+    "all +20 %": (1, 1, 1, 1), "all -20 %": (-1, -1, -1, -1),
+}
+MISMATCH_SHARE = 0.2
+TABLE1 = {"m": 0.65, "Ix": 7.5e-3, "Iy": 7.5e-3, "Iz": 1.3e-2}
+#: the allocator's b-hat, d-hat, l-hat against the plant's: a balanced fraction of the corners (+-5 %, 10 %, 2 %)
+ALLOCATOR_CORNERS: dict[str, tuple[int, int, int]] = {
+    "b+ d+ l+": (1, 1, 1), "b+ d- l-": (1, -1, -1), "b- d+ l-": (-1, 1, -1), "b- d- l+": (-1, -1, 1),
+}
+ALLOCATOR_SHARES = {"b": 0.05, "d": 0.10, "l": 0.02}
+ALLOCATOR_NOMINAL = {"b": 3.13e-5, "d": 7.5e-7, "l": 0.23}
+CG_OFFSET_M = 0.003
+#: the wind of the comparison: SPEC's moderate gusts, with roll and pitch torque gusts of a third of I lambda1
+WIND_LEVEL = {"Wind.Fx_level": 0.5, "Wind.Fx_gust": 0.25, "Wind.Fy_gust": 0.25, "Wind.tau_x_gust": 2.5e-3,
+              "Wind.tau_y_gust": 2.5e-3}
+#: the lambda1 sweep's disturbance: roll and pitch torque gusts of 1e-2 N m RMS, above I lambda1 = 7.5e-3 N m
+STRONG_TORQUE_GUST_NM = 1e-2
+LAMBDA1_GUSTS = {**WIND_LEVEL, "Wind.tau_x_gust": STRONG_TORQUE_GUST_NM, "Wind.tau_y_gust": STRONG_TORQUE_GUST_NM}
+
+
+def inertia_condition(signs: tuple[int, int, int, int]) -> dict[str, object]:
+    return {f"Plant.{k}": TABLE1[k] * (1.0 + MISMATCH_SHARE * s) for k, s in zip(("m", "Ix", "Iy", "Iz"), signs)}
+
+
+def allocator_condition(signs: tuple[int, int, int]) -> dict[str, object]:
+    return {f"Allocator.{k}": ALLOCATOR_NOMINAL[k] * (1.0 + ALLOCATOR_SHARES[k] * s) for k, s in zip("bdl", signs)}
+
+
+def conditions(quick: bool) -> dict[str, dict[str, object]]:
+    """The realistic conditions of the comparison (Realistic.ssd's components), by label."""
+    inertia = dict(list(INERTIA_CORNERS.items())[:2]) if quick else INERTIA_CORNERS
+    allocator = dict(list(ALLOCATOR_CORNERS.items())[:1]) if quick else ALLOCATOR_CORNERS
+    return {NOMINAL: {}, CG: {"Plant.cg_y": CG_OFFSET_M},
+            **{f"inertia {k}": inertia_condition(v) for k, v in inertia.items()},
+            **{f"allocator {k}": allocator_condition(v) for k, v in allocator.items()}}
+
+
+# ---- the parts -------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Part:
+    """One sweep of the study: a system, its run settings, and named axes of labelled levels."""
+
+    name: str  # its folder under the study's output, and its key in the findings
+    title: str
+    system: str  # a shipped system's name
+    stop_time: float
+    axes: tuple[tuple[str, Mapping[str, Mapping[str, object]]], ...]  # (axis, {level: {variable: value}})
+    fixed: Mapping[str, object] = field(default_factory=dict)
+    metrics: tuple[str, ...] = REALISTIC_METRICS
+    description: str = ""
+    meaning: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # level label -> what it stands for
+
+    @property
+    def cases(self) -> int:
+        n = 1
+        for _, levels in self.axes:
+            n *= len(levels)
+        return n
+
+    def toml(self, system_file: Path, folder: Path) -> str:
+        """The sweep file of this part, with the system as a path relative to `folder` (where it is written)."""
+        lines = [f"# generated by `quadcosim study`: one part of the study ({self.name})",
+                 f"title = {_toml(self.title)}"]
+        if self.description:
+            lines.append(f'description = """\n{self.description.strip()}\n"""')
+        lines += [f"system = {_toml(os.path.relpath(system_file, folder))}", f"stop_time = {_toml(self.stop_time)}",
+                  "step = 1e-3", f"metrics = [{', '.join(_toml(m) for m in self.metrics)}]",
+                  f"table_metrics = [{', '.join(_toml(m) for m in self.metrics[:6])}]", "", "[set]"]
+        lines += [f"{_toml(k)} = {_toml(v)}" for k, v in {**FIXED, **self.fixed}.items()]
+        for axis, levels in self.axes:
+            lines += ["", f"[grid.{_toml(axis)}]"]
+            lines += [f"{_toml(label)} = {{ {', '.join(f'{_toml(k)} = {_toml(v)}' for k, v in values.items())} }}"
+                      if values else f"{_toml(label)} = {{}}" for label, values in levels.items()]
+        return "\n".join(lines) + "\n"
+
+
+def _toml(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"{value!r} has no TOML literal in a sweep file")
+        return repr(value)
+    return json.dumps(str(value))
+
+
+def seeds_axis(n: int, wind: bool = False) -> tuple[str, dict[str, dict[str, object]]]:
+    """Seeds 1..n of the sensor noise (and of the gusts): the same levels in every part, so the runs pair."""
+    return ("seed", {str(k): {"Sensors.seed": k, **({"Wind.seed": k} if wind else {})} for k in range(1, n + 1)})
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    quick: bool
+    seeds: int
+    parts: tuple[Part, ...]
+
+    @property
+    def cases(self) -> int:
+        return sum(p.cases for p in self.parts)
+
+    def part(self, name: str) -> Part:
+        return next(p for p in self.parts if p.name == name)
+
+
+#: ideal widths of the Pareto fronts [rad/s] and lambda1 levels
+PARETO_WIDTHS = (5e-4, 7e-4, 1e-3, 2e-3, 5e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0)
+PARETO_LAMBDA1 = (0.5, 1.0, 2.0)
+#: the widths of the realistic front [rad/s]
+REALISTIC_WIDTHS = (1e-3, 3e-3, 1e-2, 0.03, 0.1, 0.3, 1.0)
+#: the linear analysis' judge: widths around the critical one (5.0e-4 to 6.7e-4) and motor time constants
+CHECK_WIDTHS = (3e-4, 5e-4, 7e-4, 1e-3, 2e-3, 1e-2)
+CHECK_TAUS = (0.0, 0.01, 0.02, 0.05)
+LAMBDA1_LEVELS = (0.5, 1.0, 2.0, 4.0)
+
+
+def _label_width(function: str, width: float) -> str:
+    return f"{function} w={width:g}"
+
+
+def study_plan(quick: bool = False) -> StudyPlan:
+    """The parts of the study; `quick` the same parts with fewer levels, 3 seeds and short flights (for CI)."""
+    seeds = 3 if quick else 20
+    ideal_s, pareto_s, check_s, real_s = (4.0, 3.0, 2.0, 3.0) if quick else (30.0, 10.0, 4.0, 10.0)
+    parts: list[Part] = []
+
+    # the ideal world: the comparison of the paper, as printed and gain-matched, in both settings
+    functions = {f: ismc_level(f) for f in ISMC}
+    functions.update({"tanh w=1": ismc_level("tanh", 1.0), "erf w=1": ismc_level("erf", 1.0),
+                      "erf gain-matched": ismc_level("erf", ERF_MATCHED)})
+    parts.append(Part(
+        "ideal_comparison", "The switching functions in the ideal world (Fig. 3), paper-literal and default",
+        "SystemStructure", ideal_s, (("setting", {"paper-literal": PAPER_LITERAL, "default": {}}),
+                                     ("controller", functions)), metrics=IDEAL_METRICS,
+        description="Fig. 3 with each switching function; tanh and erf also at the printed w = 1 and erf at sat's "
+                    "effective gain (w = 1.128 x 0.01)."))
+
+    # the ideal world: is it the integral (k2) that absorbs the inertia error?
+    inertia = dict(list(INERTIA_CORNERS.items())[:2]) if quick else INERTIA_CORNERS
+    parts.append(Part(
+        "ideal_mismatch", "Inertia and mass mismatch in the ideal world, with and without the integral k2",
+        "SystemStructure", 20.0 if not quick else ideal_s,
+        (("condition", {NOMINAL: {}, **{f"inertia {k}": inertia_condition(v) for k, v in inertia.items()}}),
+         ("controller", {"sat": ismc_level("sat"), ABLATION: ISMC_LEVELS[ABLATION]})), metrics=IDEAL_METRICS))
+
+    # the ideal world: Pareto fronts over the width and lambda1 (the smoothness-4 reference: no jerk steps)
+    widths = (1e-3, 1e-2, 0.1) if quick else PARETO_WIDTHS
+    lambdas = (1.0,) if quick else PARETO_LAMBDA1
+    smooth = ("sat", "tanh") if quick else SMOOTH
+    front = {_label_width(f, w): ismc_level(f, w) for f in smooth for w in widths}
+    front["sign"] = ismc_level("sign")
+    parts.append(Part(
+        "pareto_ideal", "Tracking against chattering over the width and lambda1, ideal world", "SystemStructure",
+        pareto_s, (("lambda1", {f"{v:g}": {"AttitudeController.lambda1_*": v} for v in lambdas}), ("controller", front)),
+        fixed={"Reference.smoothness": 4}, metrics=IDEAL_METRICS,
+        meaning={_label_width(f, w): {"function": f, "width": w} for f in smooth for w in widths}))
+
+    # the linear analysis' judge: the motor block, an initial roll error that excites every mode
+    taus = (0.02,) if quick else CHECK_TAUS
+    check_widths = (3.5e-4, 1e-2) if quick else CHECK_WIDTHS
+    check = {_label_width("sat", w): ismc_level("sat", w) for w in check_widths}
+    check["sign"] = ismc_level("sign")
+    parts.append(Part(
+        "motor_check", "The linear analysis against flights with the motor block", "RealisticMotors", check_s,
+        (("tau_m", {f"{t:g}": {"Motors.tau_m": t} for t in taus}), ("controller", check)),
+        fixed={"Plant.phi0": 0.02}, metrics=IDEAL_METRICS,
+        meaning={_label_width("sat", w): {"function": "sat", "width": w} for w in check_widths}))
+
+    # the realistic world: every controller on the same seeds
+    conds = conditions(quick)
+    ismc_controllers = {k: ISMC_LEVELS[k] for k in (*ISMC, ABLATION)}
+    parts.append(Part(
+        "realistic", "The ISMC's switching functions under realistic conditions", "Realistic", real_s,
+        (("condition", {k: conds[k] for k in (NOMINAL, CG)}), ("controller", ismc_controllers), seeds_axis(seeds))))
+    parts.append(Part(
+        "mismatch", "Mismatches under realistic conditions, with and without the integral k2", "Realistic", real_s,
+        (("condition", {k: v for k, v in conds.items() if k not in (NOMINAL, CG)}),
+         ("controller", {"sat": ISMC_LEVELS["sat"], ABLATION: ISMC_LEVELS[ABLATION]}), seeds_axis(seeds))))
+    for name, system, label in (("sta", "RealisticSta", STA), ("pid", "RealisticPidMatched", PID)):
+        parts.append(Part(
+            name, f"The {label} attitude controller under realistic conditions", system, real_s,
+            (("condition", conds), ("controller", {label: {}}), seeds_axis(seeds))))
+    for name, system, controllers in (("wind", "RealisticWind", {k: ISMC_LEVELS[k] for k in ISMC}),
+                                      ("wind_sta", "RealisticWindSta", {STA: {}}),
+                                      ("wind_pid", "RealisticWindPidMatched", {PID: {}})):
+        parts.append(Part(
+            name, "Gusty wind under realistic conditions", system, real_s,
+            (("condition", {WIND: WIND_LEVEL}), ("controller", controllers), seeds_axis(seeds, wind=True))))
+
+    # lambda1 under torque gusts above the sliding margin: sign, sat at a fixed width, sat at a fixed lambda
+    levels: dict[str, dict[str, object]] = {}
+    meaning: dict[str, dict[str, Any]] = {}
+    lam = 5.0 + 1.0 / WIDTH  # sat's effective gain at Table 2 and w = 0.01
+    for l1 in ((1.0, 4.0) if quick else LAMBDA1_LEVELS):
+        for kind, function, width in (("sign", "sign", None), ("sat, fixed w", "sat", WIDTH),
+                                      ("sat, fixed lambda", "sat", l1 / (lam - 5.0))):
+            if kind == "sat, fixed lambda" and l1 == 1.0:
+                continue  # the same run as sat at a fixed width
+            label = f"{kind}, lambda1={l1:g}"
+            levels[label] = ismc_level(function, width, **{"AttitudeController.lambda1_*": l1})
+            meaning[label] = {"kind": kind, "function": function, "width": width, "lambda1": l1}
+    parts.append(Part(
+        "lambda1", "lambda1 under torque gusts above the sliding margin", "RealisticWind", real_s,
+        (("condition", {"torque gusts": LAMBDA1_GUSTS}), ("controller", levels), seeds_axis(seeds, wind=True)),
+        meaning=meaning))
+
+    # the width under noise and lag: a realistic Pareto front of sat
+    rwidths = (1e-2, 0.2) if quick else REALISTIC_WIDTHS
+    parts.append(Part(
+        "pareto_realistic", "The boundary-layer width under realistic conditions", "Realistic", real_s,
+        (("controller", {_label_width("sat", w): ismc_level("sat", w) for w in rwidths}), seeds_axis(seeds)),
+        meaning={_label_width("sat", w): {"function": "sat", "width": w} for w in rwidths}))
+    return StudyPlan(quick, seeds, tuple(parts))
+
+
+# ---- running it ---------------------------------------------------------------------------------------------------
+@dataclass
+class StudyRun:
+    """A study that ran: its plan, each part's sweep result, and what it cost."""
+
+    plan: StudyPlan
+    out: Path
+    results: dict[str, SweepResult]
+    wall_s: float
+    cpu_s: float
+    sessions: list[dict[str, Any]]
+
+    def rows(self, part: str) -> list[dict[str, Any]]:
+        return self.results[part].rows
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its finished children (pool and cluster workers) [s]."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def run_study(out: Path, *, quick: bool = False, executor: str | None = None, scheduler: str | None = None,
+              workers: int | None = None, resume: bool = False, progress: bool = False, command: str | None = None,
+              on_part: Callable[[Part, SweepResult], None] | None = None) -> StudyRun:
+    """Run every part of the study (the cases not yet in each part's results.csv with `resume`).
+
+    Parameters: `out` the study's folder (a subfolder per part); `quick` the CI version; `executor` serial |
+    processes | dask (default: dask with a `scheduler`, else processes on `workers` or the cores, serial for one
+    worker); `progress` a bar per part; `command` recorded in study.json; `on_part(part, result)` after each part.
+    Returns: a StudyRun. Raises: InputError for a bad option; KeyboardInterrupt (finished cases stay on disk).
+    """
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: {workers} is not a positive number")
+    if executor is None:
+        executor = "dask" if scheduler else ("serial" if workers == 1 else "processes")
+    plan = study_plan(quick)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta_path = out / "study.json"
+    try:
+        meta = json.loads(meta_path.read_text()) if resume and meta_path.exists() else {}
+    except ValueError:
+        meta = {}
+    if meta.get("quick") not in (None, quick):
+        raise InputError(f"{out} holds a {'quick' if meta['quick'] else 'full'} study: --resume continues it only "
+                         f"{'with' if meta['quick'] else 'without'} --quick (or use another --out)")
+    wall0, cpu0 = time.perf_counter(), _cpu_seconds()
+    load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    results: dict[str, SweepResult] = {}
+    session: dict[str, Any] = {"command": command, "executor": executor, "scheduler": scheduler,
+                               "workers": workers, "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                               "load_average_at_start": round(load0, 2), "parts": {}}
+    try:
+        for part in plan.parts:
+            folder = out / part.name
+            folder.mkdir(parents=True, exist_ok=True)
+            spec = folder / "sweep.toml"
+            spec.write_text(part.toml(project.system_path(part.system), folder), encoding="utf-8")
+            t0 = time.perf_counter()
+            log.info("study: %s (%d cases)", part.name, part.cases)
+            result = run_sweep(spec, folder, executor=executor, scheduler=scheduler, workers=workers, resume=resume,
+                               progress=progress, command=command)
+            results[part.name] = result
+            session["parts"][part.name] = {"cases": result.total, "ran": result.ran, "skipped": result.skipped,
+                                           "failed": result.failed, "wall_s": round(time.perf_counter() - t0, 1)}
+            if on_part is not None:
+                on_part(part, result)
+    finally:
+        session.update(wall_s=round(time.perf_counter() - wall0, 1), cpu_s=round(_cpu_seconds() - cpu0, 1),
+                       load_average_at_end=round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+                       cores=os.cpu_count())
+        sessions = (meta.get("sessions", []) if resume else []) + [session]
+        meta_path.write_text(json.dumps({"quick": quick, "seeds": plan.seeds, "cases": plan.cases,
+                                         "sessions": sessions}, indent=2) + "\n")
+    return StudyRun(plan, out, results, sum(s["wall_s"] for s in sessions), sum(s["cpu_s"] for s in sessions),
+                    sessions)
+
+
+def load_study(out: Path, quick: bool | None = None) -> StudyRun:
+    """The study already in `out` (every part's results.csv), without running anything.
+
+    Raises: InputError when a part's results are missing."""
+    from .spec import read_spec
+    from .table import ResultTable
+
+    out = Path(out)
+    meta = json.loads((out / "study.json").read_text()) if (out / "study.json").exists() else {}
+    plan = study_plan(meta.get("quick", bool(quick)) if quick is None else quick)
+    results = {}
+    for part in plan.parts:
+        folder = out / part.name
+        if not (folder / "results.csv").exists():
+            raise InputError(f"{folder}: no results.csv; run `quadcosim study --out {out}` first")
+        spec = read_spec(folder / "sweep.toml")
+        columns = ["case", "case_id", "status", "message", "wall_s"] + spec.label_columns + spec.metrics + ["set"]
+        rows = ResultTable(folder / "results.csv", columns).read()
+        results[part.name] = SweepResult(spec, folder / "results.csv", len(rows), len(rows), 0,
+                                         sum(r["status"] != "ok" for r in rows), 0.0, text_rows=rows)
+    sessions = meta.get("sessions", [])
+    return StudyRun(plan, out, results, sum(s.get("wall_s", 0.0) for s in sessions),
+                    sum(s.get("cpu_s", 0.0) for s in sessions), sessions)
+
+
+__all__ = ["Part", "StudyPlan", "StudyRun", "study_plan", "run_study", "load_study", "CONTROLLERS"]
+
+
+def part_names(plan: StudyPlan) -> Sequence[str]:
+    return [p.name for p in plan.parts]
