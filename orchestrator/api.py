@@ -368,6 +368,8 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     numbers = study_findings(run)
     figures.update(study_figures(numbers, out))
     tables = write_tables(numbers, out)
-    shown = command or ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
+    ran = [s.get("command") for s in run.sessions if s.get("command")]
+    shown = (ran[0] if report_only and ran else command) or \
+        ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
     report = write_study_report(numbers, analysis.rows, out, figures, tables, shown)
     return StudyResult(run, numbers, report, margins, figures, tables, study_conclusion(numbers, analysis.rows))

@@ -169,10 +169,7 @@ def test_why_width_compares_the_best_widths():
     assert sr.why_width(5e-4, None, 0.1, 5, 11, 20) == ""
 
 
-def test_why_ablation_and_why_lambda1():
-    assert "removes the slow part" in sr.why_ablation(["absorbs", "absorbs"])
-    assert "it is the high linear gain, not the integral" in sr.why_ablation(["same", "absorbs"])
-    assert "k2/k1 = 0.4 rad/s" in sr.why_ablation(["none"]) and sr.why_ablation([]) == ""
+def test_why_lambda1():
     both = sr.why_lambda1(1e-2, [0.5, 1, 2, 4])
     assert "above the margin at lambda1 = 0.5 and 1 and below it at 2 and 4." in both
     assert sr.why_lambda1(1e-2, [2, 4]).endswith("below the margin at every lambda1 of the sweep.")
@@ -189,16 +186,66 @@ def _ablation_pool(sat_change: float, k2_change: float) -> fd.Pool:
     return fd.Pool(rows)
 
 
-@pytest.mark.parametrize("sat, k2, outcome", [
-    (0.0, 0.0, "none"), (0.05, 0.20, "absorbs"), (0.20, 0.05, "worsens"), (0.10, 0.10, "same"), (-0.05, -0.20, "absorbs"),
+@pytest.mark.parametrize("sat, k2, outcome, share", [
+    (0.0, 0.0, "none", None), (0.05, 0.20, "absorbs", "k2 removes {:.2g} % of the change"),
+    (0.18, 0.20, "reduces", "k2 removes {:.2g} % of the change"), (0.20, 0.05, "worsens", "the change is {:.2g} % larger"),
+    (0.10, 0.10, "same", None), (-0.05, -0.20, "absorbs", "k2 removes {:.2g} % of the change"),
 ])
-def test_every_outcome_of_the_ablation(sat, k2, outcome):
+def test_every_outcome_of_the_ablation(sat, k2, outcome, share):
     a = fd.ablation(_ablation_pool(sat, k2), "corner")
     assert a.outcome == outcome
     assert a.with_k2.relative == pytest.approx(sat, abs=0.01) and a.without_k2.relative == pytest.approx(k2, abs=0.01)
     (line,) = sr.ablation_lines([a])
     assert line.startswith(f"**corner**: {sr.ABLATION_WORDS[outcome]}")
     assert f"sat {100 * a.with_k2.relative:+.3g} %" in line
+    if share is not None:  # the share the sentence gives is the ablation's own
+        assert share.format(100 * abs(a.removed_share)) in line, line
+    if k2:
+        assert a.removed_share == pytest.approx(1 - abs(sat) / abs(k2), abs=0.05)
+
+
+def test_why_ablation_gives_the_share_the_integral_removes():
+    small = [fd.ablation(_ablation_pool(0.19, 0.20), "corner"), fd.ablation(_ablation_pool(0.18, 0.20), "corner")]
+    text = sr.why_ablation(small)
+    shares = sorted(100 * a.removed_share for a in small)
+    assert f"removes {shares[0]:.2g}-{shares[1]:.2g} % of the change" in text
+    assert 3 < shares[0] < shares[1] < 12 and "the high linear gain, not the integral" in text
+    most = [fd.ablation(_ablation_pool(0.05, 0.20), "corner")]
+    assert sr.why_ablation(most).startswith(f"the integral k2 of the surface removes {100 * most[0].removed_share:.2g} % of")
+    assert sr.why_ablation([]) == ""
+
+
+def test_the_premise_against_the_matched_pid():
+    pool = _pool({"sat": 1.0, "PID matched": 0.5})
+    p = pool.paired(("nominal", "PID matched"), ("nominal", "sat"), fd.ATTITUDE)
+    c = sr.premise_context("CG", p)
+    assert c.holds is False and c.detail.startswith("the matched PID tracks better (sat 57.")
+    pool = _pool({"sat": 1.0, "PID matched": 1.5})
+    c = sr.premise_context("x", pool.paired(("nominal", "PID matched"), ("nominal", "sat"), fd.ATTITUDE))
+    assert c.holds is True and c.detail.startswith("sat tracks better")
+    pool = _pool({"sat": 1.0, "PID matched": 1.0})
+    c = sr.premise_context("x", pool.paired(("nominal", "PID matched"), ("nominal", "sat"), fd.ATTITUDE))
+    assert c.holds is True and c.detail.startswith("not distinguishable")
+
+
+def test_why_matched_and_why_chattering():
+    beyond = sr.why_matched(0.0191, mean_ci([0.06, 0.064]))
+    assert "2.55 times I lambda1" in beyond and "(Delta/I - lambda1)/lambda2 = 0.309 rad/s" in beyond
+    assert "slow pole -0.438 1/s" in beyond and "about 21.1 1/s" in beyond
+    within = sr.why_matched(5e-3, None)
+    assert within.startswith("a matched torque of 0.005 N m is within I lambda1 = 0.0075 N m") and "noise" not in within
+    assert sr.why_matched(0.0, None) == ""
+    noise = sr.why_chattering(1.01e5, 1.001, 1.06)
+    assert "1.01e+05 times sat's" in noise and "the noise, which every function passes through its gain" in noise
+    assert sr.why_chattering(1e5, 3.0, 5.0).endswith("the switching function still sets the chattering.")
+    assert sr.why_chattering(math.nan, 1, 1) == ""
+
+
+def test_why_lambda1_says_whether_the_margin_or_the_gain_did_it():
+    alike = sr.why_lambda1(1e-2, [1, 4], mean_ci([0.0058, 0.0062]), mean_ci([0.0059, 0.0061]))
+    assert "the saturation level I lambda1, not the linear gain, rejects the gusts." in alike
+    apart = sr.why_lambda1(1e-2, [1, 4], mean_ci([0.0058, 0.0062]), mean_ci([0.0099, 0.0101]))
+    assert apart.endswith("the linear gain matters too.")
 
 
 def test_effects_table_marks_what_the_interval_does_not_separate():

@@ -29,12 +29,12 @@ def _err(e: Estimate | None, scale: float) -> tuple[float, float, float]:
 def pareto_ideal(f: Findings, lambda1: float = 1.0) -> Figure | None:
     """The ideal world's fronts at one lambda1: attitude RMSE against the TV rate of u2 over the width, per function."""
     curves = {fn: [(p.chattering, DEG * p.attitude, f"{p.width:g}") for p in
-                   sorted((p for p in f.fronts.points if p.lambda1 == lambda1 and p.function == fn and p.regime == "smooth"),
-                          key=lambda p: p.width)] for fn in SMOOTH}
+                   sorted((p for p in f.fronts.points if p.lambda1 == lambda1 and p.function == fn and
+                           p.regime in ("smooth", "chatters")), key=lambda p: p.width)] for fn in SMOOTH}
     sign = f.fronts.sign.get(lambda1)
     signs = {"sign": (sign.chattering, DEG * sign.attitude)} if sign is not None and sign.regime != "failed" else {}
     return pareto_figure(curves, "chattering: TV rate of u2 [N m/s]", "attitude RMSE [deg]",
-                         f"Ideal world, lambda1 = {lambda1:g}: tracking against chattering over w (filled: Pareto-optimal)",
+                         f"Ideal world, lambda1 = {lambda1:g}: attitude against chattering over w (filled: Pareto-optimal)",
                          signs)
 
 
@@ -42,7 +42,7 @@ def pareto_ideal_lambda1(f: Findings, function: str = "sat") -> Figure | None:
     """One function's front at every lambda1 of the study (and sign's point at each)."""
     lambdas = sorted({p.lambda1 for p in f.fronts.points})
     curves = {f"{function}, lambda1 = {l1:g}": [(p.chattering, DEG * p.attitude, f"{p.width:g}") for p in sorted(
-        (p for p in f.fronts.points if p.lambda1 == l1 and p.function == function and p.regime == "smooth"),
+        (p for p in f.fronts.points if p.lambda1 == l1 and p.function == function and p.regime in ("smooth", "chatters")),
         key=lambda p: p.width)] for l1 in lambdas}
     signs = {f"sign, lambda1 = {l1:g}": (p.chattering, DEG * p.attitude) for l1, p in f.fronts.sign.items()
              if p.regime != "failed"}

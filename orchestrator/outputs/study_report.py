@@ -20,17 +20,25 @@ from ..studies.compare import TIE, onset_width
 from ..studies.findings import (ATTITUDE, CHATTERING, DEG, METRICS, POSITION, ROTOR_RIPPLE, TORQUE_RIPPLE, TRACKING,
                                 Ablation, ClaimSet, Effect, Findings, IdealComparison, Metric, MotorCheck, Versus)
 from ..studies.statistics import Estimate, PairedDifference
-from ..studies.study import ABLATION, CG, CONTROLLERS, NOMINAL, PID, SMOOTH, STA, STRONG_TORQUE_GUST_NM, WIDTH, WIND
+from ..studies.study import (ABLATION, CG, CG_OFFSET_M, CONTROLLERS, NOMINAL, PID, SMOOTH, STA, STRONG_TORQUE_GUST_NM,
+                             WIDTH, WIND)
 from .compare_report import findings as compare_findings
 from .compare_report import order_of
 
 INERTIA_NM = 7.5e-3  # Ix = Iy [kg m^2]: I lambda1 per unit lambda1
+CG_TORQUE_NM = 0.65 * 9.81 * CG_OFFSET_M  # the CG offset's roll torque at hover thrust, m g cg_y
 K1, K2, LAMBDA1, LAMBDA2 = 5.0, 2.0, 1.0, 5.0  # Table 2
 
 
 # ---- numbers as text -----------------------------------------------------------------------------------------------
 def num(value: float, digits: int = 3) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
+
+
+def span(values: Sequence[float], digits: int = 3, scale: float = 1.0) -> str:
+    """'0.2-0.4', or '0.3' when the values print alike."""
+    lo, hi = num(scale * min(values), digits), num(scale * max(values), digits)
+    return lo if lo == hi else f"{lo}-{hi}"
 
 
 def ci(e: Estimate | None, m: Metric, digits: int = 3) -> str:
@@ -170,6 +178,18 @@ def ideal_context(where: str, a: Sequence[float], b: Sequence[float], scale: flo
     return Context(where, verdict == "lower", f"{word}, {a_name} {span(a)} {unit} against {b_name} {span(b)} {unit}")
 
 
+def premise_context(where: str, p: PairedDifference) -> Context:
+    """The ISMC (sat) against the linear law of its gains (p = PID matched - sat): the premise of sliding-mode control
+    holds where the PID does not beat sat."""
+    m = METRICS[ATTITUDE]
+    means = f"sat {ci(p.b_mean, m)}, the matched PID {ci(p.a_mean, m)}"
+    if p.winner == p.a:
+        return Context(where, False, f"the matched PID tracks better ({means}; {diff(p, m)})")
+    if p.winner == p.b:
+        return Context(where, True, f"sat tracks better ({means}; {diff(p, m)})")
+    return Context(where, True, f"not distinguishable ({means}; {diff(p, m)})")
+
+
 def versus_context(where: str, v: Versus | None) -> Context:
     if v is None or v.outcome == "missing":
         return Context(where, None, "")
@@ -228,35 +248,84 @@ def why_width(onset: float, best_ideal: float | None, best_realistic: float | No
     return text + f", and under noise the best width is still w = {best_realistic:g}."
 
 
-def why_ablation(outcomes: Sequence[str]) -> str:
-    """Why k2 does or does not absorb an inertia error (the corners' outcomes)."""
+def why_ablation(ablations: Sequence[Ablation]) -> str:
+    """Why k2 does or does not absorb the inertia errors (their ablations), with the shares it removes."""
+    shares = [a.removed_share for a in ablations if math.isfinite(a.removed_share)]
+    if not ablations or not shares:
+        return ""
     corner = K2 / K1
     lam = LAMBDA2 + LAMBDA1 / WIDTH
-    if not outcomes:
-        return ""
-    if all(o == "absorbs" for o in outcomes):
-        return (f"the integral k2 of the surface removes the slow part of the torque error (below k2/k1 = {corner:g} "
-                "rad/s), which here is the part that matters.")
+    share = f"{span(shares, 2, 100.0)} %"
+    if all(a.outcome == "absorbs" for a in ablations):
+        return (f"the integral k2 of the surface removes {share} of the change: the inertia error's torque is slow enough "
+                f"for it (below k2/k1 = {corner:g} rad/s).")
     return (f"an inertia error makes a torque error Delta I times the desired angular acceleration, which varies with "
             f"the helix (0.5 rad/s) and with every manoeuvre; the surface's integral acts only below k2/k1 = {corner:g} "
-            f"rad/s, while the linear gain lambda = {lam:g} 1/s (lambda1/w) rejects the whole band: it is the high "
-            "linear gain, not the integral, that absorbs the inertia error.")
+            f"rad/s and removes {share} of the change, while the linear gain lambda = {lam:g} 1/s (lambda1/w) acts on "
+            "the whole band: what keeps the change at its size is the high linear gain, not the integral.")
 
 
-def why_lambda1(gust_nm: float, lambda1_values: Sequence[float]) -> str:
-    """The sliding margin I lambda1 against the torque gusts, at the lambda1 levels of the sweep."""
+def why_matched(disturbance_nm: float, noise_ripple: Estimate | None, inertia: float = INERTIA_NM) -> str:
+    """Why a matched disturbance beyond I lambda1 (and sensor noise) weakens the ISMC against a linear law of the
+    same gains: where s then sits, and the gain it sees there."""
+    if not disturbance_nm > 0.0:
+        return ""
+    excess = disturbance_nm / inertia - LAMBDA1
+    slow = (-K1 + math.sqrt(K1 * K1 - 4.0 * K2)) / 2.0
+    lam = LAMBDA2 + LAMBDA1 / WIDTH
+    if excess > 0.0:
+        text = (f"a constant matched torque of {disturbance_nm:.3g} N m is {num(disturbance_nm / (inertia * LAMBDA1))} "
+                f"times I lambda1: it holds s out of the layer at (Delta/I - lambda1)/lambda2 = {num(excess / LAMBDA2)} "
+                f"rad/s, where the ISMC's gain on s is lambda2 = {LAMBDA2:g} 1/s instead of {lam:g}, and the attitude "
+                f"error decays only with the sliding manifold's slow pole {num(slow)} 1/s (k1 = {K1:g}, k2 = {K2:g}); the "
+                "matched PID has the same linear law at every amplitude, and its integral Ki = lambda k2 removes the "
+                "torque at once")
+    else:
+        text = (f"a matched torque of {disturbance_nm:.3g} N m is within I lambda1 = {inertia * LAMBDA1:.3g} N m, "
+                "which the switching term rejects")
+    if noise_ripple is not None and noise_ripple.mean > WIDTH:
+        r = noise_ripple.mean
+        text += (f"; under sensor noise s already moves by {num(r)} rad/s, outside the layer, where the ISMC's gain "
+                 f"lambda2 + lambda1/|s| is about {num(LAMBDA2 + LAMBDA1 / r)} 1/s")
+    return text + "."
+
+
+def why_chattering(ideal_ratio: float, torque_ratio: float, rotor_ratio: float) -> str:
+    """How much more sign chatters than sat: ideal world against the rotors under noise and lag."""
+    if not all(math.isfinite(v) for v in (ideal_ratio, torque_ratio, rotor_ratio)):
+        return ""
+    text = (f"in the ideal world sign's TV rate of u2 is {num(ideal_ratio)} times sat's (a 500 Hz square wave against "
+            f"a noise-free signal); with sensor noise and 20 ms motors sign's roll-torque ripple is {num(torque_ratio, 4)} "
+            f"times sat's and its rotor-speed ripple {num(rotor_ratio, 3)} times")
+    if max(torque_ratio, rotor_ratio) < 2.0:
+        return text + ": the noise, which every function passes through its gain, sets the chattering, not the switching function."
+    return text + ": the switching function still sets the chattering."
+
+
+def why_lambda1(gust_nm: float, lambda1_values: Sequence[float], fixed_w: Estimate | None = None,
+                fixed_lambda: Estimate | None = None) -> str:
+    """The sliding margin I lambda1 against the torque gusts, at the lambda1 levels of the sweep; with sat's two
+    variants at the largest lambda1, whether the margin or the linear gain did it."""
     if not lambda1_values:
         return ""
+    tail = ""
+    if fixed_w is not None and fixed_lambda is not None:
+        m = METRICS[ATTITUDE]
+        ratio = fixed_lambda.mean / fixed_w.mean
+        tail = (f" At lambda1 = {max(lambda1_values):g}, sat at a fixed lambda (a wider layer, the same linear law) tracks "
+                f"{ci(fixed_lambda, m)} against {ci(fixed_w, m)} at a fixed w (four times the linear gain)")
+        tail += (": the saturation level I lambda1, not the linear gain, rejects the gusts." if abs(ratio - 1.0) <= 0.2
+                 else ": the linear gain matters too.")
     above = [v for v in lambda1_values if INERTIA_NM * v > gust_nm]
     below = [v for v in lambda1_values if INERTIA_NM * v <= gust_nm]
     text = (f"the switching term rejects a matched torque only up to I lambda1 = {INERTIA_NM:g} lambda1 N m; the gusts "
             f"have {gust_nm:g} N m RMS")
     if above and below:
         return text + (f", above the margin at lambda1 = {names([f'{v:g}' for v in below])} and below it at "
-                       f"{names([f'{v:g}' for v in above])}.")
+                       f"{names([f'{v:g}' for v in above])}.") + tail
     if above:
-        return text + ", below the margin at every lambda1 of the sweep."
-    return text + ", above the margin at every lambda1 of the sweep."
+        return text + ", below the margin at every lambda1 of the sweep." + tail
+    return text + ", above the margin at every lambda1 of the sweep." + tail
 
 
 # ---- the sections ---------------------------------------------------------------------------------------------------
@@ -297,19 +366,36 @@ def ideal_section(f: Findings, setting: str, names_: Sequence[str]) -> list[str]
 def fronts_lines(f: Findings) -> list[str]:
     fr = f.fronts
     lines = []
-    for (l1, fn), p in sorted(fr.best.items()):
+    for l1 in sorted(fr.onset):
+        best = {fn: p for (lam1, fn), p in fr.best.items() if lam1 == l1}
+        if not best:
+            continue
         onset = fr.onset[l1]
-        lines.append(f"lambda1 = {l1:g}, {fn}: the best attitude tracking among the smooth runs is at w = {p.width:g} "
-                     f"({num(DEG * p.attitude, 3)} deg, lambda = {num(p.gain, 4)} 1/s), {num(p.width / onset)} times the "
-                     f"onset {num(onset)} rad/s.")
+        widths = sorted({p.width for p in best.values()})
+        att = [p.attitude for p in best.values()]
+        where = (f"w = {widths[0]:g} for {names(list(best))}" if len(widths) == 1 else
+                 "; ".join(f"{fn} w = {p.width:g}" for fn, p in best.items()))
+        text = (f"lambda1 = {l1:g} (onset {num(onset)} rad/s): the best attitude among the smooth runs is at {where} "
+                f"({span(att, scale=DEG)} deg, {span([w / onset for w in widths])} times the onset)")
+        chat = [p for p in fr.points if p.lambda1 == l1 and p.regime == "chatters"]
+        if chat:
+            text += f"; every run at w <= {max(p.width for p in chat):g} chatters ({len(chat)} runs)"
+        lines.append(text + ".")
+    smooth_tv = [p.chattering for p in fr.points if p.regime == "smooth"]
+    chat_tv = [p.chattering for p in fr.points if p.regime == "chatters"]
+    if smooth_tv:
+        text = (f"Above the onset every run has a TV rate of u2 of {span(smooth_tv)} N m/s: the "
+                "width changes the tracking, not the chattering, so the narrowest layer that does not chatter is best in "
+                "both (no trade-off in the ideal world)")
+        if chat_tv:
+            text += (f"; below the onset the torque switches like sign's ({span(chat_tv)} N m/s, "
+                     f"sign {num(max(p.chattering for p in fr.sign.values()))} N m/s)" if fr.sign else "")
+        lines.append(text + ".")
     if fr.points:
         lines.append(f"At one (lambda1, w) sat, quasi and tanh differ by at most {100 * fr.spread_at_equal_gain:.2g} % in "
                      f"attitude RMSE; every smooth point lies within {100 * fr.off_sat_curve:.2g} % of sat's curve of "
                      "attitude RMSE against the effective gain lambda: the fronts are one front, on which the width "
                      "only chooses the gain.")
-    chat = [p for p in fr.points if p.regime == "chatters"]
-    if chat:
-        lines.append(f"Below the onset the approximations chatter: {names([f'{p.function} w={p.width:g} (lambda1 = {p.lambda1:g})' for p in chat])}.")
     return lines
 
 
@@ -372,15 +458,26 @@ def effects_table(effects: Sequence[Effect]) -> list[str]:
     return lines
 
 
-ABLATION_WORDS = {"absorbs": "the integral absorbs part of it", "worsens": "the integral makes it worse",
-                  "same": "the same with and without k2", "none": "no measurable effect with or without k2"}
+ABLATION_WORDS = {"absorbs": "the integral absorbs most of it", "reduces": "the integral removes a small part of it",
+                  "worsens": "the integral makes it worse", "same": "the same with and without k2",
+                  "none": "no measurable effect with or without k2"}
+
+
+def ablation_phrase(a: Ablation) -> str:
+    """What the integral k2 does to one mismatch's effect, with the share it removes."""
+    share = a.removed_share
+    if a.outcome in ("absorbs", "reduces"):
+        return f"{ABLATION_WORDS[a.outcome]} (k2 removes {100 * share:.2g} % of the change)"
+    if a.outcome == "worsens":
+        return f"{ABLATION_WORDS[a.outcome]} (the change is {100 * -share:.2g} % larger with k2)"
+    return ABLATION_WORDS[a.outcome]
 
 
 def ablation_lines(ablations: Sequence[Ablation]) -> list[str]:
     lines = []
     for a in ablations:
         m = METRICS[ATTITUDE]
-        parts = [f"**{a.condition}**: {ABLATION_WORDS[a.outcome]}"]
+        parts = [f"**{a.condition}**: {ablation_phrase(a)}"]
         for e in (a.with_k2, a.without_k2):
             if e.difference is not None:
                 parts.append(f"{e.controller} {100 * e.relative:+.3g} % ({diff(e.difference, m)})")
@@ -453,7 +550,9 @@ def conclusion(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, list
         ideal_context("ideal, paper-literal (TV rate of u2)", ideal_values(printed, SMOOTH, "u2_tv_rate"),
                       ideal_values(printed, ["sign"], "u2_tv_rate"), 1.0, "N m/s", "the approximations", "sign"),
         versus_context("realistic (rotor-speed ripple)", nominal.sign_chatters[ROTOR_RIPPLE] if nominal else None)],
-        why_noise(sat_ripple) if sat_ripple is not None and sat_ripple.mean > WIDTH else "")
+        why_chattering(_ratio(ideal_values(printed, ["sign"], "u2_tv_rate"), ideal_values(printed, ["sat"], "u2_tv_rate")),
+                       _pool_ratio(f, NOMINAL, "sign", "sat", TORQUE_RIPPLE),
+                       _pool_ratio(f, NOMINAL, "sign", "sat", ROTOR_RIPPLE)))
     # claim 4
     add('Claim 4, "sat and quasi reduce chattering more than tanh and erf"', [
         ideal_context("ideal, paper-literal as printed (TV rate of u2)", ideal_values(printed, ["sat", "quasi"], "u2_tv_rate"),
@@ -488,8 +587,8 @@ def conclusion(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, list
     ctx = []
     if ideal_ab.changes.get("sat") and ideal_ab.changes.get(ABLATION):
         w, wo = ideal_ab.changes["sat"], ideal_ab.changes[ABLATION]
-        smaller = [c for c in w if c in wo and abs(w[c]) < (1.0 - TIE) * abs(wo[c])]
-        ctx.append(Context("ideal world", len(smaller) == len(w),
+        halved = [c for c in w if c in wo and abs(w[c]) <= Ablation.MOST * abs(wo[c])]
+        ctx.append(Context("ideal world", len(halved) == len(w),
                            f"the corners move sat's attitude RMSE by {100 * min(w.values()):+.3g} to "
                            f"{100 * max(w.values()):+.3g} % and sat with k2 = 0's by {100 * min(wo.values()):+.3g} to "
                            f"{100 * max(wo.values()):+.3g} %"))
@@ -499,7 +598,7 @@ def conclusion(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, list
         ctx.append(Context("realistic world", counts["absorbs"] == len(inertia) - counts["none"] and counts["absorbs"] > 0,
                            "over the " + str(len(inertia)) + " inertia corners: " +
                            ", ".join(f"{ABLATION_WORDS[k]} in {n}" for k, n in counts.items() if n)))
-    add('"The integral sliding surface absorbs the inertia error"', ctx, why_ablation([a.outcome for a in inertia]))
+    add('"The integral sliding surface absorbs the inertia error"', ctx, why_ablation(inertia))
     # the robustness study: sign holds attitude best in gusts
     if wind is not None:
         add('"In gusts sign holds attitude best"', [versus_context("realistic with gusts", wind.sign_tracks[ATTITUDE])],
@@ -512,14 +611,31 @@ def conclusion(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, list
         if top is not None:
             ctx.append(Context(f"{kind}, lambda1 = {top.lambda1:g} against 1", top.versus_one.winner == top.versus_one.a,
                                diff(top.versus_one, METRICS[ATTITUDE])))
+    top = max((p.lambda1 for p in f.lambda1), default=None)
+    at_top = {p.kind: p.estimate for p in f.lambda1 if p.lambda1 == top}
     add('"A larger lambda1 (a sliding margin I lambda1 above the disturbance) rejects torque gusts better"', ctx,
-        why_lambda1(STRONG_TORQUE_GUST_NM, sorted({p.lambda1 for p in f.lambda1})))
-    # the alternatives
-    for alt in (STA, PID):
-        ctx = [versus_context(f"{cond} ({METRICS[ATTITUDE].label})", c.alternatives[alt][ATTITUDE])
-               for cond, c in f.claims.items() if alt in c.alternatives]
-        add(f'"{alt} tracks the attitude better than the ISMC with sat"', ctx)
+        why_lambda1(STRONG_TORQUE_GUST_NM, sorted({p.lambda1 for p in f.lambda1}), at_top.get("sat, fixed w"),
+                    at_top.get("sat, fixed lambda")))
+    # the premise of sliding-mode control, against the linear law with the same gains
+    ctx = []
+    for cond, c in f.claims.items():
+        if PID in c.alternatives and c.alternatives[PID][ATTITUDE].pairs:
+            ctx.append(premise_context(cond, c.alternatives[PID][ATTITUDE].pairs[0]))
+    add('"The sliding mode makes the ISMC track the attitude at least as well as the linear law of the same gains (the '
+        'matched PID)"', ctx, why_matched(CG_TORQUE_NM, sat_ripple))
+    ctx = [versus_context(f"{cond} ({METRICS[ATTITUDE].label})", c.alternatives[STA][ATTITUDE])
+           for cond, c in f.claims.items() if STA in c.alternatives]
+    add(f'"{STA} tracks the attitude better than the ISMC with sat"', ctx)
     return out
+
+
+def _ratio(a: Sequence[float], b: Sequence[float]) -> float:
+    return a[0] / b[0] if a and b and b[0] else math.nan
+
+
+def _pool_ratio(f: Findings, condition: str, a: str, b: str, metric: str) -> float:
+    ea, eb = f.pool.estimate(condition, a, metric), f.pool.estimate(condition, b, metric)
+    return ea.mean / eb.mean if ea is not None and eb is not None and eb.mean else math.nan
 
 
 CATEGORY_TITLES = {"holds": "What holds", "does not hold": "What does not hold",
@@ -619,7 +735,7 @@ def write_report(f: Findings, margins: Sequence[dict[str, Any]], out_dir: Path, 
               *_figure(figures, "limit_cycle", "The sign limit cycle: predicted and measured", out_dir),
               *check_lines(f.check), "",
               "## 5. Under realistic conditions: the five functions, the k2 = 0 ablation, STA and matched PID", ""]
-    for cond, title in ((NOMINAL, "nominal"), (CG, "a centre-of-gravity offset of 3 mm (a constant 1.9e-2 N m, 2.5 I "
+    for cond, title in ((NOMINAL, "sensor noise and 20 ms motors"), (CG, "a centre-of-gravity offset of 3 mm (a constant 1.9e-2 N m, 2.5 I "
                                                      "lambda1)"), (WIND, "gusty wind (moderate, torque gusts 2.5e-3 N m RMS)")):
         if cond not in f.claims:
             continue

@@ -243,16 +243,30 @@ class Ablation:
     without_k2: Effect
     contrast: Estimate | None
 
+    #: the integral "absorbs" a mismatch when it removes at least this share of the change k2 = 0 sees
+    MOST = 0.5
+
+    @property
+    def removed_share(self) -> float:
+        """1 - |sat's mean change| / |k2=0's|: the share of the mismatch's effect that the integral removes
+        (negative: it adds to it); NaN without both changes."""
+        w, wo = self.with_k2.difference, self.without_k2.difference
+        if w is None or wo is None or wo.difference.mean == 0.0:
+            return math.nan
+        return 1.0 - abs(w.difference.mean) / abs(wo.difference.mean)
+
     @property
     def outcome(self) -> str:
-        """'none' (neither changes), 'absorbs' (k2 makes the change smaller), 'worsens' (larger), 'same'."""
+        """'none' (neither changes), 'absorbs' (k2 removes at least half of the change), 'reduces' (less than half),
+        'worsens' (k2 makes it larger), 'same' (no significant difference)."""
         if not (self.with_k2.significant or self.without_k2.significant):
             return "none"
-        c, d = self.contrast, self.without_k2.difference
-        if c is None or d is None or not c.excludes(0.0):
+        c = self.contrast
+        if c is None or not c.excludes(0.0) or not math.isfinite(self.removed_share):
             return "same"
-        smaller = (c.mean < 0.0) == (d.difference.mean > 0.0)  # sat's change is nearer 0 than k2=0's
-        return "absorbs" if smaller else "worsens"
+        if self.removed_share < 0.0:
+            return "worsens"
+        return "absorbs" if self.removed_share >= self.MOST else "reduces"
 
 
 def ablation(pool: Pool, condition: str, metric: str = ATTITUDE, nominal: str = NOMINAL) -> Ablation:
