@@ -154,6 +154,7 @@ def test_resume_runs_nothing_again(quick_study):
     before = (out / "realistic" / "results.csv").read_bytes()
     done = run_cli("study", "--quick", "--out", str(out), "--resume", "--serial", "--quiet", timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert all(" 0 ran" in line for line in done.stdout.splitlines() if "cases (" in line)
+    parts = [line for line in done.stdout.splitlines() if "cases (" in line]
+    assert len(parts) == len(study_plan(True).parts) and all("(0 ran, " in line for line in parts), parts
     assert (out / "realistic" / "results.csv").read_bytes() == before
     assert len(json.loads((out / "study.json").read_text())["sessions"]) == 2
