@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -208,11 +209,25 @@ def test_bad_input_is_one_clear_message(built, tmp_path, args, says):
 
 
 def test_the_readme_shows_the_committed_report():
-    """The README's comparison table is the one `quadcosim compare --report-dir docs/compare` wrote."""
+    """The README leads with the paper-literal reproduction, then the gain-matched one and the default setting: each
+    table is the one its `quadcosim compare` report wrote, and every number of the prose is one a report states."""
     readme = (REPO / "README.md").read_text(encoding="utf-8")
-    report = (REPO / "docs" / "compare" / "report.md").read_text(encoding="utf-8").splitlines()
     section = readme.split("## Comparing the switching functions", 1)[1].split("\n## ", 1)[0]
-    rows = [line for line in section.splitlines() if line.startswith("| ") and line.split("|")[1].strip() in FUNCTIONS]
-    assert len(rows) == 5 and all(row in report for row in rows)
-    for name in ("tracking.png", "controls.png", "summary.png", "sensitivity.png"):
+    reports = [(REPO / "docs" / "compare" / d / "report.md").read_text(encoding="utf-8")
+               for d in ("paper-literal", "paper-literal-matched", ".")]
+    tables = re.findall(r"((?:^\|.*\|\n)+)", section, flags=re.M)
+    tables = [t for t in tables if t.startswith("| function |")]
+    assert len(tables) == 3
+    for table, report in zip(tables, reports):
+        rows = [line for line in table.splitlines() if line.split("|")[1].strip() in FUNCTIONS]
+        assert len(rows) == 5 and all(row in report for row in rows)
+    assert section.index("paper-literal setting") < section.index("gain-matched") < section.index("default setting")
+    prose = re.sub(r"^\|.*$", "", section, flags=re.M)
+    prose = re.sub(r"```.*?```", "", prose, flags=re.S)
+    study = (REPO / "docs" / "study" / "report.md").read_text(encoding="utf-8")
+    prose = re.sub(r"^!\[.*$", "", prose, flags=re.M)  # the figures' captions
+    numbers = re.findall(r"\d+\.\d+(?:e[+-]\d+)?", prose)
+    assert len(numbers) > 10
+    assert [n for n in numbers if not any(n in r for r in (*reports, study))] == []
+    for name in ("tracking.png", "controls.png", "summary.png", "sensitivity.png", "pareto.png"):
         assert (REPO / "docs" / "compare" / name).stat().st_size > 10_000

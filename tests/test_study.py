@@ -158,3 +158,18 @@ def test_resume_runs_nothing_again(quick_study):
     assert len(parts) == len(study_plan(True).parts) and all("(0 ran, " in line for line in parts), parts
     assert (out / "realistic" / "results.csv").read_bytes() == before
     assert len(json.loads((out / "study.json").read_text())["sessions"]) == 2
+
+
+def test_the_readme_quotes_the_committed_study():
+    """Every number of the README's summary of the study is one that docs/study/report.md states."""
+    from .conftest import REPO
+
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    report = (REPO / "docs" / "study" / "report.md").read_text(encoding="utf-8")
+    section = readme.split("## What the study found", 1)[1].split("![", 1)[0]
+    numbers = re.findall(r"\d+\.\d+(?:e[+-]\d+)?", section)
+    assert len(numbers) > 25
+    missing = [n for n in numbers if n not in report]
+    assert not missing, missing
+    for name in ("realistic.png", "pareto_realistic.png", "lambda1.png", "pareto_ideal.png", "margins.png"):
+        assert (REPO / "docs" / "study" / name).stat().st_size > 10_000

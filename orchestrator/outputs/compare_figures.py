@@ -276,12 +276,14 @@ def pareto_figure(curves: Mapping[str, list[tuple[float, float, str]]], xlabel: 
 
 
 def pareto(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None:
-    """Attitude RMSE against the TV rate of the torque over the grid's widths, per function and period."""
+    """Attitude RMSE against the TV rate of the torque over the grid's widths, per function, at the comparison's
+    control period (else the grid's first; sensitivity.png shows every period)."""
     smooth = [f for f in plan.functions if f != SIGN]
     if not plan.grid or not smooth or len(plan.grid_widths) < 2:
         return None
     curves, signs = {}, {}
-    for p in plan.grid_periods:
+    period = plan.period if plan.period in plan.grid_periods else plan.grid_periods[0]
+    for p in (period,):
         for f in smooth:
             cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p and outcomes[c].ok),
                            key=lambda o: o.case.width)
