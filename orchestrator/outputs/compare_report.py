@@ -271,7 +271,8 @@ def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
 def comparison_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
     head = ["function", "w [rad/s]", "lambda [1/s]", "attitude RMSE [deg]", "roll RMSE [deg]", "position RMSE [mm]",
             "max \\|e_p\\| [mm]",
-            *(f"TV {u} [N m/s]" for u in TORQUES), f"{CHATTERING_SIGNAL} power > 10 Hz [%]",
+            *(f"TV {u} [N m/s]" for u in TORQUES), f"{CHATTERING_SIGNAL} ripple > 10 Hz [N m]",
+            "rotor-speed ripple [rad/s]", f"{CHATTERING_SIGNAL} power > 10 Hz [%]",
             f"Δ{CHATTERING_SIGNAL} sign changes [1/s]", "max \\|s_phi\\|/w", "regime"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for case in plan.comparison:
@@ -285,6 +286,8 @@ def comparison_table(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
         lines.append("| " + " | ".join([
             case.function, w, lam, _g(DEG * o.attitude_rmse_rad()), _g(math.degrees(m["rmse_phi_rad"])),
             _g(1e3 * o.position_rmse_m()), _g(1e3 * m["max_position_error_m"]), *(_g(o.tv_rate(u)) for u in TORQUES),
+            _g(m.get(f"{CHATTERING_SIGNAL}_rms_above_10hz", math.nan), 3),
+            _g(m.get("rotor_ripple_amplitude_rad_s", math.nan), 3),
             _g(100 * m.get(f"{CHATTERING_SIGNAL}_power_above_10hz", math.nan), 3),
             _g(m.get(f"{CHATTERING_SIGNAL}_sign_changes_per_s", math.nan)),
             "-" if case.width is None else _g(o.max_abs_s_phi / case.width, 3), o.regime()]) + " |")
@@ -347,7 +350,9 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
            f"{p.gain(next(c for c in p.comparison if c.function != SIGN)):.4g} 1/s (erf at 1.128 w)"
            if p.match_gain and any(c.function != SIGN for c in p.comparison) else "")
         + ". Chattering is measured on the realised torques "
-        f"(SPEC §12): TV rate = sum \\|Δu\\| / T; a run *chatters* when a torque's increments reverse sign more than "
+        f"(SPEC §12), and in physical units (SPEC §19): the roll torque's ripple (RMS above 10 Hz) and the rotor-speed "
+        f"ripple (sqrt 2 x RMS above 10 Hz, the largest rotor); TV rate = sum \\|Δu\\| / T; a run *chatters* when a "
+        f"torque's increments reverse sign more than "
         f"{CHATTER_REVERSALS:g} times per sample. Results of each run: `{Path(plan.csv(p.comparison[0])).parent.parent}/<function>/results.csv`.",
         "",
         "## Comparison",
