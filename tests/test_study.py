@@ -173,3 +173,9 @@ def test_the_readme_quotes_the_committed_study():
     assert not missing, missing
     for name in ("realistic.png", "pareto_realistic.png", "lambda1.png", "pareto_ideal.png", "margins.png"):
         assert (REPO / "docs" / "study" / name).stat().st_size > 10_000
+
+
+def test_resume_refuses_the_other_version(quick_study):
+    out, _ = quick_study
+    done = run_cli("study", "--out", str(out), "--resume", "--quiet", timeout=300)
+    assert done.returncode == 2 and "holds a quick study: --resume continues it only with --quick" in done.stderr
