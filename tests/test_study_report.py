@@ -305,3 +305,89 @@ def test_check_lines_count_agreement_and_name_the_disagreement():
     text = "\n".join(lines)
     assert "agree at 1 of 2 points: not at w = 0.0007, tau_m = 50 ms" in text and "| **no** |" in text
     assert "describing function 47.5 Hz" in text and "measured 41 Hz" in text and "31.2-500 Hz" in text
+
+
+# ---- our own earlier claims: the width and the integral --------------------------------------------------------------
+def _front(best_width: float) -> fd.WidthFront:
+    rows = []
+    for w, mean in ((1e-3, 1.10 if best_width != 1e-3 else 1.0), (0.3, 1.0 if best_width == 0.3 else 1.1)):
+        rows += _rows("nominal", f"sat w={w:g}", mean, common=COMMON)
+    pool = fd.Pool(rows)
+    points = [fd.WidthPoint(w, f"sat w={w:g}", pool.estimate("nominal", f"sat w={w:g}", fd.ATTITUDE), None, 0)
+              for w in (1e-3, 0.3)]
+    best = min(points, key=lambda p: p.attitude.mean)
+    against = {p.label: pool.paired(("nominal", p.label), ("nominal", best.label), fd.ATTITUDE,
+                                    (f"w = {p.width:g}", f"w = {best.width:g}")) for p in points if p is not best}
+    return fd.WidthFront(points, best, against)
+
+
+@pytest.mark.parametrize("ideal, realistic, held", [(7e-4, 0.3, (True, False)), (7e-4, 1e-3, (True, True)),
+                                                     (0.01, 0.3, (False, False))])
+def test_the_onset_claim_in_each_world(ideal, realistic, held):
+    ctx = sr.onset_contexts(ideal, 5.01e-4, _front(realistic))
+    assert tuple(c.holds for c in ctx) == held
+    assert f"sat's best attitude at w = {ideal:g}, {sr.num(ideal / 5.01e-4)} times the onset" in ctx[0].detail
+    assert f"sat's best attitude at w = {realistic:g}" in ctx[1].detail
+    assert ("at w = 0.001: w = 0.001 - w = 0.3 = " in ctx[1].detail) == (realistic == 0.3)
+    assert sr.onset_contexts(None, 5e-4, fd.WidthFront([], None, {})) == []
+
+
+def test_the_integral_claim_in_each_world():
+    halves = fd.IdealAblation({"sat": {"a": 0.04, "b": -0.05}, "sat k2=0": {"a": 0.10, "b": -0.12}}, [])
+    same = fd.IdealAblation({"sat": {"a": 0.10, "b": -0.12}, "sat k2=0": {"a": 0.09, "b": -0.12}}, [])
+    (ideal,) = sr.ablation_contexts(halves, [])
+    assert ideal.holds and "by -5 to +4 % and sat with k2 = 0's by -12 to +10 %" in ideal.detail
+    assert sr.ablation_contexts(same, [])[0].holds is False
+    absorbs = [fd.ablation(_ablation_pool(0.05, 0.20), "corner"), fd.ablation(_ablation_pool(0.0, 0.0), "corner")]
+    reduces = [fd.ablation(_ablation_pool(0.18, 0.20), "corner")]
+    (real,) = sr.ablation_contexts(fd.IdealAblation({}, []), absorbs)
+    assert real.holds and real.detail == ("over the 2 inertia corners: the integral absorbs most of it in 1, no "
+                                          "measurable effect with or without k2 in 1")
+    (real,) = sr.ablation_contexts(fd.IdealAblation({}, []), reduces)
+    assert real.holds is False and "removes a small part of it in 1" in real.detail
+
+
+def test_the_ideal_fronts_sentences():
+    def point(fn, w, l1, att, tv, regime="smooth"):
+        return fd.FrontPoint(fn, w, l1, 5 + l1 / w, att, tv, regime)
+
+    pts = [point("sat", 5e-4, 1.0, 1e-4, 11.0, "chatters"), point("sat", 1e-3, 1.0, 1.0e-4, 2.0e-4),
+           point("sat", 1e-2, 1.0, 1.2e-4, 2.1e-4), point("tanh", 1e-3, 1.0, 1.001e-4, 2.0e-4),
+           point("tanh", 1e-2, 1.0, 1.3e-4, 2.1e-4)]
+    sign = {1.0: point("sign", math.nan, 1.0, 1.5e-4, 15.0, "chatters")}
+    best = {(1.0, "sat"): pts[1], (1.0, "tanh"): pts[3]}
+    fr = fd.IdealFronts(pts, sign, {1.0: 5.01e-4}, best, 0.001, 0.004)
+    lines = sr.fronts_lines(fd.Findings(None, None, [], fr, None, None, {}, [], [], [], None))
+    assert lines[0].startswith("lambda1 = 1 (onset 0.000501 rad/s): the best attitude among the smooth runs is at "
+                               "w = 0.001 for sat and tanh (0.00573-0.00574 deg, 2 times the onset); every run at w <= 0.0005 "
+                               "chatters (1 runs)")
+    assert "TV rate of u2 of 0.0002-0.00021 N m/s" in lines[1] and "(11 N m/s, sign 15 N m/s)" in lines[1]
+    assert "at most 0.1 %" in lines[2] and "within 0.4 % of sat's curve" in lines[2]
+    best[(1.0, "tanh")] = pts[4]
+    lines = sr.fronts_lines(fd.Findings(None, None, [], fr, None, None, {}, [], [], [], None))
+    assert "at sat w = 0.001; tanh w = 0.01 (" in lines[0]
+
+
+@pytest.mark.parametrize("attitude, says", [
+    ({1e-3: 1e-4, 1e-2: 2e-4, 1.0: 4e-4}, "attitude tracking is best at w = 0.001 (0.00573 deg) and 4x worse at w = 1"),
+    ({1e-3: 4e-4, 1e-2: 2e-4, 1.0: 1e-4}, "attitude tracking is best at the widest, w = 1"),
+])
+def test_the_grid_findings_say_where_tracking_is_best(built, attitude, says):
+    from pathlib import Path
+
+    from orchestrator.engine.system import load_system
+    from orchestrator.studies.compare import make_plan
+
+    from .conftest import REPO
+
+    with load_system(REPO / "ssp" / "SystemStructure.ssd") as system:
+        plan = make_plan(system, Path("ssp/SystemStructure.ssd"), functions=["sign", "sat"], widths=["1e-3", "1e-2", "1"],
+                         steps=["1e-3"])
+    outcomes = {}
+    for case in {*plan.grid, *plan.comparison}:
+        m = {"u2_sign_changes_per_s": 900.0 if case.function == "sign" else 0.5, "u3_sign_changes_per_s": 0.5,
+             "u4_sign_changes_per_s": 0.5, "rmse_attitude_rad": attitude.get(case.width, 3e-4),
+             "rmse_position_m": 1e-3, "u2_tv_rate": 1e-4}
+        outcomes[case] = Outcome(case, "", "ok", metrics=m)
+    (sat, sign) = cr.grid_findings(plan, outcomes)
+    assert says in sat and "smooth at every width tried" in sat and sign.startswith("**sign, Tc = 1 ms**: chatters")

@@ -18,7 +18,8 @@ from typing import Any, Iterable, Sequence
 
 from ..studies.compare import TIE, onset_width
 from ..studies.findings import (ATTITUDE, CHATTERING, DEG, METRICS, POSITION, ROTOR_RIPPLE, TORQUE_RIPPLE, TRACKING,
-                                Ablation, ClaimSet, Effect, Findings, IdealComparison, Metric, MotorCheck, Versus)
+                                Ablation, ClaimSet, Effect, Findings, IdealAblation, IdealComparison, Metric, MotorCheck,
+                                Versus, WidthFront)
 from ..studies.statistics import Estimate, PairedDifference
 from ..studies.study import (ABLATION, CG, CG_OFFSET_M, CONTROLLERS, NOMINAL, PID, SMOOTH, STA, STRONG_TORQUE_GUST_NM,
                              WIDTH, WIND)
@@ -515,6 +516,47 @@ def _margin_row(rows: Iterable[dict[str, Any]], width: float, tau: float) -> dic
                  and math.isclose(r["width"], width)), None)
 
 
+#: "just above the onset": within this factor of it
+NEAR_ONSET = 3.0
+
+
+def onset_contexts(best_ideal_width: float | None, onset: float, front: WidthFront) -> list[Context]:
+    """Our earlier claim "tracking is best just above the discrete onset" (within NEAR_ONSET times it), in the ideal
+    world (sat's best width over the ideal front) and under noise and lag (the realistic front of sat)."""
+    ctx = []
+    if best_ideal_width is not None:
+        ratio = best_ideal_width / onset
+        ctx.append(Context("ideal world", ratio <= NEAR_ONSET,
+                           f"sat's best attitude at w = {best_ideal_width:g}, {num(ratio)} times the onset {num(onset)}"))
+    if front.best is not None:
+        near = [p for p in front.points if p.width <= NEAR_ONSET * onset]
+        best_near = front.best.width <= NEAR_ONSET * onset
+        detail = f"sat's best attitude at w = {front.best.width:g} ({ci(front.best.attitude, METRICS[ATTITUDE])})"
+        if near and not best_near and near[0].label in front.against_best:
+            detail += f"; at w = {near[0].width:g}: {diff(front.against_best[near[0].label], METRICS[ATTITUDE])}"
+        ctx.append(Context("realistic world", best_near, detail))
+    return ctx
+
+
+def ablation_contexts(ideal: IdealAblation, inertia: Sequence[Ablation]) -> list[Context]:
+    """Our earlier claim "the integral sliding surface absorbs the inertia error": in the ideal world when k2 halves
+    every corner's change at least; under realism when it absorbs most of it at every corner that changes at all."""
+    ctx = []
+    if ideal.changes.get("sat") and ideal.changes.get(ABLATION):
+        w, wo = ideal.changes["sat"], ideal.changes[ABLATION]
+        halved = [c for c in w if c in wo and abs(w[c]) <= Ablation.MOST * abs(wo[c])]
+        ctx.append(Context("ideal world", len(halved) == len(w),
+                           f"the corners move sat's attitude RMSE by {100 * min(w.values()):+.3g} to "
+                           f"{100 * max(w.values()):+.3g} % and sat with k2 = 0's by {100 * min(wo.values()):+.3g} to "
+                           f"{100 * max(wo.values()):+.3g} %"))
+    if inertia:
+        counts = {k: sum(a.outcome == k for a in inertia) for k in ABLATION_WORDS}
+        ctx.append(Context("realistic world", counts["absorbs"] == len(inertia) - counts["none"] and counts["absorbs"] > 0,
+                           f"over the {len(inertia)} inertia corners: "
+                           + ", ".join(f"{ABLATION_WORDS[k]} in {n}" for k, n in counts.items() if n)))
+    return ctx
+
+
 def conclusion(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
     """'holds' / 'does not hold' / 'depends' / 'not checked' -> the claims' sentences, each from the numbers."""
     printed, matched = _ideal(f, "paper-literal", "as printed"), _ideal(f, "paper-literal", "gain-matched")
@@ -567,37 +609,13 @@ def conclusion(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, list
     onset = fr.onset.get(1.0, onset_width(1e-3, LAMBDA1, LAMBDA2))
     front = f.width_front
     row = _margin_row(margins, 1e-3, 0.02)
-    ctx = []
-    if best_ideal is not None:
-        ratio = best_ideal.width / onset
-        ctx.append(Context("ideal world", ratio <= 3.0, f"sat's best attitude at w = {best_ideal.width:g}, "
-                                                        f"{num(ratio)} times the onset {num(onset)}"))
-    if front.best is not None:
-        near = [p for p in front.points if p.width <= 3.0 * onset]
-        best_near = front.best.width <= 3.0 * onset
-        detail = f"sat's best attitude at w = {front.best.width:g} ({ci(front.best.attitude, METRICS[ATTITUDE])})"
-        if near and not best_near and near[0].label in front.against_best:
-            detail += f"; at w = {near[0].width:g}: {diff(front.against_best[near[0].label], METRICS[ATTITUDE])}"
-        ctx.append(Context("realistic world", best_near, detail))
+    ctx = onset_contexts(best_ideal.width if best_ideal else None, onset, front)
     add('"Tracking is best just above the discrete onset"', ctx,
         why_width(onset, best_ideal.width if best_ideal else None, front.best.width if front.best else None,
                   row["phase_margin_deg"] if row else math.nan, row["sensitivity_peak"] if row else math.nan, 20.0))
     # our own claim: the integral sliding surface absorbs the inertia error
-    ideal_ab = f.ideal_ablation
-    ctx = []
-    if ideal_ab.changes.get("sat") and ideal_ab.changes.get(ABLATION):
-        w, wo = ideal_ab.changes["sat"], ideal_ab.changes[ABLATION]
-        halved = [c for c in w if c in wo and abs(w[c]) <= Ablation.MOST * abs(wo[c])]
-        ctx.append(Context("ideal world", len(halved) == len(w),
-                           f"the corners move sat's attitude RMSE by {100 * min(w.values()):+.3g} to "
-                           f"{100 * max(w.values()):+.3g} % and sat with k2 = 0's by {100 * min(wo.values()):+.3g} to "
-                           f"{100 * max(wo.values()):+.3g} %"))
     inertia = [a for a in f.ablations if a.condition.startswith("inertia")]
-    if inertia:
-        counts = {k: sum(a.outcome == k for a in inertia) for k in ABLATION_WORDS}
-        ctx.append(Context("realistic world", counts["absorbs"] == len(inertia) - counts["none"] and counts["absorbs"] > 0,
-                           "over the " + str(len(inertia)) + " inertia corners: " +
-                           ", ".join(f"{ABLATION_WORDS[k]} in {n}" for k, n in counts.items() if n)))
+    ctx = ablation_contexts(f.ideal_ablation, inertia)
     add('"The integral sliding surface absorbs the inertia error"', ctx, why_ablation(inertia))
     # the robustness study: sign holds attitude best in gusts
     if wind is not None:
