@@ -46,7 +46,7 @@ def cmd_study(args: argparse.Namespace) -> int:
             print(f"{category:>14}: {claim}")
     print(f"\nwrote {result.report}, {result.margins}, {len(result.figures)} figures and "
           f"{', '.join(p.name for p in result.tables.values())} in {result.report.parent}/ "
-          f"({run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU in all)")
+          f"({run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU of this process and its local workers)")
     return 0
 
 

@@ -773,8 +773,10 @@ def write_report(f: Findings, margins: Sequence[dict[str, Any]], out_dir: Path, 
               *_figure(figures, "pareto_realistic", "sat over the width under noise and lag", out_dir),
               "## How this was computed", ""]
     for s in run.sessions:
+        whose = ("of this process only (the cluster's workers are not counted)" if s.get("scheduler") else
+                 "of this process and its workers")
         lines.append(f"* `{s.get('command') or 'quadcosim study'}`: {s.get('wall_s', 0):.0f} s wall, "
-                     f"{s.get('cpu_s', 0):.0f} s CPU of this process and its workers, executor {s.get('executor')}"
+                     f"{s.get('cpu_s', 0):.0f} s CPU {whose}, executor {s.get('executor')}"
                      f"{', scheduler ' + s['scheduler'] if s.get('scheduler') else ''} on {s.get('cores')} cores "
                      f"(load average {s.get('load_average_at_start')} at the start, {s.get('load_average_at_end')} at the "
                      "end: the machine was shared).")
