@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from . import project
 from .adapters import ENGINES, run_engine
@@ -30,10 +30,13 @@ from .outputs import compare_figures
 from .outputs.compare_report import write_report as write_compare_report
 from .outputs.compare_report import write_summary
 from .outputs.sweep_report import write_report as write_sweep_report
-from .studies.compare import Case, Outcome, Plan, run_compare
+from .studies.compare import FUNCTIONS, Case, Outcome, Plan, run_compare
 from .studies.metrics import result_metrics
 from .studies.sweep import SweepResult
 from .studies.sweep import run_sweep as _run_sweep
+
+if TYPE_CHECKING:  # the analysis needs the `analysis` extra (scipy, python-control): imported when used
+    from .studies.analysis import Analysis, Flight
 
 Limits = dict[str, tuple[float, float]]
 
@@ -263,3 +266,110 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
         figures = compare_figures.comparison_figures(plan, outcomes, series, report_dir)
     report = write_compare_report(plan, outcomes, report_dir, figures)
     return CompareResult(plan, outcomes, report, summary, figures)
+
+
+@dataclasses.dataclass
+class AnalyzeResult:
+    """A linear analysis: what was computed (the loop, margins.csv's rows, the flights) and the files written."""
+
+    analysis: "Analysis"
+    margins: Path
+    report: Path | None = None
+    figures: dict[str, Path] = dataclasses.field(default_factory=dict)
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        return self.analysis.rows
+
+
+def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | None = None,
+            widths: list[float] | None = None, motor_time_constants: list[float] | None = None,
+            functions: list[str] | tuple[str, ...] = FUNCTIONS, out: str | Path = "results/analyze",
+            flights: bool = True, plots: bool = True, stop_time: float = 4.0, workers: int | None = None,
+            on_flight: "Callable[[Flight], None] | None" = None, command: str | None = None) -> AnalyzeResult:
+    """SPEC §18's linear analysis of a system's ISMC attitude loop, with the sign limit cycle measured.
+
+    Parameters: `path` the system (a path or a shipped name; None: the default one); `parameters`
+    'Component.variable' -> value applied to the loop and to the flights; `widths` [rad/s] and
+    `motor_time_constants` [s] the grid (default: SPEC's, plus the system's own); `functions` the switching
+    functions; `flights` fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and
+    put the measured limit cycle next to the describing function's; `stop_time` of each flight; `out` the
+    folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png, limit_cycle.png).
+    Returns: an AnalyzeResult (`rows` are margins.csv's, numbers as numbers).
+    Raises: InputError for bad options or parameters, or a system without the ISMC.
+    """
+    from .outputs.analysis_report import analysis_figures, write_analysis_report, write_margins
+    from .studies.analysis import analyze as _analyze
+
+    resolved = system_path(path)
+    out = Path(out)
+    analysis = _analyze(resolved, parameters=named_parameters(parameters), widths=widths,
+                        motor_time_constants=motor_time_constants, functions=functions, flights=flights,
+                        stop_time=stop_time, executor="processes" if (workers or 1) > 1 else "serial",
+                        workers=workers, on_flight=on_flight)
+    out.mkdir(parents=True, exist_ok=True)
+    margins = write_margins(analysis.rows, out / "margins.csv")
+    figures = analysis_figures(analysis, out) if plots else {}
+    command = command or f"quadcosim analyze {resolved}"
+    report = write_analysis_report(analysis, out, figures, command)
+    return AnalyzeResult(analysis, margins, report, figures)
+
+
+@dataclasses.dataclass
+class StudyResult:
+    """The study (`quadcosim study`): the runs, the numbers behind the report, and the files written."""
+
+    run: Any  # orchestrator.studies.study.StudyRun
+    findings: Any  # orchestrator.studies.findings.Findings
+    report: Path
+    margins: Path
+    figures: dict[str, Path] = dataclasses.field(default_factory=dict)
+    tables: dict[str, Path] = dataclasses.field(default_factory=dict)
+    conclusion: dict[str, list[str]] = dataclasses.field(default_factory=dict)  # category -> the report's sentences
+
+
+def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: str | None = None,
+          workers: int | None = None, executor: str | None = None, resume: bool = False, report_only: bool = False,
+          progress: bool = False, command: str | None = None,
+          on_part: Callable[[Any, SweepResult], None] | None = None) -> StudyResult:
+    """The paper's claims examined (issue 16, SPEC §18-§20): every part of the study run through the sweep machinery,
+    the linear analysis of the loop with the motor block, and the report with its figures and tables.
+
+    Parameters: `out` the study's folder (docs/study for the committed one); `quick` the CI version (3 seeds,
+    short flights, fewer levels); `scheduler` a Dask cluster's address (else `executor`: processes on `workers`,
+    default the cores; serial for one worker); `resume` keep the cases already in each part's results.csv;
+    `report_only` write the report from the results already in `out` (nothing runs); `progress` a bar per
+    part; `command` the command line the report shows; `on_part(part, sweep_result)` after each part.
+    Returns: a StudyResult (`findings` holds every number the report states).
+    Raises: InputError for bad options, or (`report_only`) missing results.
+    """
+    from .outputs.analysis_report import analysis_figures, write_margins
+    from .outputs.study_figures import study_figures
+    from .outputs.study_report import conclusion as study_conclusion
+    from .outputs.study_report import write_report as write_study_report
+    from .outputs.study_report import write_tables
+    from .studies.analysis import Flight, analyze as analyze_loop, attach_measurements
+    from .studies.findings import findings as study_findings
+    from .studies.study import load_study, run_study
+
+    out = Path(out)
+    if report_only:
+        run = load_study(out, quick if quick else None)
+    else:
+        run = run_study(out, quick=quick, executor=executor, scheduler=scheduler, workers=workers, resume=resume,
+                        progress=progress, command=command, on_part=on_part)
+    grid = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
+    analysis = analyze_loop(project.system_path("RealisticMotors"), flights=False, **grid)
+    measured = [Flight("sign", None, float(r["tau_m"]), metrics=r) for r in run.rows("motor_check")
+                if r["controller"] == "sign"]
+    attach_measurements(analysis.rows, measured)
+    margins = write_margins(analysis.rows, out / "margins.csv")
+    figures = analysis_figures(analysis, out)
+    numbers = study_findings(run)
+    figures.update(study_figures(numbers, out))
+    tables = write_tables(numbers, out)
+    ran = [s.get("command") for s in run.sessions if s.get("command")]
+    shown = (ran[0] if report_only and ran else command) or \
+        ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
+    report = write_study_report(numbers, analysis.rows, out, figures, tables, shown)
+    return StudyResult(run, numbers, report, margins, figures, tables, study_conclusion(numbers, analysis.rows))

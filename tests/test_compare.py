@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -122,10 +123,17 @@ def test_the_summary_and_the_report_are_computed_from_the_runs_own_results(compa
         assert f"| {m.chattering['u2'].tv_rate:.4g} |" in table_row
     smooth_rmse = [_tracking_m(runs[f]) for f in SMOOTH]
     smooth_tv = [float(rows[f]["u2_tv_rate"]) for f in SMOOTH]
-    # the verdicts on the paper's claims follow these numbers
-    sign_tracks = ("does not hold" if _tracking_m(runs["sign"]) > 1.05 * max(smooth_rmse) else
-                   "holds" if 1.05 * _tracking_m(runs["sign"]) < min(smooth_rmse) else "not distinguishable")
-    assert f'"the sign function presented better trajectory tracking and small error signal": **{sign_tracks}' in report
+    attitude = {f: float(rows[f]["rmse_attitude_rad"]) for f in FUNCTIONS}
+
+    def verdict(a: float, b: list[float]) -> str:
+        return ("does not hold" if a > 1.05 * max(b) else "holds" if 1.05 * a < min(b) else "not distinguishable")
+
+    # the verdicts on the paper's claims follow these numbers, on the attitude and on the position
+    on_attitude = verdict(attitude["sign"], [attitude[f] for f in SMOOTH])
+    on_position = verdict(_tracking_m(runs["sign"]), smooth_rmse)
+    claim = next(line for line in report.splitlines() if "presented better trajectory tracking" in line)
+    assert f"on the attitude **{on_attitude}" in claim and f"on the position **{on_position}" in claim
+    assert f"sign {math.degrees(attitude['sign']):.4g} deg" in claim
     assert '"the sign function showed the worst case in terms of chattering": **holds**' in report
     if max(smooth_tv) < 1.05 * min(smooth_tv):  # w = 0.01 at 1 ms: the approximations are alike
         assert "significant chattering reduction" in report and "**not distinguishable (within 5 %)**" in report
@@ -201,11 +209,25 @@ def test_bad_input_is_one_clear_message(built, tmp_path, args, says):
 
 
 def test_the_readme_shows_the_committed_report():
-    """The README's comparison table is the one `quadcosim compare --report-dir docs/compare` wrote."""
+    """The README leads with the paper-literal reproduction, then the gain-matched one and the default setting: each
+    table is the one its `quadcosim compare` report wrote, and every number of the prose is one a report states."""
     readme = (REPO / "README.md").read_text(encoding="utf-8")
-    report = (REPO / "docs" / "compare" / "report.md").read_text(encoding="utf-8").splitlines()
     section = readme.split("## Comparing the switching functions", 1)[1].split("\n## ", 1)[0]
-    rows = [line for line in section.splitlines() if line.startswith("| ") and line.split("|")[1].strip() in FUNCTIONS]
-    assert len(rows) == 5 and all(row in report for row in rows)
-    for name in ("tracking.png", "controls.png", "summary.png", "sensitivity.png"):
+    reports = [(REPO / "docs" / "compare" / d / "report.md").read_text(encoding="utf-8")
+               for d in ("paper-literal", "paper-literal-matched", ".")]
+    tables = re.findall(r"((?:^\|.*\|\n)+)", section, flags=re.M)
+    tables = [t for t in tables if t.startswith("| function |")]
+    assert len(tables) == 3
+    for table, report in zip(tables, reports):
+        rows = [line for line in table.splitlines() if line.split("|")[1].strip() in FUNCTIONS]
+        assert len(rows) == 5 and all(row in report for row in rows)
+    assert section.index("paper-literal setting") < section.index("gain-matched") < section.index("default setting")
+    prose = re.sub(r"^\|.*$", "", section, flags=re.M)
+    prose = re.sub(r"```.*?```", "", prose, flags=re.S)
+    study = (REPO / "docs" / "study" / "report.md").read_text(encoding="utf-8")
+    prose = re.sub(r"^!\[.*$", "", prose, flags=re.M)  # the figures' captions
+    numbers = re.findall(r"\d+\.\d+(?:e[+-]\d+)?", prose)
+    assert len(numbers) > 10
+    assert [n for n in numbers if not any(n in r for r in (*reports, study))] == []
+    for name in ("tracking.png", "controls.png", "summary.png", "sensitivity.png", "pareto.png"):
         assert (REPO / "docs" / "compare" / name).stat().st_size > 10_000
