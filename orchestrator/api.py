@@ -98,7 +98,7 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
              step: float | None = None, start_time: float | None = None, parameters: dict[str, object] | None = None,
              record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
              output: str | Path | None = None, output_interval: float | None = None, engine: str = "quadcosim",
-             progress: bool | Callable[[float], None] = False, check: bool = True,
+             progress: bool | Callable[[float], None] = False, check: bool = True, keep: bool = True,
              start_from: str | Path | SavedState | None = None, save_state: str | Path | None = None
              ) -> SimulationResult:
     """Run a system once and return its result, as `fmpy.simulate_fmu` does for one FMU.
@@ -123,6 +123,8 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
         start_from: a saved state (or its file, from `save_state`): the run goes on from its time, every FMU
             restored (parameters included), to `stop_time`.
         save_state: write every FMU's state at the stop time to this file (our master only).
+        keep: keep the rows in the result (`values`); False for long runs written to `output` (memory stays
+            flat; read the file back, e.g. with orchestrator.engine.recorder.read_results).
     Returns: a SimulationResult: `values` (structured array: 'time', then 'Component.variable', as
         fmpy.util.plot_result and write_csv take), status, error, settings, wall time, metrics().
     Raises: InputError/SspError for bad input (before anything runs); SimulationError (with check) when an
@@ -134,7 +136,7 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
         raise InputError(f"saved states are our master's: --engine {engine} runs without them")
     run = dict(stop_time=stop_time, step=step, start_time=start_time, parameters=parameters, record=record,
                algorithm=algorithm, limits=limits, output=output, output_interval=output_interval, engine=engine,
-               progress=progress, check=check, start_from=start_from, save_state=save_state)
+               progress=progress, check=check, keep=keep, start_from=start_from, save_state=save_state)
     if isinstance(system_or_path, System):
         return _simulate(system_or_path, **run)
     with load_system(system_or_path) as system:
@@ -160,7 +162,7 @@ def prepared(system: System, *, stop_time: float | None = None, step: float | No
 
 
 def _simulate(system: System, *, stop_time, step, start_time, parameters, record, algorithm, limits, output,
-              output_interval, engine, progress, check, start_from, save_state) -> SimulationResult:
+              output_interval, engine, progress, check, keep, start_from, save_state) -> SimulationResult:
     sim = prepared(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
                    record=record, algorithm=algorithm, limits=limits, output_interval=output_interval,
                    start_from=start_from)  # every input checked
@@ -179,13 +181,13 @@ def _simulate(system: System, *, stop_time, step, start_time, parameters, record
             if engine == "quadcosim":
                 with sim:
                     result = sim.run(output=None if output is None else Path(output), progress=on_progress,
-                                     check=check)
+                                     check=check, keep=keep)
                     if save_state is not None and result.ok:
                         result.settings["saved_state"] = str(sim.checkpoint().write(Path(save_state)))
                     return result
             settings = dataclasses.replace(sim.settings, algorithm="jacobi")
             result = run_engine(engine, system.origin, settings, output=None if output is None else Path(output),
-                                progress=on_progress, check=check)
+                                progress=on_progress, check=check, keep=keep)
             result.metrics_function = result_metrics
             return result
     finally:

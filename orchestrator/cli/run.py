@@ -18,7 +18,7 @@ from ..outputs.animation import animate
 from ..outputs.diagram import draw
 from ..outputs.figures import run_figures
 from ..ssp.writer import pack
-from ..studies.metrics import metrics_text
+from ..studies.metrics import flight_columns, metrics_of, metrics_text
 from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
 
 EPILOG = f"""examples:
@@ -94,7 +94,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         fmu_messages = fmu_log_file(out / "fmu.log")  # every FMU message of the run, whatever --log-level says
         try:
             result = api.simulate(system, **options, output=csv, engine=args.engine, progress=not args.quiet,
-                                  start_from=start_from, save_state=args.save_state)
+                                  start_from=start_from, save_state=args.save_state, keep=False)
         except (SimulationError, KeyboardInterrupt) as error:
             return stopped_run(error, csv, "" if args.engine == "quadcosim" else f"{args.engine}: ")
         finally:
@@ -109,8 +109,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"  note: {note}")
     if result.settings.get("saved_state"):
         print(f"saved every FMU's state at t = {result.final_time:g} s in {result.settings['saved_state']}")
-    results = result.data
-    metrics = result.metrics()  # a flight's tracking and chattering, else every output's final value and range
+    # memory stays flat over the run: the rows are on disk, and the metrics and figures read back what they use
+    wanted = flight_columns(result.columns)
+    results = (read_parquet(csv, wanted)[0] if csv.suffix == ".parquet" else read_results(csv, wanted))
+    metrics = metrics_of(results, result.wall_seconds)  # a flight's tracking and chattering, else every output's
     print(metrics_text(metrics))
     (out / "metrics.json").write_text(json.dumps(metrics.as_row(), indent=2) + "\n")
     if not args.no_plots:

@@ -68,19 +68,29 @@ class CsvObserver:
 
 
 class MemoryObserver:
-    """The rows kept in memory (copied block by block)."""
+    """The rows kept in memory: one array of the expected size, filled block by block (grown if a run hands
+    over more), so that the structured result of an all-Real run is a view of it, not a copy."""
 
     def __init__(self) -> None:
-        self.blocks: list[np.ndarray] = []
+        self.kept = np.empty((0, 1))
+        self.count = 0
         self.texts: list[np.ndarray] = []
-        self.width = 1
 
     def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
-        self.blocks, self.texts = [], []
-        self.width = 1 + sum(1 for t in types if t != "String")
+        self.kept = np.empty((max(expected_rows, 1), 1 + sum(1 for t in types if t != "String")))
+        self.count = 0
+        self.texts = []
+
+    def _append(self, block: np.ndarray) -> None:
+        end = self.count + len(block)
+        if end > len(self.kept):
+            self.kept = np.concatenate([self.kept[:self.count], np.empty((max(end, 2 * len(self.kept)) - self.count,
+                                                                          self.kept.shape[1]))])
+        self.kept[self.count:end] = block
+        self.count = end
 
     def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
-        self.blocks.append(block.copy())
+        self._append(block)
         if texts is not None:
             self.texts.append(texts.copy())
 
@@ -88,8 +98,12 @@ class MemoryObserver:
         pass
 
     def structured(self, columns: Sequence[str], types: Sequence[str]) -> np.ndarray:
-        """Every kept row as a structured array (see `structured`)."""
-        block = np.concatenate(self.blocks) if self.blocks else np.empty((0, self.width))
+        """Every kept row as a structured array (see `structured`); a view of the kept rows when every column
+        is Real."""
+        block = self.kept[:self.count]
+        if all(t == "Real" for t in types):
+            dtype = np.dtype([("time", np.float64)] + [(name, np.float64) for name in columns])
+            return np.ascontiguousarray(block).view(dtype).reshape(len(block))
         texts = np.concatenate(self.texts) if self.texts else None
         if texts is None and any(t == "String" for t in types):
             texts = np.empty((len(block), sum(1 for t in types if t == "String")), dtype=object)
@@ -162,13 +176,17 @@ def observer_for(path: Path, provenance: dict | None = None) -> CsvObserver | Pa
     return ParquetObserver(path, provenance) if Path(path).suffix.lower() == ".parquet" else CsvObserver(path)
 
 
-def read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict]:
-    """A results.parquet as ({column: array}, provenance)."""
+def read_parquet(path: Path, columns: Sequence[str] | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """A results.parquet as ({column: array}, provenance); `columns` as read_results'."""
     import json
 
     import pyarrow.parquet as pq
 
-    table = pq.read_table(str(path))
+    names = None
+    if columns is not None:
+        present = pq.read_schema(str(path)).names
+        names = [n for n in present if n == "time" or n in set(columns)]
+    table = pq.read_table(str(path), columns=names)
     meta = table.schema.metadata or {}
     provenance = json.loads(meta[b"quadcosim"]) if b"quadcosim" in meta else {}
     return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}, provenance

@@ -139,26 +139,31 @@ def _writer_main(path: str, ncols: int, kinds: str) -> int:
     return 0
 
 
-def read_results(path: Path) -> dict[str, np.ndarray]:
+def read_results(path: Path, columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
     """results.csv as {column: array}: numbers as float arrays, String columns as object arrays of str.
 
-    Fast (numpy) for numbers only and tolerant to a missing last newline."""
+    `columns`: read only these (and 'time'); names the file lacks are left out. Fast (numpy) for numbers
+    only and tolerant to a missing last newline."""
     path = Path(path)
     with open(path, encoding="utf-8") as f:
         header = next(csv.reader([f.readline()]), [])
         first = f.readline()
+    wanted = [i for i, name in enumerate(header) if columns is None or name == "time" or name in set(columns)]
     if '"' not in first:
         with warnings.catch_warnings():  # a run that failed before its first row leaves only the header
             warnings.simplefilter("ignore", UserWarning)
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float, encoding="utf-8")
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float, encoding="utf-8",
+                              usecols=wanted)
         if data.size == 0:
-            data = np.empty((0, len(header)))
-        return {name: data[:, i] for i, name in enumerate(header)}
+            data = np.empty((0, len(wanted)))
+        return {header[i]: data[:, j] for j, i in enumerate(wanted)}
     with open(path, encoding="utf-8", newline="") as f:  # quoted cells are Strings, the others numbers
         rows = list(csv.reader(f, quoting=csv.QUOTE_NONNUMERIC))[1:]
-    columns = list(zip(*rows)) if rows else [()] * len(header)
+    values = list(zip(*rows)) if rows else [()] * len(header)
     out = {}
-    for name, column in zip(header, columns):
+    for i, (name, column) in enumerate(zip(header, values)):
+        if i not in wanted:
+            continue
         if column and isinstance(column[0], str):
             out[name] = np.array(column, dtype=object)
         else:

@@ -329,6 +329,10 @@ def metrics_row(results: Mapping[str, np.ndarray]) -> dict[str, float]:
     return row
 
 
+#: what the run figures read besides the metrics' variables (orchestrator.outputs.figures)
+FIGURE_VARIABLES = frozenset({"s_theta", "s_psi", "u1", "u1_realised", *(f"Omega{i}" for i in range(1, 5)),
+                              *(f"Omega{i}_cmd" for i in range(1, 5))})
+
 #: the outputs that make a run a quadrotor flight (the tracking metrics need them)
 FLIGHT_VARIABLES = ("x", "y", "z", "x_d", "y_d", "z_d", "phi", "theta", "psi")
 
@@ -385,11 +389,23 @@ def output_summary_text(m: OutputSummary) -> str:
     return "\n".join(lines)
 
 
+def metrics_of(data: Mapping[str, np.ndarray], wall_s: float = math.nan) -> LoopMetrics | OutputSummary:
+    """The tracking and chattering metrics of a quadrotor flight's results, else the generic OutputSummary."""
+    return loop_metrics(data) if is_flight(data) else output_summary(data, wall_s)
+
+
 def result_metrics(result: Any) -> LoopMetrics | OutputSummary:
-    """The metrics of a SimulationResult (its kept rows), what `SimulationResult.metrics()` returns here: the
-    tracking and chattering metrics of a quadrotor flight, else the generic OutputSummary."""
-    data = result.data
-    return loop_metrics(data) if is_flight(data) else output_summary(data, result.wall_seconds)
+    """The metrics of a SimulationResult (its kept rows): what `SimulationResult.metrics()` returns here."""
+    return metrics_of(result.data, result.wall_seconds)
+
+
+def flight_columns(columns: Sequence[str]) -> list[str] | None:
+    """The columns a flight's metrics and figures read (None: all of them, for a system that is not a flight)."""
+    variables = {c.rpartition(".")[2] for c in columns}
+    if not all(v in variables for v in FLIGHT_VARIABLES):
+        return None
+    used = METRIC_VARIABLES | FIGURE_VARIABLES
+    return [c for c in columns if c.rpartition(".")[2] in used]
 
 
 def metrics_text(m: LoopMetrics | OutputSummary) -> str:
