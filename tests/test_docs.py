@@ -17,14 +17,16 @@ from .conftest import REPO
 README = (REPO / "README.md").read_text(encoding="utf-8")
 
 
-def readme_commands() -> list[str]:
-    """Every `quadcosim ...` or `fmpy ...` line of the README's sh blocks (the set-up block excluded)."""
+def readme_commands() -> list:
+    """Every `quadcosim ...` or `fmpy ...` line of the README's sh blocks (the set-up block excluded), each
+    marked with its block: a block's lines may use what the lines before them wrote (a saved state, the
+    container FMU), so under `-n 2` they run on one worker in their order (`--dist loadgroup`, pyproject)."""
     commands = []
-    for block in re.findall(r"```sh\n(.*?)```", README, flags=re.S):
+    for number, block in enumerate(re.findall(r"```sh\n(.*?)```", README, flags=re.S)):
         for line in block.splitlines():
             line = line.strip()
             if line.startswith(("quadcosim ", "fmpy ")) or line == "quadcosim run":
-                commands.append(line)
+                commands.append(pytest.param(line, marks=pytest.mark.xdist_group(f"readme-sh-block-{number}")))
     return commands
 
 
@@ -38,6 +40,20 @@ def test_readme_opens_with_the_install_and_the_test_command():
 
 def test_the_interface_tables_are_up_to_date():
     assert (REPO / "docs" / "blocks.md").read_text(encoding="utf-8") == document()
+
+
+def test_readme_lines_that_read_an_earlier_output_share_its_block():
+    """What keeps test_readme_command_runs in order under -n 2: a state a line starts from is saved earlier
+    in the same sh block, and the run is grouped with it."""
+    params = readme_commands()
+    group = {p.values[0]: p.marks[0].args[0] for p in params}
+    assert len(set(group.values())) > 1 and "--dist loadgroup" in (REPO / "pyproject.toml").read_text()
+    lines = list(group)
+    starts = [(i, line.split("--start-from ")[1].split()[0]) for i, line in enumerate(lines) if "--start-from " in line]
+    assert starts, "the README shows --start-from"
+    for i, state in starts:
+        savers = [j for j, line in enumerate(lines[:i]) if f"--save-state {state}" in line]
+        assert savers and group[lines[savers[-1]]] == group[lines[i]], lines[i]
 
 
 @pytest.mark.parametrize("command", readme_commands())
