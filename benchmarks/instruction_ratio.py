@@ -9,6 +9,15 @@ direct loop over the same functions (fmus/core/closed_loop.py, realistic_loop.py
 FMI calls, the same getReal/setReal/doStep calls per step into the same FMUs whose Python methods do
 nothing. It prints instructions per step and the ratio master / (direct + floor), which issue 15 bounds
 at 1.3. Needs `quadcosim build` and valgrind.
+
+    .venv/bin/python benchmarks/instruction_ratio.py --cache    # also simulated cache misses, ~6 min
+
+With `--cache` the runs are made under cachegrind with its cache and branch simulation (32 KB L1 caches as
+on this machine) and each program's instruction-cache misses, data-cache misses and branch mispredictions
+per step are printed beside the instructions: the master executes few more instructions than the direct
+loop plus the floor, but misses the instruction cache far more often (its step runs through the code of
+four blocks, ctypes, libffi, pythonfmu's C++ layer and numpy), which is where wall-clock time goes that an
+instruction count does not show.
 """
 
 from __future__ import annotations
@@ -70,26 +79,38 @@ LOOPS = {"default": ("SystemStructure.ssd", "closed_loop", "LoopConfig"),
          "realistic": ("Realistic.ssd", "realistic_loop", "RealisticConfig")}
 
 
-def instructions(code: str, work: Path) -> int:
-    out = work / "callgrind.out"
-    done = subprocess.run([shutil.which("valgrind"), "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
-                           "-c", code], cwd=REPO, capture_output=True, text=True, timeout=3600)
-    found = re.search(r"Collected : (\d+)", done.stderr)
-    if done.returncode != 0 or not found:
-        sys.exit(f"callgrind failed: {done.stderr[-2000:]}")
-    return int(found.group(1))
+#: cachegrind's summary lines (stderr) -> the counts printed with --cache
+CACHE_EVENTS = {"instructions": r"I\s+refs:\s+([\d,]+)", "I1 misses": r"I1\s+misses:\s+([\d,]+)",
+                "D1 misses": r"D1\s+misses:\s+([\d,]+)", "mispredictions": r"Mispred\w*:\s+([\d,]+)"}
 
 
-def per_step(template: str, short: int, long: int, work: Path, **fields) -> float:
-    a = instructions(template.format(steps=short, **fields), work)
-    b = instructions(template.format(steps=long, **fields), work)
-    return (b - a) / (long - short)
+def counts(code: str, work: Path, cache: bool) -> dict[str, int]:
+    """Events of one run of `code`: instructions (callgrind), or with `cache` every CACHE_EVENTS count
+    (cachegrind with cache and branch simulation)."""
+    if cache:
+        tool = ["--tool=cachegrind", "--cache-sim=yes", "--branch-sim=yes", f"--cachegrind-out-file={work / 'cg.out'}"]
+    else:
+        tool = ["--tool=callgrind", f"--callgrind-out-file={work / 'callgrind.out'}"]
+    done = subprocess.run([shutil.which("valgrind"), *tool, sys.executable, "-c", code], cwd=REPO,
+                          capture_output=True, text=True, timeout=3600)
+    patterns = CACHE_EVENTS if cache else {"instructions": r"Collected : (\d+)"}
+    found = {name: re.search(pattern, done.stderr) for name, pattern in patterns.items()}
+    if done.returncode != 0 or not all(found.values()):
+        sys.exit(f"valgrind failed: {done.stderr[-2000:]}")
+    return {name: int(m.group(1).replace(",", "")) for name, m in found.items()}
+
+
+def per_step(template: str, short: int, long: int, work: Path, cache: bool = False, **fields) -> dict[str, float]:
+    a = counts(template.format(steps=short, **fields), work, cache)
+    b = counts(template.format(steps=long, **fields), work, cache)
+    return {name: (b[name] - a[name]) / (long - short) for name in a}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--loops", nargs="+", default=list(LOOPS), choices=list(LOOPS))
     parser.add_argument("--steps", type=int, nargs=2, default=(100, 600), metavar=("SHORT", "LONG"))
+    parser.add_argument("--cache", action="store_true", help="also simulated cache misses and mispredictions")
     args = parser.parse_args()
     if not shutil.which("valgrind"):
         sys.exit("valgrind is needed (Debian package valgrind)")
@@ -98,12 +119,18 @@ def main() -> None:
         for name in args.loops:
             ssd, module, config = LOOPS[name]
             ssd = str(REPO / "ssp" / ssd)
-            master = per_step(MASTER, short, long, Path(tmp), ssd=ssd)
-            direct = per_step(DIRECT, short, long, Path(tmp), module=module, config=config)
-            floor = per_step(FLOOR, short, long, Path(tmp), ssd=ssd)
+            runs = {"master": per_step(MASTER, short, long, Path(tmp), args.cache, ssd=ssd),
+                    "direct": per_step(DIRECT, short, long, Path(tmp), args.cache, module=module, config=config),
+                    "floor": per_step(FLOOR, short, long, Path(tmp), args.cache, ssd=ssd)}
+            master, direct, floor = (runs[k]["instructions"] for k in ("master", "direct", "floor"))
             print(f"{name:9s} loop, instructions per 1 ms step: master {master / 1e3:8.1f} k, direct loop "
                   f"{direct / 1e3:8.1f} k, FMI call floor {floor / 1e3:6.1f} k; master / (direct + floor) = "
                   f"{master / (direct + floor):.3f} (bound 1.3); master / direct = {master / direct:.3f}")
+            if args.cache:
+                for event in list(CACHE_EVENTS)[1:]:
+                    m, d, f = (runs[k][event] for k in ("master", "direct", "floor"))
+                    print(f"          {event} per step: master {m / 1e3:7.2f} k, direct loop {d / 1e3:7.2f} k, "
+                          f"floor {f / 1e3:6.2f} k; master / (direct + floor) = {m / (d + f):.2f}")
 
 
 if __name__ == "__main__":
