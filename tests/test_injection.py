@@ -39,7 +39,7 @@ def test_measured_loop_gain_matches_the_prediction_around_crossover(tau_m, facto
     assert m.gain_ratio == pytest.approx(1.0, abs=GAIN_TOL)
     assert abs(m.phase_error_deg) < PHASE_TOL_DEG
     assert m.predicted == la.frequency_response(la.open_loop(loop), [m.omega_rad_s])[0]
-    assert m.window_s >= inj.MIN_WINDOW_S and m.settle_s == pytest.approx(inj.SETTLE_S)
+    assert m.window_s >= inj.MIN_WINDOW_S and m.settle_s >= inj.SETTLE_S and m.settling_error < 1e-3
 
 
 @pytest.mark.parametrize("loop", [
@@ -102,7 +102,7 @@ def test_an_injection_that_leaves_the_layer_is_flagged(caplog):
     (the describing function of sat), and the measurement says so."""
     loop = la.axis_loop("roll", "sat", 0.01, 1e-3, 0.0)
     with caplog.at_level(logging.WARNING, logger="orchestrator.studies.injection"):
-        m = inj.measure_loop_gain(loop, 110.0, 10.0 * inj.default_amplitude(loop, 110.0))
+        m = inj.measure_loop_gain(loop, 110.0, 10.0 * inj.default_amplitude(loop, 110.0), settle_s=1.0)
     assert not m.inside_layer and m.gain_ratio < 0.9
     assert "outside the layer" in caplog.text
 

@@ -50,11 +50,16 @@ log = logging.getLogger(__name__)
 #: sat is linear on the whole layer; tanh and erf bend by (|s|/w)^2 / 3 (a gain error of about (|s|/w)^2 / 4 in
 #: the describing function), quasi s/(|s| + w) at once by |s|/w (about 0.85 |s|/w): smaller shares for them
 LAYER_SHARE: dict[str, float] = {"sat": 0.3, "tanh": 0.03, "erf": 0.03, "quasi": 0.003}
-#: default settling time [s] before the window: 5 time constants of the -4.56 rad/s mode of Table 2
+#: default settling time [s] before the window: 5 time constants of the -4.56 rad/s mode of Table 2 ...
 SETTLE_S = 1.0
+#: ... doubled (up to MAX_SETTLE_S) while the estimates over the two halves of the window differ by more than this
+SETTLED = 1e-4
+MAX_SETTLE_S = 16.0
 #: default number of whole periods in the window (at least MIN_WINDOW_S of it)
 PERIODS = 10
 MIN_WINDOW_S = 0.5
+#: runs at most this many more times with the default amplitude resized on the measured |s|
+RESIZE_TRIES = 2
 #: the plant's RK4 step [s]
 INTERNAL_STEP_S = 1e-4
 #: which torque and which attitude each axis uses: index in (u2, u3, u4), in (phi, theta, psi) and the inertia
@@ -74,6 +79,7 @@ class LoopGainMeasurement:
     width: float  # the boundary-layer width w [rad/s]
     window_s: float  # the length of the window (whole periods)
     settle_s: float
+    settling_error: float  # |L(first half of the window) - L(second half)| / |L|: what is left of the transient
 
     @property
     def inside_layer(self) -> bool:
@@ -123,8 +129,59 @@ def _fourier(t: np.ndarray, y: np.ndarray, omega: float) -> complex:
     return complex(a, b)  # a sin + b cos = Im((a + jb) e^{jwt})
 
 
+def _fly(loop: AxisLoop, omega_rad_s: float, amplitude: float, first: int, n: int,
+         parameters: QuadrotorParameters, internal_step_s: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """n samples of the loop with amplitude sin(w t_k) [N m] added to the axis's torque: (u_c, u_applied, the
+    peak |s| from sample `first` on)."""
+    Tc = loop.period_s
+    axis = _AXIS_INDEX[loop.axis]
+    inertia = _INERTIA[loop.axis]
+    nominal = replace(parameters, **{inertia: loop.inertia_nominal})
+    true = replace(parameters, **{inertia: loop.inertia_true})
+    gains = loop.gains
+    ismc = ismc_parameters(nominal, gains, gains, gains, switching=code_of(loop.switching), width=loop.width, Tc=Tc)
+    plant = plant_model(true)
+    motors = motor_parameters(tau_m=loop.tau_m, Omega_max=true.Omega_max, period=Tc)
+
+    hover = true.hover_rotor_speed_rad_s
+    speeds = (hover,) * 4  # the motors' state
+    held = from_speeds(*speeds, true.b, true.d, true.l, true.Omega_max)
+    thrust = true.m * true.g
+    x = (0.0,) * 12
+    state = IsmcState()
+    pipeline: deque[tuple[float, float, float]] = deque([(0.0, 0.0, 0.0)] * loop.delay_samples)
+    commanded = np.empty(n)
+    applied = np.empty(n)
+    s_peak = 0.0
+    for k in range(n):
+        t = k * Tc
+        rates = euler_rates(x, plant)
+        out, state = ismc_step(state, IsmcInputs(x[6], x[7], x[8], *rates, 0.0, 0.0, 0.0, 0.0, 0.0, held.Omega_d),
+                               ismc)
+        torques = [out.u2, out.u3, out.u4]
+        commanded[k] = torques[axis]
+        torques[axis] += amplitude * math.sin(omega_rad_s * t)
+        applied[k] = torques[axis]
+        if k >= first:
+            s_peak = max(s_peak, abs((out.s_phi, out.s_theta, out.s_psi)[axis]))
+        pipeline.append((torques[0], torques[1], torques[2]))
+        u2, u3, u4 = pipeline.popleft()
+        a = allocate(thrust, u2, u3, u4, nominal.b, nominal.d, nominal.l, nominal.Omega_max)
+        ends, rms = [], []
+        for w, command in zip(speeds, a[:4]):
+            end, mean = motor_interval(w, latched_command(command, motors), Tc, motors)
+            ends.append(end)
+            rms.append(mean)
+        delivered = speeds if (loop.motor_held and loop.tau_m > 0.0) else rms
+        rotor = from_speeds(*delivered, true.b, true.d, true.l, true.Omega_max)
+        x = advance(x, Tc, Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d), plant, internal_step_s)
+        speeds, held = tuple(ends), rotor
+
+    return commanded, applied, s_peak
+
+
 def measure_loop_gain(loop: AxisLoop, omega_rad_s: float, amplitude_Nm: float | None = None, *,
-                      settle_s: float = SETTLE_S, periods: int = PERIODS,
+                      settle_s: float | None = None, periods: int = PERIODS,
                       parameters: QuadrotorParameters = TABLE1,
                       internal_step_s: float = INTERNAL_STEP_S) -> LoopGainMeasurement:
     """Fly `loop`'s axis about hover with d sin(w t) added to its commanded torque and measure L(e^{jwTc}).
@@ -133,8 +190,11 @@ def measure_loop_gain(loop: AxisLoop, omega_rad_s: float, amplitude_Nm: float | 
         loop: the case (axis, gains, switching function and width, Tc, tau_m, delay, held motor, inertias) as
             `linear` describes it; the run implements each of these with the code's own functions.
         omega_rad_s: the injected frequency w [rad/s], below the Nyquist frequency pi/Tc.
-        amplitude_Nm: d [N m]; default `default_amplitude` (|s| about 0.3 w for sat, less for the others).
-        settle_s: time [s] let pass before the window.
+        amplitude_Nm: d [N m]; by default `default_amplitude`, and if |s| then peaks above three times
+            the intended share of w (the guess ignores motor and delay) the run is repeated with d scaled to
+            bring it to the share (the loop is linear: |s| is proportional to d).
+        settle_s: time [s] let pass before the window; by default SETTLE_S, doubled up to MAX_SETTLE_S while the
+            estimates over the two halves of the window differ by more than SETTLED (a lightly damped loop).
         periods: whole periods in the window (more if they last less than MIN_WINDOW_S).
         parameters: the airframe's other parameters (mass, b, d, l, rotor limits); the axis's inertia is
             loop.inertia_true in the plant and loop.inertia_nominal in the controller.
@@ -154,62 +214,43 @@ def measure_loop_gain(loop: AxisLoop, omega_rad_s: float, amplitude_Nm: float | 
     Tc = loop.period_s
     if not 0.0 < omega_rad_s < math.pi / Tc:
         raise ValueError(f"the frequency must be in (0, pi/Tc) = (0, {math.pi / Tc:g}) rad/s (got {omega_rad_s})")
-    d = default_amplitude(loop, omega_rad_s) if amplitude_Nm is None else amplitude_Nm
-    axis = _AXIS_INDEX[loop.axis]
-    inertia = _INERTIA[loop.axis]
-    nominal = replace(parameters, **{inertia: loop.inertia_nominal})
-    true = replace(parameters, **{inertia: loop.inertia_true})
-    gains = loop.gains
-    ismc = ismc_parameters(nominal, gains, gains, gains, switching=code_of(loop.switching), width=loop.width, Tc=Tc)
-    plant = plant_model(true)
-    motors = motor_parameters(tau_m=loop.tau_m, Omega_max=true.Omega_max, period=Tc)
-
     window = max(periods * 2.0 * math.pi / omega_rad_s, MIN_WINDOW_S)
     window = math.ceil(window * omega_rad_s / (2.0 * math.pi)) * 2.0 * math.pi / omega_rad_s  # whole periods
-    first = int(round(settle_s / Tc))
     count = int(round(window / Tc))
-    n = first + count
+    settle = SETTLE_S if settle_s is None else settle_s
 
-    hover = true.hover_rotor_speed_rad_s
-    speeds = (hover,) * 4  # the motors' state
-    held = from_speeds(*speeds, true.b, true.d, true.l, true.Omega_max)
-    thrust = true.m * true.g
-    x = (0.0,) * 12
-    state = IsmcState()
-    pipeline: deque[tuple[float, float, float]] = deque([(0.0, 0.0, 0.0)] * loop.delay_samples)
-    commanded = np.empty(n)
-    applied = np.empty(n)
-    s_peak = 0.0
-    for k in range(n):
-        t = k * Tc
-        rates = euler_rates(x, plant)
-        out, state = ismc_step(state, IsmcInputs(x[6], x[7], x[8], *rates, 0.0, 0.0, 0.0, 0.0, 0.0, held.Omega_d),
-                               ismc)
-        torques = [out.u2, out.u3, out.u4]
-        commanded[k] = torques[axis]
-        torques[axis] += d * math.sin(omega_rad_s * t)
-        applied[k] = torques[axis]
-        if k >= first:
-            s_peak = max(s_peak, abs((out.s_phi, out.s_theta, out.s_psi)[axis]))
-        pipeline.append((torques[0], torques[1], torques[2]))
-        u2, u3, u4 = pipeline.popleft()
-        a = allocate(thrust, u2, u3, u4, nominal.b, nominal.d, nominal.l, nominal.Omega_max)
-        ends, rms = [], []
-        for w, command in zip(speeds, a[:4]):
-            end, mean = motor_interval(w, latched_command(command, motors), Tc, motors)
-            ends.append(end)
-            rms.append(mean)
-        delivered = speeds if (loop.motor_held and loop.tau_m > 0.0) else rms
-        rotor = from_speeds(*delivered, true.b, true.d, true.l, true.Omega_max)
-        x = advance(x, Tc, Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d), plant, internal_step_s)
-        speeds, held = tuple(ends), rotor
+    def attempt(d: float, settle: float) -> tuple[complex, float, float]:
+        """(L over the window, the two halves' relative disagreement, peak |s|)."""
+        first = int(round(settle / Tc))
+        commanded, applied, s_peak = _fly(loop, omega_rad_s, d, first, first + count, parameters, internal_step_s)
+        t = np.arange(first, first + count) * Tc
 
-    t = np.arange(first, n) * Tc
-    Uc = _fourier(t, commanded[first:], omega_rad_s)
-    Ua = _fourier(t, applied[first:], omega_rad_s)
-    measured = -Uc / Ua
+        def gain(part: slice) -> complex:
+            return -_fourier(t[part], commanded[first:][part], omega_rad_s) / \
+                _fourier(t[part], applied[first:][part], omega_rad_s)
+
+        half = count // 2
+        whole, early, late = gain(slice(None)), gain(slice(None, half)), gain(slice(half, None))
+        return whole, abs(early - late) / abs(whole), s_peak
+
+    if amplitude_Nm is None:
+        share = LAYER_SHARE[loop.switching]
+        d = default_amplitude(loop, omega_rad_s, share)
+        measured, spread, s_peak = attempt(d, settle)
+        for _ in range(RESIZE_TRIES):  # the guess ignores the motor and the delay: resize on the measured |s|
+            if s_peak <= min(3.0 * share, 0.9) * loop.width:
+                break
+            d *= share * loop.width / s_peak
+            measured, spread, s_peak = attempt(d, settle)
+    else:
+        d = amplitude_Nm
+        measured, spread, s_peak = attempt(d, settle)
+    while settle_s is None and spread > SETTLED and 2.0 * settle <= MAX_SETTLE_S:
+        # a lightly damped loop (small phase margin) is still ringing: the halves of the window disagree
+        settle *= 2.0
+        measured, spread, s_peak = attempt(d, settle)
     predicted = complex(frequency_response(open_loop(loop), [omega_rad_s])[0])
-    result = LoopGainMeasurement(omega_rad_s, d, measured, predicted, s_peak, loop.width, count * Tc, first * Tc)
+    result = LoopGainMeasurement(omega_rad_s, d, measured, predicted, s_peak, loop.width, count * Tc, settle, spread)
     log.debug("injection %s w=%g tau_m=%g at %g rad/s: |L| %.4g (predicted %.4g), phase %.2f deg (%.2f), "
               "|s| %.3g of w %.3g", loop.axis, loop.width, loop.tau_m, omega_rad_s, abs(measured), abs(predicted),
               result.measured_phase_deg, result.predicted_phase_deg, s_peak, loop.width)
