@@ -278,6 +278,7 @@ class AnalyzeResult:
     margins: Path
     report: Path | None = None
     figures: dict[str, Path] = dataclasses.field(default_factory=dict)
+    injection: Path | None = None  # injection.csv, with inject=True
 
     @property
     def rows(self) -> list[dict[str, Any]]:
@@ -288,7 +289,8 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
             widths: list[float] | None = None, motor_time_constants: list[float] | None = None,
             functions: list[str] | tuple[str, ...] = FUNCTIONS, out: str | Path = "results/analyze",
             flights: bool = True, plots: bool = True, stop_time: float = 4.0, workers: int | None = None,
-            on_flight: "Callable[[Flight], None] | None" = None, command: str | None = None) -> AnalyzeResult:
+            on_flight: "Callable[[Flight], None] | None" = None, command: str | None = None,
+            inject: bool = False) -> AnalyzeResult:
     """SPEC §18's linear analysis of a system's ISMC attitude loop, with the sign limit cycle measured.
 
     Parameters: `path` the system (a path or a shipped name; None: the default one); `parameters`
@@ -296,11 +298,12 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
     `motor_time_constants` [s] the grid (default: SPEC's, plus the system's own); `functions` the switching
     functions; `flights` fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and
     put the measured limit cycle next to the describing function's; `stop_time` of each flight; `out` the
-    folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png, limit_cycle.png).
+    folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png, limit_cycle.png);
+    `inject` measure the roll loop gain at crossover by sinusoid injection into injection.csv.
     Returns: an AnalyzeResult (`rows` are margins.csv's, numbers as numbers).
     Raises: InputError for bad options or parameters, or a system without the ISMC.
     """
-    from .outputs.analysis_report import analysis_figures, write_analysis_report, write_margins
+    from .outputs.analysis_report import analysis_figures, write_analysis_report, write_injection, write_margins
     from .studies.analysis import analyze as _analyze
 
     resolved = system_path(path)
@@ -308,13 +311,14 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
     analysis = _analyze(resolved, parameters=named_parameters(parameters), widths=widths,
                         motor_time_constants=motor_time_constants, functions=functions, flights=flights,
                         stop_time=stop_time, executor="processes" if (workers or 1) > 1 else "serial",
-                        workers=workers, on_flight=on_flight)
+                        workers=workers, on_flight=on_flight, inject=inject)
     out.mkdir(parents=True, exist_ok=True)
     margins = write_margins(analysis.rows, out / "margins.csv")
+    injection = write_injection(analysis.injections, out / "injection.csv") if inject else None
     figures = analysis_figures(analysis, out) if plots else {}
     command = command or f"quadcosim analyze {resolved}"
     report = write_analysis_report(analysis, out, figures, command)
-    return AnalyzeResult(analysis, margins, report, figures)
+    return AnalyzeResult(analysis, margins, report, figures, injection)
 
 
 @dataclasses.dataclass

@@ -139,6 +139,28 @@ def test_analyze_writes_margins_figures_and_the_measured_cycle(built, tmp_path):
     assert "flew sign at tau_m = 20 ms: ok" in done.stdout
 
 
+def test_analyze_inject_measures_the_loop_gain_at_crossover(built, tmp_path):
+    """--inject: the roll crossover and phase margin measured by sinusoid injection (injection.csv) agree with
+    margins.csv's to the tolerances of tests/test_injection.py; the unstable w = 5e-4 rows are left out."""
+    out = tmp_path / "inject"
+    done = run_cli("analyze", "RealisticMotors", "--functions", "sat", "--widths", "5e-4", "1e-2",
+                   "--motor-time-constants", "0", "0.02", "--inject", "--no-flights", "--no-plots", "--out", str(out))
+    assert done.returncode == 0, done.stderr[-3000:]
+    with open(out / "injection.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == list(an.INJECTION_COLUMNS)
+    assert [(r["width"], r["tau_m"]) for r in rows] == [("0.01", "0.0"), ("0.01", "0.02")]
+    for r in rows:
+        assert r["inside_layer"] == "True"
+        assert float(r["measured_crossover_rad_s"]) == pytest.approx(float(r["crossover_rad_s"]), rel=1e-3)
+        assert float(r["measured_phase_margin_deg"]) == pytest.approx(float(r["phase_margin_deg"]), abs=0.05)
+        assert abs(float(r["measured_gain_db"])) < 0.01  # |L| = 1 at the predicted crossover
+        assert float(r["measured_phase_deg"]) == pytest.approx(float(r["predicted_phase_deg"]), abs=0.05)
+    assert float(rows[1]["measured_phase_margin_deg"]) == pytest.approx(31.0, abs=0.1)
+    assert "## The loop gain measured by injection" in (out / "report.md").read_text()
+    assert "measured by injection (roll, sat)" in done.stdout and "injection.csv (2 rows)" in done.stdout
+
+
 def test_analyze_refuses_bad_input_with_one_message(built, tmp_path):
     done = run_cli("analyze", "RealisticSta", "--out", str(tmp_path / "a"))
     assert done.returncode == 2 and "no ISMC attitude controller" in done.stderr

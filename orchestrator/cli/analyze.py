@@ -32,7 +32,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     result = api.analyze(args.path, parameters=parse_parameters(args.set), widths=widths, motor_time_constants=taus,
                          functions=args.functions, out=Path(args.out), flights=not args.no_flights,
                          plots=not args.no_plots, stop_time=args.stop_time, workers=args.workers, on_flight=flown,
-                         command=command)
+                         command=command, inject=args.inject)
     a = result.analysis
     s = a.setting
     print(f"\n{s.system.name}: roll loop, Tc = {1e3 * s.period_s:g} ms, {s.delay_samples} sample(s) of delay "
@@ -55,6 +55,14 @@ def cmd_analyze(args: argparse.Namespace) -> int:
                   f"{_fmt(r['sampled_cycle_family_min_samples'])}-{_fmt(r['sampled_cycle_family_max_samples'])} "
                   f"samples | {_fmt(r['measured_cycle_frequency_hz'])} Hz, "
                   f"{_fmt(r['measured_cycle_amplitude_rad_s'])} rad/s")
+    if a.injections:
+        print(f"\nmeasured by injection (roll, {a.injections[0]['switching']}): crossover [rad/s] and phase margin "
+              "[deg], measured (predicted)")
+        for r in a.injections:
+            print(f"  w = {r['width']:g}, tau_m = {1e3 * r['tau_m']:g} ms: {r['measured_crossover_rad_s']:.4g} "
+                  f"({r['crossover_rad_s']:.4g}), {r['measured_phase_margin_deg']:.2f} ({r['phase_margin_deg']:.2f})"
+                  + ("" if r["inside_layer"] else "  |s| left the layer"))
+        print(f"wrote {result.injection} ({len(a.injections)} rows)")
     n = len(result.figures)
     print(f"\nwrote {result.margins} ({len(a.rows)} rows), {result.report} and {n} figure{'s' if n != 1 else ''}")
     return 0
@@ -65,12 +73,15 @@ EXAMPLES = """examples:
   quadcosim analyze RealisticMotors --out results/analyze  the motor block: the sign cycle flown at every tau_m
   quadcosim analyze RealisticMotors --widths 5e-4 1e-3 1e-2 --motor-time-constants 0 0.02 0.05
   quadcosim analyze --set AttitudeController.lambda1_phi=4 --no-flights
+  quadcosim analyze RealisticMotors --functions sat --widths 0.01 --inject   the loop gain measured by injection
 
 outputs in --out (default results/analyze):
   margins.csv    per axis, function, width and tau_m: gain, phase and delay margins, crossover, sensitivity
                  peak, poles, critical width, the matched-disturbance and reaching-time bounds, and for sign
                  the describing-function, exact and measured limit cycles
   report.md      the findings per tau_m, with bode.png, nyquist.png, margins.png, limit_cycle.png
+  injection.csv  with --inject: per width and tau_m the roll crossover and phase margin measured by injecting a
+                 sinusoid at the actuator of the FMI-free loop, and |L|, arg L measured at the predicted crossover
 """
 
 
@@ -101,4 +112,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", default="results/analyze", metavar="DIR",
                    help="folder for margins.csv, report.md and the figures (default results/analyze)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--inject", action="store_true",
+                   help="measure the roll loop gain at crossover by injecting a sinusoid at the actuator of the "
+                        "FMI-free loop, per width and tau_m of the system's smooth function (sat for sign), into "
+                        "injection.csv (about a second each)")
     p.set_defaults(func=cmd_analyze)

@@ -16,7 +16,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..studies.analysis import Analysis, Flight, agrees
+from ..studies.analysis import INJECTION_COLUMNS, Analysis, Flight, agrees
 from ..studies.linear import (MARGINS_COLUMNS, AxisLoop, axis_loop, frequency_response, loop_margins, open_loop,
                               sweep_frequencies)
 from .figures import save
@@ -107,6 +107,26 @@ def write_margins(rows: Iterable[dict[str, Any]], path: Path) -> Path:
         for row in rows:
             writer.writerow([_cell(row.get(c)) for c in MARGINS_COLUMNS])
     return path
+
+
+def write_injection(rows: Iterable[dict[str, Any]], path: Path) -> Path:
+    """injection.csv: the roll loop gain measured by sinusoid injection, the columns of INJECTION_COLUMNS."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(INJECTION_COLUMNS)
+        for row in rows:
+            writer.writerow([_cell(row.get(c)) for c in INJECTION_COLUMNS])
+    return path
+
+
+def injection_findings(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """One sentence per row of injection.csv: measured against predicted at the crossover."""
+    return [f"{r['switching']} w = {r['width']:g}, tau_m = {1e3 * r['tau_m']:g} ms: crossover "
+            f"{r['measured_crossover_rad_s']:.4g} rad/s measured ({r['crossover_rad_s']:.4g} predicted), phase margin "
+            f"{r['measured_phase_margin_deg']:.2f} deg ({r['phase_margin_deg']:.2f}); at the predicted crossover "
+            f"|L| = {r['measured_gain_db']:+.4f} dB, arg L = {r['measured_phase_deg']:.2f} deg "
+            f"({r['predicted_phase_deg']:.2f})" + ("" if r["inside_layer"] else " (|s| left the layer: not linear)")
+            for r in rows]
 
 
 def read_margins(path: Path) -> list[dict[str, Any]]:
@@ -318,6 +338,12 @@ def write_analysis_report(analysis: Analysis, out_dir: Path, figures: dict[str, 
                          ("nyquist", "Nyquist diagram near -1")):
         if key in figures:
             lines += [f"![{caption}]({os.path.relpath(figures[key], out_dir)})", ""]
+    if analysis.injections:
+        lines += ["## The loop gain measured by injection", "",
+                  "A sinusoid added to the roll torque command of the FMI-free loop (the code's ISMC, allocator, "
+                  "motor and plant, no linear model), L = -U_c/U_applied from the steady state "
+                  "(`injection.csv`; orchestrator/studies/injection.py):", "",
+                  *(f"* {t}" for t in injection_findings(analysis.injections)), ""]
     if any(r["switching"] == "sign" for r in analysis.rows):
         lines += ["## The sign limit cycle", "", *(f"* {t}" for t in cycle_findings(analysis.rows)), ""]
         if "limit_cycle" in figures:

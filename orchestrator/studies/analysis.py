@@ -30,7 +30,8 @@ from ..engine.overrides import parse_value, resolve_overrides
 from ..engine.system import System, load_system
 from ..errors import InputError
 from .executors import execute
-from .linear import AXES, SWITCHING, margins_table, switching_name
+from .injection import measure_loop_gain, measured_crossover
+from .linear import AXES, SWITCHING, axis_loop, margins_table, switching_name
 from .session import pack_system
 
 log = logging.getLogger(__name__)
@@ -262,15 +263,54 @@ def attach_measurements(rows: list[dict[str, Any]], flights: Sequence[Flight]) -
                 row["measured_cycle_frequency_hz"] = flight.metrics["s_phi_ripple_frequency_hz"]
 
 
+# ---- the loop gain measured by injection (SPEC §18) -------------------------------------------------------------
+#: the columns of injection.csv, in order
+INJECTION_COLUMNS: tuple[str, ...] = (
+    "axis", "switching", "width", "period_s", "tau_m", "delay_samples",
+    "crossover_rad_s", "measured_crossover_rad_s", "phase_margin_deg", "measured_phase_margin_deg",
+    "measured_gain_db", "measured_phase_deg", "predicted_phase_deg", "amplitude_Nm", "s_peak_rad_s", "inside_layer",
+)
+
+
+def injection_rows(setting: LoopSetting, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """For every stable roll row of margins.csv with a gain crossover: the loop gain measured there by injecting
+    a sinusoid at the actuator of the FMI-free loop (`injection.measure_loop_gain`: measured_gain_db and
+    measured_phase_deg at the predicted crossover_rad_s) and the crossover and phase margin found from injections
+    alone (`injection.measured_crossover`), next to the predictions. Sign rows and unstable ones are left out
+    (no linear loop to measure)."""
+    out = []
+    for r in rows:
+        if r["axis"] != "roll" or r["switching"] == "sign" or not r["stable"] or not math.isfinite(r["crossover_rad_s"]):
+            continue
+        loop = axis_loop("roll", r["switching"], r["width"], r["period_s"], r["tau_m"], parameters=setting.nominal,
+                         plant=setting.plant, gains=setting.gains["roll"], delay_samples=r["delay_samples"],
+                         motor_held=r["motor_held"])
+        at = measure_loop_gain(loop, r["crossover_rad_s"], parameters=setting.nominal)
+        found = measured_crossover(loop, parameters=setting.nominal)
+        out.append({"axis": "roll", "switching": r["switching"], "width": r["width"], "period_s": r["period_s"],
+                    "tau_m": r["tau_m"], "delay_samples": r["delay_samples"], "crossover_rad_s": r["crossover_rad_s"],
+                    "measured_crossover_rad_s": found.crossover_rad_s, "phase_margin_deg": r["phase_margin_deg"],
+                    "measured_phase_margin_deg": found.phase_margin_deg, "measured_gain_db": at.measured_gain_db,
+                    "measured_phase_deg": at.measured_phase_deg, "predicted_phase_deg": at.predicted_phase_deg,
+                    "amplitude_Nm": at.amplitude_Nm, "s_peak_rad_s": max(at.s_peak_rad_s, found.measurement.s_peak_rad_s),
+                    "inside_layer": at.inside_layer and found.measurement.inside_layer})
+        log.info("analyze: injected %s w=%g tau_m=%g: crossover %.4g rad/s (predicted %.4g), PM %.3f deg (%.3f)",
+                 r["switching"], r["width"], r["tau_m"], found.crossover_rad_s, r["crossover_rad_s"],
+                 found.phase_margin_deg, r["phase_margin_deg"])
+    return out
+
+
 @dataclass
 class Analysis:
-    """What `quadcosim analyze` computed: the loop, margins.csv's rows, and the checking flights."""
+    """What `quadcosim analyze` computed: the loop, margins.csv's rows, the checking flights and, with
+    `inject`, the loop gain measured by injection (the rows of injection.csv)."""
 
     setting: LoopSetting
     widths: list[float]
     motor_time_constants: list[float]
     rows: list[dict[str, Any]]
     flights: list[Flight]
+    injections: list[dict[str, Any]] = field(default_factory=list)
 
 
 def _positive_grid(values: Iterable[float] | None, default: Sequence[float], own: float, option: str,
@@ -285,9 +325,10 @@ def _positive_grid(values: Iterable[float] | None, default: Sequence[float], own
 def analyze(path: Path, *, parameters: dict[str, object] | None = None, widths: Iterable[float] | None = None,
             motor_time_constants: Iterable[float] | None = None, functions: Sequence[str] = SWITCHING,
             flights: bool = True, stop_time: float = FLIGHT_S, executor: str = "serial", workers: int | None = None,
-            on_flight: Callable[[Flight], None] | None = None) -> Analysis:
-    """The margins of the system's loop over `widths` x `motor_time_constants` (every axis and function), and
-    with `flights` the sign limit cycle measured at every tau_m the system can fly.
+            on_flight: Callable[[Flight], None] | None = None, inject: bool = False) -> Analysis:
+    """The margins of the system's loop over `widths` x `motor_time_constants` (every axis and function), with
+    `flights` the sign limit cycle measured at every tau_m the system can fly, and with `inject` the roll loop
+    gain at crossover measured by sinusoid injection for the system's smooth function (`injection_rows`).
 
     Raises:
         InputError: for a bad option or parameter, or a system without the ISMC.
@@ -311,4 +352,8 @@ def analyze(path: Path, *, parameters: dict[str, object] | None = None, widths: 
         measured = fly(setting, points, parameters=parameters, stop_time=stop_time, executor=executor,
                        workers=workers, on_flight=on_flight)
         attach_measurements(rows, measured)
-    return Analysis(setting, grid_w, grid_t, rows, measured)
+    injections: list[dict[str, Any]] = []
+    if inject:
+        smooth = setting.switching if setting.switching != "sign" else "sat"
+        injections = injection_rows(setting, [r for r in rows if r["switching"] == smooth])
+    return Analysis(setting, grid_w, grid_t, rows, measured, injections)
