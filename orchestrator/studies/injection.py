@@ -114,9 +114,10 @@ class LoopGainMeasurement:
 
 
 def default_amplitude(loop: AxisLoop, omega_rad_s: float, share: float | None = None) -> float:
-    """d [N m] that keeps |s| near share * w (default LAYER_SHARE of the loop's function): inside the layer the law makes s' = -lambda s + d/I (instant
-    actuator, continuous time), so |s| = (d/I) / |jw + lambda|. With a motor lag the actual |s| differs
-    somewhat (up to twice as much at tau_m = 20 ms); the measurement reports it (`s_peak_rad_s`)."""
+    """d [N m] that keeps |s| near share * w (default: LAYER_SHARE of the loop's function). Inside the layer the
+    law makes s' = -lambda s + d/I (instant actuator, continuous time), so |s| = (d/I) / |jw + lambda|. With a
+    motor lag the actual |s| differs (twice as much at crossover with tau_m = 20 ms, more near a resonance);
+    `measure_loop_gain` resizes on the measured |s| and reports it (`s_peak_rad_s`)."""
     share = LAYER_SHARE[loop.switching] if share is None else share
     return share * loop.width * loop.inertia_nominal * abs(complex(loop.lambda_eff, omega_rad_s))
 
