@@ -3,7 +3,8 @@ master's Jacobi run (orchestrator.adapters.ecos; figures in docs/interop.md).
 
 ecos runs in a fresh interpreter with no LD_LIBRARY_PATH or LD_PRELOAD: it proves that the adapter finds
 libtbb.so.12 by itself (the system's or the `tbb` wheel's), and keeps fmi4c's stdout messages and the C++
-engine out of the test worker. A machine where ecospy cannot load fails these tests with the adapter's message.
+engine out of the test worker; its private TMPDIR must be empty after the run (ecos itself leaves the .ssp
+it unpacked there). A machine where ecospy cannot load fails these tests with the adapter's message.
 
 Tolerances, over 1 s at 1 ms (measured: the plant's states 4.9e-16, its other outputs 1.3e-12 (the rotor
 speeds), the reference 3.9e-16, the PD one row later 2.7e-15, the times 7.8e-16 (ecos adds up its time)):
@@ -42,9 +43,12 @@ def _clean_env() -> dict[str, str]:
 
 
 def _ecos(ssp: Path, out: Path) -> tuple[dict[str, np.ndarray], str]:
+    tmp = out.parent / "tmp"  # a private TMPDIR: ecos unpacks the .ssp there, and the adapter must remove it
+    tmp.mkdir()
     done = subprocess.run([sys.executable, "-c", _RUN, str(ssp), str(out), str(STOP), str(H)], cwd=REPO,
-                          env=_clean_env(), capture_output=True, text=True, timeout=300)
+                          env={**_clean_env(), "TMPDIR": str(tmp)}, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, f"ecos did not run {ssp.name}:\n{done.stderr[-3000:]}"
+    assert list(tmp.iterdir()) == [], "the ecos run left files in TMPDIR"
     with np.load(out) as stored:
         return {key: stored[key] for key in stored.files}, done.stdout
 

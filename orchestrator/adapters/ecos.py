@@ -5,7 +5,9 @@ steps on the values of the previous communication point, so compare it with `qua
 jacobi`. It moves the outputs to the inputs right after each step, so an output read then that depends on
 its FMU's inputs (the controllers' commands) is the one our master reports a row later; the plant's states
 compare row by row. fmi4c prints `Function "fmi3GetVersion" is not provided by this FMU.` on stdout for
-every FMI 3.0 FMU it loads (the function is exported; the message is fmi4c's).
+every FMI 3.0 FMU it loads (the function is exported; the message is fmi4c's). ecos unpacks the .ssp into
+an `ecos_ssp_<uuid>` folder under TMPDIR and leaves it there: run_ssp points TMPDIR at its own work folder
+while ecos runs, so the folder goes with it.
 
 ecospy's bundled `libecosc.so` needs oneTBB's `libtbb.so.12`, which ecospy does not ship: `load_ecospy()`
 takes the system's (Debian's `libtbb12`) or else the one the `tbb` wheel installs into the environment's
@@ -19,9 +21,12 @@ from __future__ import annotations
 import ctypes
 import importlib
 import importlib.metadata
+import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
+from typing import Iterator
 
 import numpy as np
 
@@ -99,7 +104,7 @@ def run_ssp(path: str | Path, *, stop_time: float | None = None, step: float | N
         if type_ not in getters:
             raise InputError(f"{path}: {name} is {type_}; this adapter reads Real, Integer and Boolean outputs only")
     ecospy = load_ecospy()
-    with WorkFolder("ecos") as work:
+    with WorkFolder("ecos") as work, _temporary_directory(work.path):
         ssp = path if path.suffix.lower() == ".ssp" else pack(path, work.path / f"{path.stem}.ssp")
         try:
             sim = ecospy.EcosSimulation(ssp_path=str(ssp.resolve()), step_size=plan.step)
@@ -124,3 +129,18 @@ def run_ssp(path: str | Path, *, stop_time: float | None = None, step: float | N
         finally:
             sim.free()
     return {"time": times, **{name: values[:, i] for i, name in enumerate(plan.columns)}}
+
+
+@contextmanager
+def _temporary_directory(path: Path) -> Iterator[None]:
+    """TMPDIR set to `path` for the C++ code (std::filesystem::temp_directory_path reads it at each call);
+    Python's tempfile keeps the directory it chose before."""
+    old = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = str(path)
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = old
