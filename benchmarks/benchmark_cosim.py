@@ -209,13 +209,16 @@ def memory_series(durations: list[float]) -> list[dict]:
     rows = []
     for stop in durations:
         out = Path(tempfile.mkdtemp(prefix="qc-bench-"))
+        # VmHWM, not getrusage's ru_maxrss: Linux carries the maxrss of the process image replaced by exec
+        # over into the new one, so a child of this (large) benchmark process would report at least our size
         code = (
-            "import resource, sys, time\n"
+            "import re, sys, time\n"
             "from orchestrator.cli import main\n"
             "t0 = time.perf_counter()\n"
             f"rc = main(['run', '--stop-time', '{stop}', '--out', '{out}', '--no-plots', '--quiet'])\n"
             "wall = time.perf_counter() - t0\n"
-            "print('BENCH', rc, wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+            "hwm = re.search(r'VmHWM:\\s+(\\d+) kB', open('/proc/self/status').read()).group(1)\n"
+            "print('BENCH', rc, wall, hwm)\n")
         done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
         line = [ln for ln in done.stdout.splitlines() if ln.startswith("BENCH")]
         if not line:
