@@ -21,12 +21,9 @@ from __future__ import annotations
 import ctypes
 import importlib
 import importlib.metadata
-import os
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
-from typing import Iterator
 
 import numpy as np
 
@@ -104,7 +101,7 @@ def run_ssp(path: str | Path, *, stop_time: float | None = None, step: float | N
         if type_ not in getters:
             raise InputError(f"{path}: {name} is {type_}; this adapter reads Real, Integer and Boolean outputs only")
     ecospy = load_ecospy()
-    with WorkFolder("ecos") as work, _temporary_directory(work.path):
+    with WorkFolder("ecos") as work, work.as_temporary_directory():
         ssp = path if path.suffix.lower() == ".ssp" else pack(path, work.path / f"{path.stem}.ssp")
         try:
             sim = ecospy.EcosSimulation(ssp_path=str(ssp.resolve()), step_size=plan.step)
@@ -129,18 +126,3 @@ def run_ssp(path: str | Path, *, stop_time: float | None = None, step: float | N
         finally:
             sim.free()
     return {"time": times, **{name: values[:, i] for i, name in enumerate(plan.columns)}}
-
-
-@contextmanager
-def _temporary_directory(path: Path) -> Iterator[None]:
-    """TMPDIR set to `path` for the C++ code (std::filesystem::temp_directory_path reads it at each call);
-    Python's tempfile keeps the directory it chose before."""
-    old = os.environ.get("TMPDIR")
-    os.environ["TMPDIR"] = str(path)
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop("TMPDIR", None)
-        else:
-            os.environ["TMPDIR"] = old

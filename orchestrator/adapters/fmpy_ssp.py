@@ -54,7 +54,8 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
     parameter_set = ParameterSet(name="quadcosim", parameters=[
         Parameter(name=f"{comp}.{name}", type=type_, value=value) for (comp, name), (type_, value) in values.items()])
 
-    with WorkFolder("fmpy-ssp") as work:
+    # fmpy extracts the .ssp and every FMU with tempfile.mkdtemp and removes them only after a run that ends
+    with WorkFolder("fmpy-ssp") as work, work.as_temporary_directory():
         ssp = plan.path
         if ssp.suffix.lower() != ".ssp":  # fmpy's runner reads .ssp archives only
             ssp = pack(plan.path, work.path / f"{plan.path.stem}.ssp")
