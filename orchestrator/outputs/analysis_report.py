@@ -98,25 +98,24 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
+def _write_table(rows: Iterable[dict[str, Any]], columns: Sequence[str], path: Path) -> Path:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([_cell(row.get(c)) for c in columns])
+    return path
+
+
 def write_margins(rows: Iterable[dict[str, Any]], path: Path) -> Path:
     """margins.csv: one row per axis, function, width, period and tau_m, the columns of MARGINS_COLUMNS
     (empty where a figure does not apply: the linear margins of sign, the limit cycle of a smooth function)."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(MARGINS_COLUMNS)
-        for row in rows:
-            writer.writerow([_cell(row.get(c)) for c in MARGINS_COLUMNS])
-    return path
+    return _write_table(rows, MARGINS_COLUMNS, path)
 
 
 def write_injection(rows: Iterable[dict[str, Any]], path: Path) -> Path:
     """injection.csv: the roll loop gain measured by sinusoid injection, the columns of INJECTION_COLUMNS."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(INJECTION_COLUMNS)
-        for row in rows:
-            writer.writerow([_cell(row.get(c)) for c in INJECTION_COLUMNS])
-    return path
+    return _write_table(rows, INJECTION_COLUMNS, path)
 
 
 def injection_findings(rows: Sequence[dict[str, Any]]) -> list[str]:
