@@ -102,37 +102,31 @@ def helix(t: float, h: HelixParameters = HelixParameters()) -> ReferenceSample:
     if h.smoothness != 2:
         raise ValueError(f"smoothness must be 2 (SPEC §10) or 4 (SPEC §17), got {h.smoothness!r}")
     p, dp, ddp = phase(t, h.omega, h.Tr)
-    sp, cp = math.sin(p), math.cos(p)
     Sz, dSz, ddSz = smoothstep(t / h.Tz)
-    climb = h.vc / h.omega
     wy = h.omega_psi
     half = 0.5 * h.Psi
-    return ReferenceSample(
-        x=h.R * sp,
-        y=h.R * (1.0 - cp),
-        z=h.H * Sz + climb * p,
-        vx=h.R * cp * dp,
-        vy=h.R * sp * dp,
-        vz=h.H * dSz / h.Tz + climb * dp,
-        ax=h.R * (cp * ddp - sp * dp * dp),
-        ay=h.R * (sp * ddp + cp * dp * dp),
-        az=h.H * ddSz / (h.Tz * h.Tz) + climb * ddp,
-        psi=half * (1.0 - math.cos(wy * t)),
-        psi_dot=half * wy * math.sin(wy * t),
-        psi_ddot=half * wy * wy * math.cos(wy * t),
-    )
+    return _on_path(h, p, dp, ddp, Sz, dSz, ddSz, half * (1.0 - math.cos(wy * t)), half * wy * math.sin(wy * t),
+                    half * wy * wy * math.cos(wy * t))
 
 
 def _helix4(t: float, h: HelixParameters) -> ReferenceSample:
     p, dp, ddp = phase4(t, h.omega, h.Tr)
-    sp, cp = math.sin(p), math.cos(p)
     Sz, dSz, ddSz = smoothstep4(t / h.Tz)
-    climb = h.vc / h.omega
     # yaw on the ramped time tau = p / omega (tau' = S4(t/Tr)): it leaves rest as smoothly as the path
     tau, dtau, ddtau = p / h.omega, dp / h.omega, ddp / h.omega
     wy = h.omega_psi
     half = 0.5 * h.Psi
     sy, cy = math.sin(wy * tau), math.cos(wy * tau)
+    return _on_path(h, p, dp, ddp, Sz, dSz, ddSz, half * (1.0 - cy), half * wy * sy * dtau,
+                    half * wy * (wy * cy * dtau * dtau + sy * ddtau))
+
+
+def _on_path(h: HelixParameters, p: float, dp: float, ddp: float, Sz: float, dSz: float, ddSz: float,
+             psi: float, psi_dot: float, psi_ddot: float) -> ReferenceSample:
+    """The helix's sample from its phase p (and its derivatives), the climb's smooth step Sz (and its
+    derivatives in t/Tz) and the yaw: the geometry both smoothness orders share."""
+    sp, cp = math.sin(p), math.cos(p)
+    climb = h.vc / h.omega
     return ReferenceSample(
         x=h.R * sp,
         y=h.R * (1.0 - cp),
@@ -143,7 +137,7 @@ def _helix4(t: float, h: HelixParameters) -> ReferenceSample:
         ax=h.R * (cp * ddp - sp * dp * dp),
         ay=h.R * (sp * ddp + cp * dp * dp),
         az=h.H * ddSz / (h.Tz * h.Tz) + climb * ddp,
-        psi=half * (1.0 - cy),
-        psi_dot=half * wy * sy * dtau,
-        psi_ddot=half * wy * (wy * cy * dtau * dtau + sy * ddtau),
+        psi=psi,
+        psi_dot=psi_dot,
+        psi_ddot=psi_ddot,
     )

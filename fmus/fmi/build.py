@@ -178,12 +178,7 @@ def model_description(cls: type, guid: str) -> bytes:
 
     model_variables = etree.SubElement(root, "ModelVariables")
     for vr, v in enumerate(variables):
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": v.causality, "variability": v.fmi_variability}
-        if v.causality == "parameter":
-            attrs["initial"] = "exact"
-        elif v.causality == "output":
-            attrs["initial"] = "calculated"
+        attrs = _variable_attributes(vr, v)
         sv = etree.SubElement(model_variables, "ScalarVariable", attrs)
         type_attrs = {}
         if v.type == "Real":
@@ -209,6 +204,17 @@ def model_description(cls: type, guid: str) -> bytes:
             deps = sorted(set(index[name] for name in v.depends_on) | set(parameters))
             etree.SubElement(init_el, "Unknown", {"index": str(index[v.name]), "dependencies": " ".join(map(str, deps))})
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def _variable_attributes(vr: int, v: Variable) -> dict[str, str]:
+    """A variable's attributes that FMI 2.0's ScalarVariable and FMI 3.0's typed elements share, in order."""
+    attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+             "causality": v.causality, "variability": v.fmi_variability}
+    if v.causality == "parameter":
+        attrs["initial"] = "exact"
+    elif v.causality == "output":
+        attrs["initial"] = "calculated"
+    return attrs
 
 
 #: FMI 3.0's names of the declared types
@@ -272,12 +278,7 @@ def model_description3(cls: type, token: str) -> bytes:
         "name": TIME, "valueReference": str(time_reference(cls)), "description": "simulation time",
         "causality": "independent", "variability": "continuous", "unit": "s"})
     for vr, v in enumerate(variables):
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": v.causality, "variability": v.fmi_variability}
-        if v.causality == "parameter":
-            attrs["initial"] = "exact"
-        elif v.causality == "output":
-            attrs["initial"] = "calculated"
+        attrs = _variable_attributes(vr, v)
         if v.type == "Real":
             attrs["unit"] = v.unit
         if v.min is not None:
