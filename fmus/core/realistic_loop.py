@@ -55,6 +55,20 @@ class RealisticSample(NamedTuple):
     rotor: RotorCommand  # what the plant delivers over the coming period
 
 
+def actuate(omega: tuple, u1: float, u2: float, u3: float, u4: float, nominal: QuadrotorParameters,
+            motors: MotorParameters) -> tuple[Allocation, tuple, tuple]:
+    """The allocator (nominal b, d, l, Omega_max) and the four motors over one motor period, from the motors'
+    speeds `omega` at its start: (the allocation, the speeds at its end, the RMS speeds over it, which the
+    plant is handed)."""
+    a = allocate(u1, u2, u3, u4, nominal.b, nominal.d, nominal.l, nominal.Omega_max)
+    ends, speeds = [], []
+    for w, command in zip(omega, a[:4]):
+        end, rms = motor_interval(w, latched_command(command, motors), motors.period, motors)
+        ends.append(end)
+        speeds.append(rms)
+    return a, tuple(ends), tuple(speeds)
+
+
 def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator[RealisticSample]:
     """Yield one RealisticSample per period from t = 0 up to and including stop_time.
 
@@ -87,14 +101,9 @@ def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator
         inner, inner_next = ismc_step(
             inner_state, IsmcInputs(*measured[6:9], *measured[12:15], outer.phi_d, outer.theta_d,
                                     ref.psi, ref.psi_dot, ref.psi_ddot, held.Omega_d), config.ismc)
-        a = allocate(outer.u1, inner.u2, inner.u3, inner.u4, n.b, n.d, n.l, n.Omega_max)
-        ends, speeds = [], []
-        for w, command in zip(omega, a[:4]):
-            end, rms = motor_interval(w, latched_command(command, m), m.period, m)
-            ends.append(end)
-            speeds.append(rms)
+        a, ends, speeds = actuate(omega, outer.u1, inner.u2, inner.u3, inner.u4, n, m)
         rotor = from_speeds(*speeds, p.b, p.d, p.l, p.Omega_max)
-        yield RealisticSample(t, x, measured, ref, outer, inner, a, tuple(speeds), rotor)
+        yield RealisticSample(t, x, measured, ref, outer, inner, a, speeds, rotor)
         if k == n_steps:
             break
         tau_x, tau_y = 0.0, 0.0
@@ -102,5 +111,5 @@ def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator
             tau_x, tau_y = tau_x - cg_y * rotor.u1, tau_y + cg_x * rotor.u1
         forcing = Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d, 0.0, 0.0, 0.0, tau_x, tau_y, 0.0)
         x = advance(x, Tc, forcing, c, config.internal_step)
-        omega, held = tuple(ends), rotor
+        omega, held = ends, rotor
         sensors, outer_state, inner_state = sensors_next, outer_next, inner_next

@@ -14,9 +14,9 @@ settling time. The coefficients are the least-squares fit of sin, cos, a constan
 left of the slow closed-loop mode, -0.44 rad/s with Table 2, from leaking into it).
 
 The run is the real code, without FMI: the ISMC of `fmus/core/ismc.py` (its switching function, width,
-integral and the measured Euler rates), the allocator of `fmus/core/allocation.py`, the motor of
-`fmus/core/motor.py` (the command latched each period and the plant handed its RMS speed over the period, as
-`MotorDynamics` does, or with `motor_held` the speed at t_k held) and the nonlinear plant of
+integral and the measured Euler rates), the allocator and the motors of the realistic loop
+(`fmus/core/realistic_loop.actuate`: the command latched each period and the plant handed its RMS speed over
+the period, as `MotorDynamics` does, or with `motor_held` the speed at t_k held) and the nonlinear plant of
 `fmus/core/plant.py` integrated by RK4. Nothing of `linear` is used to produce the measurement, so the
 comparison checks the model's assumptions: the linearisation inside the boundary layer (|s| < w must hold:
 `LoopGainMeasurement.inside_layer`), the double integrator per unit inertia, the ZOH, the delay, and the
@@ -34,12 +34,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from fmus.core.allocation import allocate
 from fmus.core.ismc import IsmcInputs, IsmcState, ismc_parameters, ismc_step
 from fmus.core.mixer import from_speeds
-from fmus.core.motor import latched_command, motor_interval, motor_parameters
+from fmus.core.motor import motor_parameters
 from fmus.core.parameters import QuadrotorParameters
 from fmus.core.plant import Forcing, advance, euler_rates, plant_model
+from fmus.core.realistic_loop import actuate
 from fmus.core.switching import code_of
 
 from .linear import TABLE1, AxisLoop, frequency_response, open_loop
@@ -167,16 +167,11 @@ def _fly(loop: AxisLoop, omega_rad_s: float, amplitude: float, first: int, n: in
             s_peak = max(s_peak, abs((out.s_phi, out.s_theta, out.s_psi)[axis]))
         pipeline.append((torques[0], torques[1], torques[2]))
         u2, u3, u4 = pipeline.popleft()
-        a = allocate(thrust, u2, u3, u4, nominal.b, nominal.d, nominal.l, nominal.Omega_max)
-        ends, rms = [], []
-        for w, command in zip(speeds, a[:4]):
-            end, mean = motor_interval(w, latched_command(command, motors), Tc, motors)
-            ends.append(end)
-            rms.append(mean)
+        _, ends, rms = actuate(speeds, thrust, u2, u3, u4, nominal, motors)
         delivered = speeds if (loop.motor_held and loop.tau_m > 0.0) else rms
         rotor = from_speeds(*delivered, true.b, true.d, true.l, true.Omega_max)
         x = advance(x, Tc, Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d), plant, internal_step_s)
-        speeds, held = tuple(ends), rotor
+        speeds, held = ends, rotor
 
     return commanded, applied, s_peak
 
