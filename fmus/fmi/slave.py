@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import ctypes
 import json
+import sys
+import threading
 from operator import itemgetter
 from typing import Any, ClassVar, NamedTuple
 
@@ -56,6 +58,20 @@ def compensate_pythonfmu_decref(namespace: dict, local_namespace: dict) -> None:
     """
     if local_namespace is not namespace:
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
+
+
+def _claim(block: "Block") -> None:
+    """Tell the FMU's launcher which Python object is the instance it is instantiating (or resetting).
+
+    The FMI 2.0 launcher (fmus/fmi/launcher/launcher.c, "the lean path") calls get_real, set_real and do_step
+    of that object itself, past pythonfmu's slower call layer. It leaves a list in sys._quadcosim_claims under
+    the id of the thread that instantiates; pythonfmu constructs the block on that thread. Without such a list
+    (another host of the class, the FMI 3.0 binding) nothing happens."""
+    claims = getattr(sys, "_quadcosim_claims", None)
+    if claims is not None:
+        waiting = claims.get(threading.get_ident())
+        if waiting is not None:
+            waiting.append(block)
 
 
 class BlockError(Exception):
@@ -169,6 +185,7 @@ class Block:
         cls = type(self)
         if "_real_getters" not in cls.__dict__:  # per class, not per instance: never part of an FMU state
             cls._real_getters = {}
+        _claim(self)
 
     # ---- hooks for the blocks -------------------------------------------------------------------
     def configure(self) -> Any:

@@ -118,6 +118,20 @@ static int runtime_ready;
 static int instantiating; /* pythonfmu fmi2Instantiate calls in progress: its PyState may not be reset then */
 static PythonFmu fmu;
 
+/* the lean path's record of an instance (see "the lean path" below) */
+typedef struct {
+    unsigned int *vr; /* a copy of the value references */
+    size_t n;
+    struct PyObj *tuple; /* the Python tuple of them */
+} LeanKey;
+
+typedef struct {
+    struct PyObj *self, *get_real, *set_real, *do_step, *log_queue;
+    LeanKey keys[8]; /* LEAN_KEYS for fmi2GetReal, then LEAN_KEYS for fmi2SetReal */
+    unsigned next_key[2];
+    double last_successful_time;
+} Lean;
+
 typedef struct {
     fmi2Component inner; /* pythonfmu's instance */
     fmi2CallbackFunctions host; /* the host's callbacks, copied */
@@ -128,6 +142,7 @@ typedef struct {
     size_t n_categories;
     char **categories;
     fmi2Status logged; /* worst status pythonfmu logged during the current call */
+    Lean lean; /* the direct path of the step loop's calls into the block (NULL self: pythonfmu's path) */
 } Instance;
 
 typedef struct {
@@ -180,6 +195,344 @@ static void proxy_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2
     if (status > inst->logged && status != fmi2Pending) inst->logged = status;
     if (status >= fmi2Warning || (inst->logging_on && category_enabled(inst, category)))
         host_log(&inst->host, instance, status, category, "%s", message ? message : "");
+}
+
+/* ---- the lean path of the step loop's calls -------------------------------------------------------
+ * pythonfmu 0.7 spends most of an fmi2GetReal/SetReal/DoStep outside the block: per call it builds the
+ * value references one Py_BuildValue("i") each, looks the method up by name and builds its arguments from a
+ * format (PyObject_CallMethod), and makes four Python strings to look for log messages (clearLogBuffer),
+ * even when there are none. For these three calls the launcher calls the block's bound methods itself
+ * (vectorcall), with the tuple of value references kept from the previous call with the same references,
+ * and reads the log queue only when it is not empty. The block learns nothing new: the same methods get
+ * the same values, and every other call goes through pythonfmu as before.
+ * The launcher finds the block's Python object at fmi2Instantiate and fmi2Reset (pythonfmu makes a new one):
+ * it puts a list into sys._quadcosim_claims under the calling thread's id, and the quadcosim Block appends
+ * itself there when it is constructed (fmus/fmi/slave.py). Without exactly one claimant (not a quadcosim
+ * block, an older build, a CPython without these functions), or with QUADCOSIM_LEAN_CALLS=0 in the
+ * environment at instantiation, the instance keeps pythonfmu's path. */
+typedef struct PyObj PyObj; /* a CPython object, opaque here */
+typedef ptrdiff_t PySize;
+
+static struct {
+    int ready; /* 1: resolved, -1: not available */
+    int (*GILState_Ensure)(void);
+    void (*GILState_Release)(int);
+    PyObj *(*Sys_GetObject)(const char *);
+    int (*Sys_SetObject)(const char *, PyObj *);
+    PyObj *(*Dict_New)(void);
+    PyObj *(*Dict_GetItem)(PyObj *, PyObj *);
+    int (*Dict_SetItem)(PyObj *, PyObj *, PyObj *);
+    int (*Dict_DelItem)(PyObj *, PyObj *);
+    unsigned long (*Thread_get_thread_ident)(void);
+    PyObj *(*Long_FromUnsignedLong)(unsigned long);
+    long (*Long_AsLong)(PyObj *);
+    PyObj *(*List_New)(PySize);
+    PySize (*List_Size)(PyObj *);
+    PyObj *(*List_GetItem)(PyObj *, PySize);
+    int (*List_SetSlice)(PyObj *, PySize, PySize, PyObj *);
+    PyObj *(*Tuple_New)(PySize);
+    int (*Tuple_SetItem)(PyObj *, PySize, PyObj *);
+    PyObj *(*Float_FromDouble)(double);
+    double (*Float_AsDouble)(PyObj *);
+    PyObj *(*Object_GetAttrString)(PyObj *, const char *);
+    PyObj *(*Object_Vectorcall)(PyObj *, PyObj *const *, size_t, PyObj *);
+    PyObj *(*Object_Str)(PyObj *);
+    int (*Object_IsTrue)(PyObj *);
+    const char *(*Unicode_AsUTF8)(PyObj *);
+    PyObj *(*Err_Occurred)(void);
+    void (*Err_Fetch)(PyObj **, PyObj **, PyObj **);
+    void (*Err_Clear)(void);
+    void (*IncRef)(PyObj *);
+    void (*DecRef)(PyObj *);
+} api;
+
+#define VECTORCALL_ARGUMENTS_OFFSET ((size_t)1 << (8 * sizeof(size_t) - 1))
+#define LEAN_KEYS 4 /* value-reference lists remembered per call kind */
+#define LEAN_VARIABLE "QUADCOSIM_LEAN_CALLS" /* "0": every call through pythonfmu */
+
+static int resolve_lean_api(void) {
+    if (api.ready) return api.ready > 0;
+#define PY(field, name) *(void **)(&api.field) = dlsym(RTLD_DEFAULT, name)
+    PY(GILState_Ensure, "PyGILState_Ensure");
+    PY(GILState_Release, "PyGILState_Release");
+    PY(Sys_GetObject, "PySys_GetObject");
+    PY(Sys_SetObject, "PySys_SetObject");
+    PY(Dict_New, "PyDict_New");
+    PY(Dict_GetItem, "PyDict_GetItem");
+    PY(Dict_SetItem, "PyDict_SetItem");
+    PY(Dict_DelItem, "PyDict_DelItem");
+    PY(Thread_get_thread_ident, "PyThread_get_thread_ident");
+    PY(Long_FromUnsignedLong, "PyLong_FromUnsignedLong");
+    PY(Long_AsLong, "PyLong_AsLong");
+    PY(List_New, "PyList_New");
+    PY(List_Size, "PyList_Size");
+    PY(List_GetItem, "PyList_GetItem");
+    PY(List_SetSlice, "PyList_SetSlice");
+    PY(Tuple_New, "PyTuple_New");
+    PY(Tuple_SetItem, "PyTuple_SetItem");
+    PY(Float_FromDouble, "PyFloat_FromDouble");
+    PY(Float_AsDouble, "PyFloat_AsDouble");
+    PY(Object_GetAttrString, "PyObject_GetAttrString");
+    PY(Object_Vectorcall, "PyObject_Vectorcall");
+    PY(Object_Str, "PyObject_Str");
+    PY(Object_IsTrue, "PyObject_IsTrue");
+    PY(Unicode_AsUTF8, "PyUnicode_AsUTF8");
+    PY(Err_Occurred, "PyErr_Occurred");
+    PY(Err_Fetch, "PyErr_Fetch");
+    PY(Err_Clear, "PyErr_Clear");
+    PY(IncRef, "Py_IncRef");
+    PY(DecRef, "Py_DecRef");
+#undef PY
+    {
+        void **f = (void **)&api.GILState_Ensure, **end = (void **)(&api.DecRef + 1);
+        api.ready = 1;
+        for (; f < end; f++)
+            if (*f == NULL) api.ready = -1;
+    }
+    return api.ready > 0;
+}
+
+static void lean_drop(Lean *lean) { /* with the GIL */
+    size_t i;
+    PyObj **refs[] = {&lean->self, &lean->get_real, &lean->set_real, &lean->do_step, &lean->log_queue};
+    for (i = 0; i < sizeof refs / sizeof refs[0]; i++) {
+        if (*refs[i] != NULL) api.DecRef(*refs[i]);
+        *refs[i] = NULL;
+    }
+    for (i = 0; i < 2 * LEAN_KEYS; i++) {
+        if (lean->keys[i].tuple != NULL) api.DecRef(lean->keys[i].tuple);
+        free(lean->keys[i].vr);
+        memset(&lean->keys[i], 0, sizeof lean->keys[i]);
+    }
+}
+
+/* Before pythonfmu constructs the block (fmi2Instantiate, fmi2Reset): a list the block appends itself to. */
+static PyObj *lean_open_claim(PyObj **previous) {
+    PyObj *claims, *key, *list = NULL;
+    int gil;
+    const char *choice = getenv(LEAN_VARIABLE);
+    *previous = NULL;
+    if (choice != NULL && strcmp(choice, "0") == 0) return NULL; /* pythonfmu's path, e.g. to compare */
+    if (!resolve_lean_api()) return NULL;
+    gil = api.GILState_Ensure();
+    claims = api.Sys_GetObject("_quadcosim_claims");
+    if (claims == NULL) {
+        claims = api.Dict_New();
+        if (claims != NULL && api.Sys_SetObject("_quadcosim_claims", claims) != 0) api.Err_Clear();
+        if (claims != NULL) api.DecRef(claims); /* sys holds it */
+        claims = api.Sys_GetObject("_quadcosim_claims");
+    }
+    key = api.Long_FromUnsignedLong(api.Thread_get_thread_ident());
+    if (claims != NULL && key != NULL && (list = api.List_New(0)) != NULL) {
+        *previous = api.Dict_GetItem(claims, key); /* an instantiation further up this thread's stack */
+        if (*previous != NULL) api.IncRef(*previous);
+        if (api.Dict_SetItem(claims, key, list) != 0) {
+            api.Err_Clear();
+            api.DecRef(list);
+            list = NULL;
+        }
+    }
+    if (key != NULL) api.DecRef(key);
+    if (api.Err_Occurred() != NULL) api.Err_Clear();
+    api.GILState_Release(gil);
+    return list;
+}
+
+/* After pythonfmu constructed it: take the one block that claimed the list, or keep pythonfmu's path. */
+static void lean_close_claim(Instance *inst, PyObj *list, PyObj *previous) {
+    PyObj *claims, *key, *self;
+    int gil;
+    if (list == NULL) { /* pythonfmu's path from now on: a block made before (fmi2Reset) is not called again */
+        if (inst->lean.self != NULL) {
+            gil = api.GILState_Ensure();
+            lean_drop(&inst->lean);
+            api.GILState_Release(gil);
+        }
+        return;
+    }
+    gil = api.GILState_Ensure();
+    claims = api.Sys_GetObject("_quadcosim_claims");
+    key = api.Long_FromUnsignedLong(api.Thread_get_thread_ident());
+    if (claims != NULL && key != NULL) {
+        if (previous != NULL) api.Dict_SetItem(claims, key, previous);
+        else api.Dict_DelItem(claims, key);
+    }
+    if (key != NULL) api.DecRef(key);
+    if (previous != NULL) api.DecRef(previous);
+    lean_drop(&inst->lean);
+    if (inst->inner != NULL && api.List_Size(list) == 1 && (self = api.List_GetItem(list, 0)) != NULL) {
+        Lean *lean = &inst->lean;
+        PyObj *getter = api.Object_GetAttrString(self, "_get_log_queue");
+        PyObj *argv[1] = {NULL};
+        lean->get_real = api.Object_GetAttrString(self, "get_real");
+        lean->set_real = api.Object_GetAttrString(self, "set_real");
+        lean->do_step = api.Object_GetAttrString(self, "do_step");
+        lean->log_queue = getter ? api.Object_Vectorcall(getter, argv, 0, NULL) : NULL;
+        if (getter != NULL) api.DecRef(getter);
+        if (lean->get_real && lean->set_real && lean->do_step && lean->log_queue && api.List_Size(lean->log_queue) >= 0) {
+            api.IncRef(self);
+            lean->self = self;
+        } else {
+            lean_drop(lean);
+        }
+    }
+    if (api.Err_Occurred() != NULL) api.Err_Clear();
+    api.DecRef(list);
+    api.GILState_Release(gil);
+}
+
+/* The block's log messages, to the host as pythonfmu would pass them (through proxy_logger). */
+static void lean_flush_log(Instance *inst) {
+    PyObj *queue = inst->lean.log_queue;
+    PySize i, n = api.List_Size(queue);
+    for (i = 0; i < n; i++) {
+        PyObj *m = api.List_GetItem(queue, i);
+        PyObj *status = api.Object_GetAttrString(m, "status"), *category = api.Object_GetAttrString(m, "category");
+        PyObj *msg = api.Object_GetAttrString(m, "msg"), *text = msg ? api.Object_Str(msg) : NULL;
+        PyObj *category_text = category ? api.Object_Str(category) : NULL;
+        long level = status ? api.Long_AsLong(status) : (long)fmi2Error;
+        const char *message = text ? api.Unicode_AsUTF8(text) : NULL;
+        const char *category_name = category_text ? api.Unicode_AsUTF8(category_text) : NULL;
+        if (api.Err_Occurred() != NULL) api.Err_Clear();
+        if (level < fmi2OK || level > fmi2Pending) level = fmi2Error;
+        proxy_logger(inst, inst->name, (fmi2Status)level, category_name ? category_name : "logAll",
+                     message ? message : "(a log message that is not text)");
+        PyObj *refs[] = {status, category, msg, text, category_text};
+        for (size_t k = 0; k < sizeof refs / sizeof refs[0]; k++)
+            if (refs[k] != NULL) api.DecRef(refs[k]);
+    }
+    if (n > 0 && api.List_SetSlice(queue, 0, n, NULL) != 0) api.Err_Clear();
+}
+
+/* An exception out of a block method: logged as an error (pythonfmu would make it fmi2Fatal, and keep the
+ * GIL state it took, which is why it must not happen there). */
+static fmi2Status lean_failed(Instance *inst, const char *call) {
+    PyObj *type = NULL, *value = NULL, *trace = NULL, *text = NULL, *name = NULL;
+    const char *what = NULL, *kind = NULL;
+    api.Err_Fetch(&type, &value, &trace);
+    if (value != NULL) text = api.Object_Str(value);
+    if (type != NULL) name = api.Object_GetAttrString(type, "__name__");
+    if (text != NULL) what = api.Unicode_AsUTF8(text);
+    if (name != NULL) kind = api.Unicode_AsUTF8(name);
+    if (api.Err_Occurred() != NULL) api.Err_Clear();
+    if (inst->logged < fmi2Error) inst->logged = fmi2Error;
+    {
+        char message[MESSAGE_SIZE];
+        snprintf(message, sizeof message, "%s: %s raised %s: %s", inst->name, call, kind ? kind : "an exception",
+                 what ? what : "");
+        host_log(&inst->host, inst->name, fmi2Error, "logStatusError", "%s", message);
+    }
+    PyObj *refs[] = {type, value, trace, text, name};
+    for (size_t k = 0; k < sizeof refs / sizeof refs[0]; k++)
+        if (refs[k] != NULL) api.DecRef(refs[k]);
+    return fmi2Error;
+}
+
+/* The tuple of value references vr[0..n): the one made for the same list before, or a new one kept in one of
+ * the LEAN_KEYS slots of the call kind (`slots`). Borrowed; NULL with a Python error set. */
+static PyObj *lean_keys(Lean *lean, LeanKey *slots, const fmi2ValueReference vr[], size_t n) {
+    size_t i, bytes = n * sizeof vr[0];
+    LeanKey *k;
+    PyObj *tuple;
+    fmi2ValueReference *copy;
+    for (i = 0; i < LEAN_KEYS; i++)
+        if (slots[i].tuple != NULL && slots[i].n == n && memcmp(slots[i].vr, vr, bytes) == 0) return slots[i].tuple;
+    tuple = api.Tuple_New((PySize)n);
+    if (tuple == NULL) return NULL;
+    for (i = 0; i < n; i++) {
+        PyObj *ref = api.Long_FromUnsignedLong(vr[i]);
+        if (ref == NULL || api.Tuple_SetItem(tuple, (PySize)i, ref) != 0) {
+            api.DecRef(tuple);
+            return NULL;
+        }
+    }
+    copy = (fmi2ValueReference *)malloc(bytes ? bytes : 1);
+    if (copy == NULL) return tuple == NULL ? NULL : (api.DecRef(tuple), (PyObj *)NULL);
+    memcpy(copy, vr, bytes);
+    k = &slots[lean->next_key[slots == lean->keys ? 0 : 1]++ % LEAN_KEYS];
+    if (k->tuple != NULL) api.DecRef(k->tuple);
+    free(k->vr);
+    k->tuple = tuple;
+    k->vr = copy;
+    k->n = n;
+    return tuple;
+}
+
+static fmi2Status lean_get_real(Instance *inst, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    Lean *lean = &inst->lean;
+    fmi2Status status = fmi2OK;
+    int gil = api.GILState_Ensure();
+    PyObj *keys = lean_keys(lean, lean->keys, vr, nvr), *argv[2] = {NULL, keys}, *result;
+    result = keys ? api.Object_Vectorcall(lean->get_real, argv + 1, 1 | VECTORCALL_ARGUMENTS_OFFSET, NULL) : NULL;
+    if (result == NULL) {
+        status = lean_failed(inst, "get_real");
+    } else {
+        size_t i;
+        if (api.List_Size(result) != (PySize)nvr) {
+            if (api.Err_Occurred() != NULL) api.Err_Clear();
+            log_error(inst, "%s: get_real returned %ld values for %zu value references", inst->name,
+                      (long)api.List_Size(result), nvr);
+            status = fmi2Error;
+        } else {
+            for (i = 0; i < nvr; i++) value[i] = api.Float_AsDouble(api.List_GetItem(result, (PySize)i));
+            if (api.Err_Occurred() != NULL) status = lean_failed(inst, "get_real");
+        }
+        api.DecRef(result);
+    }
+    if (api.List_Size(lean->log_queue) > 0) lean_flush_log(inst);
+    api.GILState_Release(gil);
+    return status;
+}
+
+static fmi2Status lean_set_real(Instance *inst, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    Lean *lean = &inst->lean;
+    fmi2Status status = fmi2OK;
+    int gil = api.GILState_Ensure();
+    PyObj *keys = lean_keys(lean, lean->keys + LEAN_KEYS, vr, nvr), *values = api.Tuple_New((PySize)nvr), *result = NULL;
+    size_t i;
+    for (i = 0; values != NULL && i < nvr; i++) {
+        PyObj *v = api.Float_FromDouble(value[i]);
+        if (v == NULL || api.Tuple_SetItem(values, (PySize)i, v) != 0) {
+            api.DecRef(values);
+            values = NULL;
+        }
+    }
+    if (keys != NULL && values != NULL) {
+        PyObj *argv[3] = {NULL, keys, values};
+        result = api.Object_Vectorcall(lean->set_real, argv + 1, 2 | VECTORCALL_ARGUMENTS_OFFSET, NULL);
+    }
+    if (values != NULL) api.DecRef(values);
+    if (result == NULL) status = lean_failed(inst, "set_real");
+    else api.DecRef(result);
+    if (api.List_Size(lean->log_queue) > 0) lean_flush_log(inst);
+    api.GILState_Release(gil);
+    return status;
+}
+
+static fmi2Status lean_do_step(Instance *inst, fmi2Real t, fmi2Real h) {
+    Lean *lean = &inst->lean;
+    fmi2Status status;
+    int gil = api.GILState_Ensure();
+    PyObj *start = api.Float_FromDouble(t), *step = api.Float_FromDouble(h), *result = NULL;
+    if (start != NULL && step != NULL) {
+        PyObj *argv[3] = {NULL, start, step};
+        result = api.Object_Vectorcall(lean->do_step, argv + 1, 2 | VECTORCALL_ARGUMENTS_OFFSET, NULL);
+    }
+    if (start != NULL) api.DecRef(start);
+    if (step != NULL) api.DecRef(step);
+    if (result == NULL) {
+        status = lean_failed(inst, "do_step");
+        lean->last_successful_time = t;
+    } else {
+        int ok = api.Object_IsTrue(result);
+        api.DecRef(result);
+        if (ok < 0) api.Err_Clear();
+        status = ok > 0 ? fmi2OK : fmi2Discard; /* as cppfmu's fmi2DoStep */
+        lean->last_successful_time = ok > 0 ? t + h : t;
+    }
+    if (api.List_Size(lean->log_queue) > 0) lean_flush_log(inst);
+    api.GILState_Release(gil);
+    return status;
 }
 
 #define RESOLVE(name)                                                                                    \
@@ -316,8 +669,10 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     pthread_mutex_unlock(&runtime_lock);
     if (ready) {
         /* pythonfmu logs through the proxy with debug logging on; the proxy filters for the host */
+        PyObj *previous, *claim = lean_open_claim(&previous);
         inst->inner = fmu.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &inst->proxy, visible,
                                       fmi2True);
+        lean_close_claim(inst, claim, previous);
         pthread_mutex_lock(&runtime_lock);
         if (--instantiating == 0) fmu.finalizePythonInterpreter(); /* pythonfmu's idle PyState: see the top */
         pthread_mutex_unlock(&runtime_lock);
@@ -341,6 +696,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (inst == NULL) return;
+    if (inst->lean.self != NULL) {
+        int gil = api.GILState_Ensure();
+        lean_drop(&inst->lean);
+        api.GILState_Release(gil);
+    }
     fmu.FreeInstance(inst->inner);
     free_instance_record(inst);
 }
@@ -382,25 +742,37 @@ EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
     return fmu.Terminate(INNER(c));
 }
 
-EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+EXPORT fmi2Status fmi2Reset(fmi2Component c) { /* pythonfmu makes a new Python object of the block */
+    PyObj *previous, *claim;
+    fmi2Status status;
     CHECK(c);
-    return fmu.Reset(INNER(c));
+    claim = lean_open_claim(&previous);
+    status = fmu.Reset(INNER(c));
+    lean_close_claim((Instance *)c, claim, previous);
+    ((Instance *)c)->lean.last_successful_time = 0.0;
+    return status;
 }
 
-/* the step loop's calls: one load and a tail call into pythonfmu */
+/* the step loop's calls: the lean path into the block, else pythonfmu's */
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     CHECK(c);
+    if (((Instance *)c)->lean.self != NULL && (vr != NULL || nvr == 0) && (value != NULL || nvr == 0))
+        return lean_get_real((Instance *)c, vr, nvr, value);
     return fmu.GetReal(INNER(c), vr, nvr, value);
 }
 
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     CHECK(c);
+    if (((Instance *)c)->lean.self != NULL && (vr != NULL || nvr == 0) && (value != NULL || nvr == 0))
+        return lean_set_real((Instance *)c, vr, nvr, value);
     return fmu.SetReal(INNER(c), vr, nvr, value);
 }
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     CHECK(c);
+    if (((Instance *)c)->lean.self != NULL)
+        return lean_do_step((Instance *)c, currentCommunicationPoint, communicationStepSize);
     return fmu.DoStep(INNER(c), currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint);
 }
 
@@ -625,6 +997,10 @@ EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Sta
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     CHECK(c);
+    if (((Instance *)c)->lean.self != NULL && s == fmi2LastSuccessfulTime && value != NULL) { /* its doSteps were lean */
+        *value = ((Instance *)c)->lean.last_successful_time;
+        return fmi2OK;
+    }
     return fmu.GetRealStatus(INNER(c), s, value);
 }
 
