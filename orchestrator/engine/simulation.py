@@ -29,6 +29,7 @@ from ..errors import InputError, SimulationError, did_you_mean
 from ..ssp.model import Connection
 from .fmu import BINARY_TYPE, FmuInstance
 from .limits import LimitChecker, resolve_limits
+from .native import NativeLoop
 from .observers import MemoryObserver, Observer, RowCallback, observer_for
 from .overrides import Resolved, parameter_value, resolve_overrides
 from .result import SimulationResult, status_of
@@ -119,6 +120,8 @@ class Simulation:
         self.str_layout = [name for name, kind in read if kind == "String"]
         self.instances: dict[str, FmuInstance] = {}
         self._plan_ready = False
+        #: False: the Python step loop, even where the C one (engine/native.py) applies (the same numbers)
+        self.native_loop = True
         self._used = False  # the instances have run: reset them before the next run
         self._broken = False  # a run failed: new instances before the next run
         self._resume: SavedState | None = None  # the next run goes on from this saved state
@@ -284,7 +287,20 @@ class Simulation:
         self.ivalues_np = np.frombuffer(self.ivalues, dtype=np.intc)
         self._gets = [p for p in self.plan if p.kind in GETS]
         self._sets = [p for p in self.plan if p.kind not in GETS]
+        self._native: dict[bool, NativeLoop | None] = {}  # per algorithm (jacobi or not), built at the first run
         self._plan_ready = True
+
+    def _native_loop(self, jacobi: bool) -> NativeLoop | None:
+        """The C step loop over this plan (engine/native.py), or None: switched off, no compiler, or a plan with
+        calls other than Real ones."""
+        if not self.native_loop or self.int_layout or self.str_layout:
+            return None
+        if jacobi not in self._native:
+            plan = self._gets + self._sets if jacobi else self.plan
+            self._native[jacobi] = NativeLoop.build(list(self.instances.values()), plan, self.values,
+                                                    len(self.layout))
+            self._native_plan = {jacobi: plan, **getattr(self, "_native_plan", {})}
+        return self._native[jacobi]
 
     def initialize(self) -> None:
         """Start values and parameters, initialization mode, initial outputs propagated in order."""
@@ -558,6 +574,7 @@ class Simulation:
 
         jacobi = self.settings.algorithm == "jacobi"
         step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
+        native = self._native_loop(jacobi)
         exchange = self._exchange if jacobi else self.propagate
         k = 0 if resume is None else resume.step_index
         t = t0 + k * h  # the grid of the first run, so that a resumed run is bit-identical to one that went on
@@ -572,29 +589,57 @@ class Simulation:
                     self._restore_instances(resume)
                 if after_initialize is not None:
                     after_initialize(self)
+                recorded = False  # the row of step k is in the block already (the C loop wrote it)
                 while True:
+                    if not recorded:
+                        i = pending[0]
+                        if i == 0:
+                            block_k[0] = k
+                        block[i, 0] = t
+                        block[i, 1:nr + 1] = values
+                        if ni:
+                            block[i, nr + 1:] = ivalues
+                        if texts is not None:
+                            texts[i] = self.svalues
+                        pending[0] = i + 1
+                    recorded = False
                     i = pending[0]
-                    if i == 0:
-                        block_k[0] = k
-                    block[i, 0] = t
-                    block[i, 1:nr + 1] = values
-                    if ni:
-                        block[i, nr + 1:] = ivalues
-                    if texts is not None:
-                        texts[i] = self.svalues
-                    pending[0] = i = i + 1
                     if i == block_rows or ((k & 63) == 0 and time.perf_counter() >= next_flush[0]):
                         next_flush[0] = time.perf_counter() + flush_seconds
                         drain(i)
                     if k >= total:
                         self._position = (k, t) if k <= n_full else None  # a final shorter step is off the grid
                         break
+                    first, first_status = 0, None  # the doStep to go on from, and what it returned in C
+                    if native is not None and k < n_full:
+                        # full steps up to the block's end or the next flush check (k a multiple of 64), in C
+                        i = pending[0]
+                        count = min(n_full - k, block_rows - i, 64 - (k & 63))
+                        if i == 0:
+                            block_k[0] = k + 1
+                        outcome = native.run(block, i, k, count, t0, h)
+                        pending[0] = i + outcome.steps
+                        k += outcome.steps
+                        t = t0 + k * h
+                        if outcome.where == 0:
+                            recorded = True
+                            continue
+                        if outcome.where == 2:  # an exchange call, at the end of step k
+                            k += 1
+                            t = t0 + k * h
+                            call = self._native_plan[jacobi][outcome.index]
+                            raise call.inst.fail("fmi2GetReal" if call.kind == GET else "fmi2SetReal", outcome.status, t)
+                        first, first_status = outcome.index, outcome.status  # a doStep: handled as below
                     dt = h if k < n_full else tail
-                    for fn, c, inst in step_fns:
-                        try:
-                            status = fn(c, t, dt, 1)
-                        except Exception as exc:
-                            raise inst.python_error("fmi2DoStep", exc, t) from None
+                    for index in range(first, len(step_fns)):
+                        fn, c, inst = step_fns[index]
+                        if first_status is not None and index == first:
+                            status = first_status
+                        else:
+                            try:
+                                status = fn(c, t, dt, 1)
+                            except Exception as exc:
+                                raise inst.python_error("fmi2DoStep", exc, t) from None
                         if status > 1:
                             ended = inst.termination_requested(t) if status == 2 else None
                             if ended is None:
