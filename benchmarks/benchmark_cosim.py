@@ -17,7 +17,9 @@ Measures, on the default closed loop (ssp/SystemStructure.ssd, needs `quadcosim 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -157,19 +159,13 @@ def breakdown(stop: float, ssd: Path = SSD) -> dict[str, float]:
 def call_floor(sim: Simulation, bound) -> dict:
     """What one FMI call into a pythonfmu FMU costs when the Python method behind it does nothing.
 
-    The plant's Python object (it lives in this interpreter) gets do-nothing get_real/set_real/do_step
-    for the measurement, so what remains is ctypes, pythonfmu's C++ layer (GIL state, a Python list of
-    references and values, a method called by name, its log queue) and one Python call: the cost any
-    master pays per call over these FMUs, whatever it and the blocks do. Returns (per call, per value)
-    for getReal and setReal, and the cost of doStep.
+    The blocks get do-nothing get_real/set_real/do_step for the measurement (`do_nothing_blocks`), so what
+    remains is ctypes, the launcher's lean call path and one Python call, as the Python step loop makes them.
+    Returns (per call, per value) for getReal and setReal, and the cost of doStep.
     """
     import ctypes
-    import gc
-
-    from pythonfmu import Fmi2Slave
 
     inst = sim.instances["Plant"]
-    slave = next(o for o in gc.get_objects() if isinstance(o, Fmi2Slave) and o.instance_name == inst.name)
     refs = [v.vr for v in bound.models["Plant"].variables.values() if v.causality == "output"][:24]
     clock = time.perf_counter_ns
 
@@ -192,16 +188,121 @@ def call_floor(sim: Simulation, bound) -> dict:
         per_value = (cost[1] - cost[0]) / (len(refs) - 1)
         return cost[0] - per_value, per_value
 
-    zeros = [0.0] * len(refs)
-    slave.get_real = lambda vrs: zeros if len(vrs) == len(zeros) else zeros[:len(vrs)]
-    slave.set_real = lambda vrs, values: None
-    slave.do_step = lambda t, h: True
-    try:
+    with do_nothing_blocks(sim, lean=True):
         floor = {"getReal": line(inst.get_real_fn), "setReal": line(inst.set_real_fn),
                  "doStep": best(lambda: inst.do_step_fn(inst.c, 0.0, 1e-3, 1))}
-    finally:
-        del slave.get_real, slave.set_real, slave.do_step
     return floor
+
+
+@contextlib.contextmanager
+def do_nothing_blocks(sim: Simulation, lean: bool):
+    """Every block's get_real/set_real/do_step does nothing while inside (the instances are reset into that, with
+    the launcher's lean call path or, `lean` False, pythonfmu's); restored and reset again on the way out."""
+    import gc
+
+    from pythonfmu import Fmi2Slave
+
+    names = {inst.name for inst in sim.instances.values()}
+    slaves = [o for o in gc.get_objects() if isinstance(o, Fmi2Slave) and getattr(o, "instance_name", None) in names]
+    bases = {next(c for c in type(o).__mro__ if c.__name__ == "Block") for o in slaves}
+    zeros = [0.0] * 256
+    saved = [(b, {m: b.__dict__[m] for m in ("get_real", "set_real", "do_step")}) for b in bases]
+    previous = os.environ.get("QUADCOSIM_LEAN_CALLS")
+    os.environ["QUADCOSIM_LEAN_CALLS"] = "1" if lean else "0"  # read by the launcher when it (re)creates a block
+    try:
+        for b in bases:
+            b.get_real = lambda self, vrs: zeros[:len(vrs)]
+            b.set_real = lambda self, vrs, values: None
+            b.do_step = lambda self, t, h: True
+        sim.reset()  # pythonfmu makes new Python objects: they take the methods above
+        yield
+    finally:
+        for b, methods in saved:
+            for name, fn in methods.items():
+                setattr(b, name, fn)
+        if previous is None:
+            os.environ.pop("QUADCOSIM_LEAN_CALLS", None)
+        else:
+            os.environ["QUADCOSIM_LEAN_CALLS"] = previous
+        sim.reset()
+
+
+def floor_from_c(ssd: Path, lean: bool, n: int = 5000) -> float:
+    """Microseconds per communication step of exactly the FMI calls the master's C loop makes per step
+    (engine/stepper.c: every doStep, every setReal with its gather, every getReal), into the same FMUs whose
+    Python methods do nothing: what any master pays for these calls, through the launcher's lean path or
+    (`lean` False) through pythonfmu's. Best of 5."""
+    with load(ssd) as bound:
+        sim = Simulation(bound, RunSettings(stop_time=1.0))
+        sim.instantiate()
+        try:
+            loop = sim._native_loop(False)
+            if loop is None:
+                raise SystemExit("the C step loop is not available (no C compiler?)")
+            rows = np.empty((n, 1 + len(sim.layout)))
+            with do_nothing_blocks(sim, lean):
+                loop.run(rows, 0, 0, 200, 0.0, 1e-3)  # warm
+                best = float("inf")
+                for _ in range(5):
+                    c0 = time.perf_counter()
+                    outcome = loop.run(rows, 0, 0, n, 0.0, 1e-3)
+                    best = min(best, time.perf_counter() - c0)
+                    assert outcome.where == 0, "a do-nothing call failed"
+        finally:
+            sim.close()
+    return best / n * 1e6
+
+
+def ours_variant(stop: float, ssd: Path, native: bool = True, lean: bool = True) -> float:
+    """Wall seconds of one run (ordered, no recording) with the C or the Python step loop, and the launcher's lean
+    call path or pythonfmu's."""
+    previous = os.environ.get("QUADCOSIM_LEAN_CALLS")
+    os.environ["QUADCOSIM_LEAN_CALLS"] = "1" if lean else "0"
+    try:
+        with load(ssd) as bound:
+            sim = Simulation(bound, RunSettings(stop_time=stop))
+            sim.native_loop = native
+            sim.instantiate()
+            try:
+                return timed(lambda: sim.run())
+            finally:
+                sim.close()
+    finally:
+        if previous is None:
+            os.environ.pop("QUADCOSIM_LEAN_CALLS", None)
+        else:
+            os.environ["QUADCOSIM_LEAN_CALLS"] = previous
+
+
+def cost_of_cosimulation(name: str, ssd: Path, direct_fn, stop: float, rounds: int) -> dict:
+    """Issue 15's measure for one loop: per communication step, our co-simulation against 1.3 x (the FMI-free direct
+    loop + the floor of the calls the step makes), every variant timed `rounds` times interleaved (best of each:
+    a slow moment of the machine hits every variant alike)."""
+    variants = {"direct loop, same functions, no FMI": lambda: direct_fn(stop),
+                "quadcosim (C step loop, lean calls)": lambda: ours_variant(stop, ssd),
+                "quadcosim, Python step loop": lambda: ours_variant(stop, ssd, native=False),
+                "quadcosim, calls through pythonfmu": lambda: ours_variant(stop, ssd, lean=False)}
+    best = {k: float("inf") for k in variants}
+    for _ in range(rounds):
+        for k, fn in variants.items():
+            best[k] = min(best[k], fn())
+    steps = stop / 1e-3
+    us = {k: v / steps * 1e6 for k, v in best.items()}
+    floors = {"lean": floor_from_c(ssd, True), "pythonfmu": floor_from_c(ssd, False)}
+    direct_us, ours_us = us["direct loop, same functions, no FMI"], us["quadcosim (C step loop, lean calls)"]
+    print(f"\n{name} loop ({ssd.name}), {stop:g} s at 1 ms, best of {rounds} interleaved runs, us per step:")
+    for k, v in us.items():
+        print(f"  {k:42s} {v:8.1f}   {v / direct_us:5.2f}x the direct loop")
+    print(f"  floor of the step's FMI calls from C, do-nothing blocks: {floors['pythonfmu']:.1f} us through pythonfmu, "
+          f"{floors['lean']:.1f} us through the lean path")
+    result = {"us_per_step": us, "floor_us": floors}
+    for which, floor in floors.items():
+        bound = 1.3 * (direct_us + floor)
+        ratio = ours_us / (direct_us + floor)
+        print(f"  ours / (direct + {which} floor) = {ours_us:.1f} / {direct_us + floor:.1f} = {ratio:.3f}  "
+              f"(bound 1.3: {bound:.1f} us/step, {'met' if ratio <= 1.3 else 'NOT met'})")
+        result[f"ratio_{which}_floor"] = ratio
+    return result
 
 
 def memory_series(durations: list[float]) -> list[dict]:
@@ -235,6 +336,7 @@ def main() -> int:
     parser.add_argument("--stop-time", type=float, default=30.0)
     parser.add_argument("--quick", action="store_true", help="2 s runs and a 2/6 s memory series (a smoke test)")
     parser.add_argument("--json", metavar="FILE", help="also write the figures to FILE")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved runs of each variant in the cost measure")
     args = parser.parse_args()
     stop = 2.0 if args.quick else args.stop_time
     if not SSP.exists():
@@ -267,38 +369,23 @@ def main() -> int:
         print(f"  {name:10s} on build/quadrotor.ssp     {t:7.2f} s   quadcosim (with results.csv) is "
               f"{t / t_csv:5.2f}x faster")
 
-    print("\nper communication step (us, one instrumented run):")
+    print("\nper communication step (us, one instrumented run of the Python step loop, where the time goes; the C step "
+          "loop makes the same calls without their ctypes part):")
     parts = breakdown(min(stop, 10.0))
     for k, v in parts.items():
         print(f"  {k:55s} {v:8.2f}")
-    n_fmus = 4
-    print(f"  orchestration per FMU-step: {parts['orchestration (loop minus FMI calls and recording)'] / n_fmus:.2f} us")
-    direct_step = t_direct / (stop / 1e-3) * 1e6
-    floor_step = parts["floor per step: these calls, with callees that do nothing"]
-    bound = (direct_step + floor_step) / direct_step
-    allowed = 0.3 * direct_step
-    print(f"  any master over these FMUs: at least {bound:.2f}x the direct loop ({direct_step:.1f} us/step) from the "
-          f"FMI calls alone ({floor_step:.1f} us/step with do-nothing callees); 1.3x allows {allowed:.1f} us/step, "
-          f"leaving {allowed - floor_step:.1f} us/step for the master and the blocks (measured: "
-          f"{parts['total per step'] - direct_step - floor_step:.1f})")
-    figures["lower_bound_ratio"] = bound
     figures["breakdown_us"] = parts
 
-    t_direct_r = direct_realistic(stop)
-    t_ours_r = ours(stop, None, ssd=REALISTIC)
-    print(f"\n{stop:g} s of the realistic loop (ssp/Realistic.ssd: 7 FMUs), 1 ms step (wall time):")
-    print(f"  direct loop, same functions, no FMI   {t_direct_r:7.2f} s")
-    print(f"  quadcosim, ordered, no recording      {t_ours_r:7.2f} s   {t_ours_r / t_direct_r:5.2f}x the direct loop")
     parts_r = breakdown(min(stop, 10.0), REALISTIC)
-    print("  per communication step (us, one instrumented run):")
+    print("\nthe realistic loop (ssp/Realistic.ssd: 7 FMUs), per communication step (us, one instrumented run of the "
+          "Python step loop):")
     for k, v in parts_r.items():
         print(f"    {k:55s} {v:8.2f}")
-    direct_r = t_direct_r / (stop / 1e-3) * 1e6
-    floor_r = parts_r["floor per step: these calls, with callees that do nothing"]
-    print(f"  1.3x (direct loop + the calls' floor) = {1.3 * (direct_r + floor_r):.1f} us/step against "
-          f"{t_ours_r / (stop / 1e-3) * 1e6:.1f} us/step measured without the instrumentation")
-    figures["realistic"] = {"wall_s": {"direct": t_direct_r, "ours": t_ours_r}, "breakdown_us": parts_r,
-                            "lower_bound_ratio": (direct_r + floor_r) / direct_r}
+    figures["realistic"] = {"breakdown_us": parts_r}
+
+    rounds = 1 if args.quick else args.rounds
+    figures["cost"] = {"default": cost_of_cosimulation("default", SSD, direct, stop, rounds),
+                       "realistic": cost_of_cosimulation("realistic", REALISTIC, direct_realistic, stop, rounds)}
 
     durations = [2.0, 6.0] if args.quick else [10.0, 30.0, 120.0]
     series = memory_series(durations)

@@ -23,8 +23,12 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
     assert {"Plant doStep", "Reference doStep"} <= set(parts)
     assert [m["stop_time_s"] for m in figures["memory"]] == [2.0, 6.0]
     assert all(m["peak_rss_MB"] > 10 and m["csv_MB"] > 0 for m in figures["memory"])
-    realistic = figures["realistic"]
-    assert set(realistic["wall_s"]) == {"direct", "ours"} and all(v > 0 for v in realistic["wall_s"].values())
-    assert {"Sensors doStep", "Motors doStep", "Allocator doStep"} <= set(realistic["breakdown_us"])
-    for line in ("the direct loop", "libcosim", "fmpy-ssp", "orchestration per FMU-step", "peak RSS", "realistic loop"):
+    assert {"Sensors doStep", "Motors doStep", "Allocator doStep"} <= set(figures["realistic"]["breakdown_us"])
+    for loop in ("default", "realistic"):  # issue 15's measure: every variant, both floors, both ratios
+        cost = figures["cost"][loop]
+        assert len(cost["us_per_step"]) == 4 and all(v > 0 for v in cost["us_per_step"].values())
+        assert set(cost["floor_us"]) == {"lean", "pythonfmu"} and all(v > 0 for v in cost["floor_us"].values())
+        assert cost["ratio_lean_floor"] > 0 and cost["ratio_pythonfmu_floor"] > 0
+    for line in ("the direct loop", "libcosim", "fmpy-ssp", "peak RSS", "realistic loop", "through the lean path",
+                 "ours / (direct + pythonfmu floor)"):
         assert line in done.stdout
