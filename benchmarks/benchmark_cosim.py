@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import json
 import os
 import shutil
@@ -194,6 +195,67 @@ def call_floor(sim: Simulation, bound) -> dict:
     return floor
 
 
+def wrapper_bookkeeping(ssd: Path, stop: float = 5.0) -> dict[str, dict[str, float]]:
+    """Per block, microseconds per step in its Python entry points (get_real, set_real, do_step, called straight
+    from Python with the values of a real run, no FMI) and, of that, in its laws (compute_outputs and advance):
+    the difference is the wrapper's bookkeeping. Each timed call adds about 0.1 us of timing."""
+    import gc
+
+    from pythonfmu import Fmi2Slave
+
+    clock = time.perf_counter_ns
+    with load(ssd) as bound:
+        sim = Simulation(bound, RunSettings(stop_time=stop))
+        sim.instantiate()
+        sim.initialize()
+        names = {inst.name for inst in sim.instances.values()}
+        slaves = {o.instance_name: o for o in gc.get_objects() if isinstance(o, Fmi2Slave)
+                  and getattr(o, "instance_name", None) in names and o.__dict__.get("_initialized")}
+        values = [0.0] * len(sim.layout)
+        first = ctypes.addressof(sim.value_refs)
+        plan = []
+        for kind, inst, _fn, vrs, n, _buf, _buf_np, sources, _scaled, _stage in sim.plan:
+            refs = tuple((ctypes.c_uint * n).from_address(vrs))
+            plan.append((kind, slaves[inst.name], refs, (vrs - first) // 4 if kind == 1 else list(sources), n))
+        entry = {name: 0 for name in slaves}
+        law = {name: 0 for name in slaves}
+        for name, slave in slaves.items():  # time the laws inside the entry points
+            for method in ("compute_outputs", "advance"):
+                def timed_law(*args, fn=getattr(slave, method), name=name):
+                    c0 = clock()
+                    try:
+                        return fn(*args)
+                    finally:
+                        law[name] += clock() - c0
+                setattr(slave, method, timed_law)
+        n_steps = int(round(stop / 1e-3))
+        t = 0.0
+        for k in range(n_steps):
+            for name in names:
+                c0 = clock()
+                slaves[name].do_step(t, 1e-3)
+                entry[name] += clock() - c0
+            t = (k + 1) * 1e-3
+            for kind, slave, refs, where, n in plan:
+                if kind == 1:
+                    c0 = clock()
+                    got = slave.get_real(refs)
+                    entry[slave.instance_name] += clock() - c0
+                    values[where:where + n] = got
+                else:
+                    given = [values[i] for i in where]
+                    c0 = clock()
+                    slave.set_real(refs, given)
+                    entry[slave.instance_name] += clock() - c0
+        for slave in slaves.values():
+            for method in ("compute_outputs", "advance"):
+                del slave.__dict__[method]
+        sim.close()
+    per = n_steps * 1e3
+    return {name: {"entry points": entry[name] / per, "laws": law[name] / per,
+                   "bookkeeping": (entry[name] - law[name]) / per} for name in slaves}
+
+
 @contextlib.contextmanager
 def do_nothing_blocks(sim: Simulation, lean: bool):
     """Every block's get_real/set_real/do_step does nothing while inside (the instances are reset into that, with
@@ -336,7 +398,7 @@ def main() -> int:
     parser.add_argument("--stop-time", type=float, default=30.0)
     parser.add_argument("--quick", action="store_true", help="2 s runs and a 2/6 s memory series (a smoke test)")
     parser.add_argument("--json", metavar="FILE", help="also write the figures to FILE")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved runs of each variant in the cost measure")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved runs of each variant in the cost measure")
     args = parser.parse_args()
     stop = 2.0 if args.quick else args.stop_time
     if not SSP.exists():
@@ -383,9 +445,21 @@ def main() -> int:
         print(f"    {k:55s} {v:8.2f}")
     figures["realistic"] = {"breakdown_us": parts_r}
 
+    print("\nthe blocks' Python entry points per step, called without FMI (us): total, of which laws, and the "
+          "wrappers' bookkeeping")
+    figures["bookkeeping_us"] = {}
+    for name, ssd in (("default", SSD), ("realistic", REALISTIC)):
+        books = wrapper_bookkeeping(ssd, min(stop, 5.0))
+        figures["bookkeeping_us"][name] = books
+        for block, b in books.items():
+            print(f"  {name:9s} {block:20s} {b['entry points']:7.2f} {b['laws']:7.2f} {b['bookkeeping']:7.2f}")
+        print(f"  {name:9s} {'all blocks':20s} {sum(b['entry points'] for b in books.values()):7.2f} "
+              f"{sum(b['laws'] for b in books.values()):7.2f} {sum(b['bookkeeping'] for b in books.values()):7.2f}")
+
     rounds = 1 if args.quick else args.rounds
-    figures["cost"] = {"default": cost_of_cosimulation("default", SSD, direct, stop, rounds),
-                       "realistic": cost_of_cosimulation("realistic", REALISTIC, direct_realistic, stop, rounds)}
+    cost_stop = min(stop, 10.0)  # more, shorter rounds: the best of each variant is less at the machine's mercy
+    figures["cost"] = {"default": cost_of_cosimulation("default", SSD, direct, cost_stop, rounds),
+                       "realistic": cost_of_cosimulation("realistic", REALISTIC, direct_realistic, cost_stop, rounds)}
 
     durations = [2.0, 6.0] if args.quick else [10.0, 30.0, 120.0]
     series = memory_series(durations)

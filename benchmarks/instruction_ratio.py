@@ -6,8 +6,9 @@ unlike seconds, is the same on a quiet and on a loaded machine.
 For each loop, three programs each run twice (a short and a long run; the difference over the extra steps
 removes start-up and imports): our master (ordered, no recording, the flight limits checked), the FMI-free
 direct loop over the same functions (fmus/core/closed_loop.py, realistic_loop.py), and the floor of the
-FMI calls, the same getReal/setReal/doStep calls per step into the same FMUs whose Python methods do
-nothing. It prints instructions per step and the ratio master / (direct + floor), which issue 15 bounds
+FMI calls: the master's C step loop making the same getReal/setReal/doStep calls per step into the same FMUs
+whose Python methods do nothing, through the launcher's lean call path (and, printed beside it, through
+pythonfmu's). It prints instructions per step and the ratio master / (direct + floor), which issue 15 bounds
 at 1.3. Needs `quadcosim build` and valgrind.
 
     .venv/bin/python benchmarks/instruction_ratio.py --cache    # also simulated cache misses, ~6 min
@@ -15,9 +16,9 @@ at 1.3. Needs `quadcosim build` and valgrind.
 With `--cache` the runs are made under cachegrind with its cache and branch simulation (32 KB L1 caches as
 on this machine) and each program's instruction-cache misses, data-cache misses and branch mispredictions
 per step are printed beside the instructions: the master executes few more instructions than the direct
-loop plus the floor, but misses the instruction cache far more often (its step runs through the code of
-four blocks, ctypes, libffi, pythonfmu's C++ layer and numpy), which is where wall-clock time goes that an
-instruction count does not show.
+loop plus the floor, but misses the instruction cache more often (its step runs through the code of four to
+seven blocks and the FMI layers), which is where wall-clock time goes that an instruction count does not
+show.
 """
 
 from __future__ import annotations
@@ -50,28 +51,20 @@ sum(1 for _ in run({config}(), {steps} * 1e-3))
 """
 
 FLOOR = """
-import gc
-from pythonfmu import Fmi2Slave
+import sys
+import numpy as np
+sys.path.insert(0, "benchmarks")
+from benchmark_cosim import do_nothing_blocks
 from orchestrator.engine.simulation import Simulation
 from orchestrator.engine.system import load_system
 from orchestrator.project import run_settings
 with load_system({ssd!r}) as system:
     sim = Simulation(system, run_settings(stop_time=10.0))
     sim.instantiate()
-    sim.initialize()
-    zeros = [0.0] * 64
-    for o in gc.get_objects():  # every block's Python object does nothing now
-        if isinstance(o, Fmi2Slave):
-            o.get_real = lambda vrs: zeros[:len(vrs)]
-            o.set_real = lambda vrs, values: None
-            o.do_step = lambda t, h: True
-    plan = [(p.fn, p.instance.c, p.vrs, p.count, p.buf) for p in sim.plan]
-    steps = [(i.do_step_fn, i.c) for i in sim.instances.values()]
-    for _ in range({steps}):
-        for fn, c, vrs, n, buf in plan:
-            fn(c, vrs, n, buf)
-        for fn, c in steps:
-            fn(c, 0.0, 1e-3, 1)
+    loop = sim._native_loop(False)  # the master's C loop: the calls of a step, as the master makes them
+    rows = np.empty(({steps}, 1 + len(sim.layout)))
+    with do_nothing_blocks(sim, lean={lean}):  # every block's get_real/set_real/do_step does nothing
+        assert loop.run(rows, 0, 0, {steps}, 0.0, 1e-3).where == 0
     sim.close()
 """
 
@@ -121,11 +114,15 @@ def main() -> None:
             ssd = str(REPO / "ssp" / ssd)
             runs = {"master": per_step(MASTER, short, long, Path(tmp), args.cache, ssd=ssd),
                     "direct": per_step(DIRECT, short, long, Path(tmp), args.cache, module=module, config=config),
-                    "floor": per_step(FLOOR, short, long, Path(tmp), args.cache, ssd=ssd)}
+                    "floor": per_step(FLOOR, short, long, Path(tmp), args.cache, ssd=ssd, lean=True),
+                    "pythonfmu floor": per_step(FLOOR, short, long, Path(tmp), args.cache, ssd=ssd, lean=False)}
             master, direct, floor = (runs[k]["instructions"] for k in ("master", "direct", "floor"))
+            pythonfmu = runs["pythonfmu floor"]["instructions"]
             print(f"{name:9s} loop, instructions per 1 ms step: master {master / 1e3:8.1f} k, direct loop "
-                  f"{direct / 1e3:8.1f} k, FMI call floor {floor / 1e3:6.1f} k; master / (direct + floor) = "
-                  f"{master / (direct + floor):.3f} (bound 1.3); master / direct = {master / direct:.3f}")
+                  f"{direct / 1e3:8.1f} k, FMI call floor {floor / 1e3:6.1f} k (lean path; pythonfmu's "
+                  f"{pythonfmu / 1e3:6.1f} k); master / (direct + floor) = {master / (direct + floor):.3f} "
+                  f"(bound 1.3), with pythonfmu's floor {master / (direct + pythonfmu):.3f}; master / direct = "
+                  f"{master / direct:.3f}")
             if args.cache:
                 for event in list(CACHE_EVENTS)[1:]:
                     m, d, f = (runs[k][event] for k in ("master", "direct", "floor"))

@@ -152,6 +152,8 @@ class Block:
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
     #: value references -> itemgetter of their names, per class (the master asks for the same list every step)
     _real_getters: ClassVar[dict[tuple[int, ...], itemgetter]]
+    #: value references of Real inputs -> their names, per class (the master sets the same list every step)
+    _real_setters: ClassVar[dict[tuple[int, ...], tuple[str, ...]]]
     DEFAULT_EXPERIMENT: ClassVar[DefaultExperiment] = DefaultExperiment(0.0, 10.0, 1e-3)
     #: False when no output depends directly on an input (setting inputs leaves outputs valid)
     FEEDTHROUGH: ClassVar[bool] = True
@@ -185,6 +187,7 @@ class Block:
         cls = type(self)
         if "_real_getters" not in cls.__dict__:  # per class, not per instance: never part of an FMU state
             cls._real_getters = {}
+            cls._real_setters = {}
         _claim(self)
 
     # ---- hooks for the blocks -------------------------------------------------------------------
@@ -306,14 +309,16 @@ class Block:
     def get_boolean(self, vrs: list[int]) -> list[bool]:
         return self._get(self._boolean_names, vrs, "Boolean")
 
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        d, names = self.__dict__, self._real_input_names  # the hot path: Real inputs, already floats
-        try:
-            for vr, value in zip(vrs, values):
-                d[names[vr]] = value
-        except KeyError:  # a parameter or a wrong reference: the careful path
-            self._set(self._real_names, vrs, values, float, "Real")
-            return
+    def set_real(self, vrs: list[int], values: list[float]) -> None:  # the hot path: Real inputs, already floats
+        key = tuple(vrs)
+        names = self._real_setters.get(key)
+        if names is None:  # first call with these references: only inputs take the fast path
+            inputs = self._real_input_names
+            if not key or any(vr not in inputs for vr in key):  # a parameter or a wrong reference: the careful path
+                self._set(self._real_names, vrs, values, float, "Real")
+                return
+            names = self._real_setters[key] = tuple(inputs[vr] for vr in key)
+        self.__dict__.update(zip(names, values))  # one C-level loop
         if self.FEEDTHROUGH:
             self._outputs_valid = False
 
