@@ -315,20 +315,13 @@ def floor_from_c(ssd: Path, lean: bool, n: int = 5000) -> float:
     return best / n * 1e6
 
 
-def ours_variant(stop: float, ssd: Path, native: bool = True, lean: bool = True) -> float:
-    """Wall seconds of one run (ordered, no recording) with the C or the Python step loop, and the launcher's lean
-    call path or pythonfmu's."""
+@contextlib.contextmanager
+def lean_calls(lean: bool):
+    """QUADCOSIM_LEAN_CALLS for the launcher while inside (it reads it when it creates or resets a block)."""
     previous = os.environ.get("QUADCOSIM_LEAN_CALLS")
     os.environ["QUADCOSIM_LEAN_CALLS"] = "1" if lean else "0"
     try:
-        with load(ssd) as bound:
-            sim = Simulation(bound, RunSettings(stop_time=stop))
-            sim.native_loop = native
-            sim.instantiate()
-            try:
-                return timed(lambda: sim.run())
-            finally:
-                sim.close()
+        yield
     finally:
         if previous is None:
             os.environ.pop("QUADCOSIM_LEAN_CALLS", None)
@@ -338,20 +331,32 @@ def ours_variant(stop: float, ssd: Path, native: bool = True, lean: bool = True)
 
 def cost_of_cosimulation(name: str, ssd: Path, direct_fn, stop: float, rounds: int) -> dict:
     """Issue 15's measure for one loop: per communication step, our co-simulation against 1.3 x (the FMI-free direct
-    loop + the floor of the calls the step makes), every variant timed `rounds` times interleaved (best of each:
-    a slow moment of the machine hits every variant alike)."""
-    variants = {"direct loop, same functions, no FMI": lambda: direct_fn(stop),
-                "quadcosim (C step loop, lean calls)": lambda: ours_variant(stop, ssd),
-                "quadcosim, Python step loop": lambda: ours_variant(stop, ssd, native=False),
-                "quadcosim, calls through pythonfmu": lambda: ours_variant(stop, ssd, lean=False)}
-    best = {k: float("inf") for k in variants}
-    for _ in range(rounds):
-        for k, fn in variants.items():
-            best[k] = min(best[k], fn())
+    loop + the floor of the calls the step makes). Each variant is one Simulation, instantiated once and run `rounds`
+    times (each run resets it), interleaved with the direct loop; the best of each counts (a slow moment of the
+    machine hits every variant alike, and the best is the least disturbed)."""
+    variants = {"quadcosim (C step loop, lean calls)": (True, True), "quadcosim, Python step loop": (False, True),
+                "quadcosim, calls through pythonfmu": (True, False)}
+    direct_name = "direct loop, same functions, no FMI"
+    best = {direct_name: float("inf"), **{k: float("inf") for k in variants}}
+    with contextlib.ExitStack() as stack:
+        sims = {}
+        for k, (native, lean) in variants.items():
+            with lean_calls(lean):
+                bound = stack.enter_context(load(ssd))
+                sim = Simulation(bound, RunSettings(stop_time=stop))
+                sim.native_loop = native
+                sim.instantiate()
+                stack.callback(sim.close)
+                sims[k] = (sim, lean)
+        for _ in range(rounds):
+            best[direct_name] = min(best[direct_name], direct_fn(stop))
+            for k, (sim, lean) in sims.items():
+                with lean_calls(lean):
+                    best[k] = min(best[k], timed(sim.run))
     steps = stop / 1e-3
     us = {k: v / steps * 1e6 for k, v in best.items()}
     floors = {"lean": floor_from_c(ssd, True), "pythonfmu": floor_from_c(ssd, False)}
-    direct_us, ours_us = us["direct loop, same functions, no FMI"], us["quadcosim (C step loop, lean calls)"]
+    direct_us, ours_us = us[direct_name], us["quadcosim (C step loop, lean calls)"]
     print(f"\n{name} loop ({ssd.name}), {stop:g} s at 1 ms, best of {rounds} interleaved runs, us per step:")
     for k, v in us.items():
         print(f"  {k:42s} {v:8.1f}   {v / direct_us:5.2f}x the direct loop")
@@ -398,7 +403,7 @@ def main() -> int:
     parser.add_argument("--stop-time", type=float, default=30.0)
     parser.add_argument("--quick", action="store_true", help="2 s runs and a 2/6 s memory series (a smoke test)")
     parser.add_argument("--json", metavar="FILE", help="also write the figures to FILE")
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved runs of each variant in the cost measure")
+    parser.add_argument("--rounds", type=int, default=25, help="interleaved runs of each variant in the cost measure")
     args = parser.parse_args()
     stop = 2.0 if args.quick else args.stop_time
     if not SSP.exists():
@@ -457,7 +462,7 @@ def main() -> int:
               f"{sum(b['laws'] for b in books.values()):7.2f} {sum(b['bookkeeping'] for b in books.values()):7.2f}")
 
     rounds = 1 if args.quick else args.rounds
-    cost_stop = min(stop, 10.0)  # more, shorter rounds: the best of each variant is less at the machine's mercy
+    cost_stop = min(stop, 2.0)  # many short rounds: the best of each variant is less at the machine's mercy
     figures["cost"] = {"default": cost_of_cosimulation("default", SSD, direct, cost_stop, rounds),
                        "realistic": cost_of_cosimulation("realistic", REALISTIC, direct_realistic, cost_stop, rounds)}
 
