@@ -24,6 +24,7 @@ show.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
@@ -33,7 +34,12 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
+# In every program the objects made before the measured part are moved out of the collector's reach (gc.freeze):
+# otherwise a full collection over the start-up heap (fmpy, numpy, lxml, the FMUs' modules) that falls into the
+# long run but not into the short one adds tens of thousands of instructions per step, in one run and not the next.
+
 MASTER = """
+import gc
 import sys
 from orchestrator.engine.simulation import Simulation
 from orchestrator.engine.system import load_system
@@ -41,16 +47,22 @@ from orchestrator.project import run_settings
 with load_system({ssd!r}) as system:
     sim = Simulation(system, run_settings(stop_time={steps} * 1e-3))
     sim.instantiate()
+    gc.collect()
+    gc.freeze()  # see the note above
     sim.run(keep=False)
     sim.close()
 """
 
 DIRECT = """
+import gc
 from fmus.core.{module} import {config}, run
+gc.collect()
+gc.freeze()  # see the note above
 sum(1 for _ in run({config}(), {steps} * 1e-3))
 """
 
 FLOOR = """
+import gc
 import sys
 import numpy as np
 sys.path.insert(0, "benchmarks")
@@ -64,6 +76,8 @@ with load_system({ssd!r}) as system:
     loop = sim._native_loop(False)  # the master's C loop: the calls of a step, as the master makes them
     rows = np.empty(({steps}, 1 + len(sim.layout)))
     with do_nothing_blocks(sim, lean={lean}):  # every block's get_real/set_real/do_step does nothing
+        gc.collect()
+        gc.freeze()  # see the note above
         assert loop.run(rows, 0, 0, {steps}, 0.0, 1e-3).where == 0
     sim.close()
 """
@@ -84,8 +98,9 @@ def counts(code: str, work: Path, cache: bool) -> dict[str, int]:
         tool = ["--tool=cachegrind", "--cache-sim=yes", "--branch-sim=yes", f"--cachegrind-out-file={work / 'cg.out'}"]
     else:
         tool = ["--tool=callgrind", f"--callgrind-out-file={work / 'callgrind.out'}"]
+    # a fixed hash seed: the same dict layouts in every run, so that the short and the long run differ by steps only
     done = subprocess.run([shutil.which("valgrind"), *tool, sys.executable, "-c", code], cwd=REPO,
-                          capture_output=True, text=True, timeout=3600)
+                          capture_output=True, text=True, timeout=3600, env={**os.environ, "PYTHONHASHSEED": "0"})
     patterns = CACHE_EVENTS if cache else {"instructions": r"Collected : (\d+)"}
     found = {name: re.search(pattern, done.stderr) for name, pattern in patterns.items()}
     if done.returncode != 0 or not all(found.values()):
