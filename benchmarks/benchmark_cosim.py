@@ -256,6 +256,65 @@ def wrapper_bookkeeping(ssd: Path, stop: float = 5.0) -> dict[str, dict[str, flo
                    "bookkeeping": (entry[name] - law[name]) / per} for name in slaves}
 
 
+def timing_overhead(n: int = 20000) -> float:
+    """What `wrapper_bookkeeping`'s timing adds to one block's bookkeeping per step: the same pattern (a timed
+    do_step calling a wrapped advance, a timed set_real, a timed get_real calling a wrapped compute_outputs) over a
+    block whose methods do nothing, in microseconds."""
+    clock = time.perf_counter_ns
+
+    class Idle:
+        def do_step(self, t, h):
+            self.advance(t, h)
+            return True
+
+        def set_real(self, vrs, values):
+            return None
+
+        def get_real(self, vrs):
+            self.compute_outputs()
+            return []
+
+        def compute_outputs(self):
+            return None
+
+        def advance(self, t, h):
+            return None
+
+    def pattern(block, timing: bool) -> float:
+        law = [0]
+        if timing:
+            for method in ("compute_outputs", "advance"):
+                def timed_law(*args, fn=getattr(block, method)):
+                    c0 = clock()
+                    try:
+                        return fn(*args)
+                    finally:
+                        law[0] += clock() - c0
+                setattr(block, method, timed_law)
+        entry = 0
+        start = clock()
+        for _ in range(n):
+            if timing:
+                c0 = clock()
+                block.do_step(0.0, 1e-3)
+                entry += clock() - c0
+                c0 = clock()
+                block.set_real((), [])
+                entry += clock() - c0
+                c0 = clock()
+                block.get_real(())
+                entry += clock() - c0
+            else:
+                block.do_step(0.0, 1e-3)
+                block.set_real((), [])
+                block.get_real(())
+        return (entry - law[0]) if timing else (clock() - start)
+
+    timed_bookkeeping = min(pattern(Idle(), True) for _ in range(3))
+    plain_calls = min(pattern(Idle(), False) for _ in range(3))
+    return (timed_bookkeeping - plain_calls) / n / 1e3
+
+
 @contextlib.contextmanager
 def do_nothing_blocks(sim: Simulation, lean: bool):
     """Every block's get_real/set_real/do_step does nothing while inside (the instances are reset into that, with
@@ -452,14 +511,17 @@ def main() -> int:
 
     print("\nthe blocks' Python entry points per step, called without FMI (us): total, of which laws, and the "
           "wrappers' bookkeeping")
-    figures["bookkeeping_us"] = {}
+    overhead = timing_overhead()
+    figures["bookkeeping_us"] = {"timing overhead per block": overhead}
     for name, ssd in (("default", SSD), ("realistic", REALISTIC)):
         books = wrapper_bookkeeping(ssd, min(stop, 5.0))
         figures["bookkeeping_us"][name] = books
         for block, b in books.items():
             print(f"  {name:9s} {block:20s} {b['entry points']:7.2f} {b['laws']:7.2f} {b['bookkeeping']:7.2f}")
         print(f"  {name:9s} {'all blocks':20s} {sum(b['entry points'] for b in books.values()):7.2f} "
-              f"{sum(b['laws'] for b in books.values()):7.2f} {sum(b['bookkeeping'] for b in books.values()):7.2f}")
+              f"{sum(b['laws'] for b in books.values()):7.2f} {sum(b['bookkeeping'] for b in books.values()):7.2f}"
+              f"   (of the bookkeeping, the timing itself: {overhead:.2f} us per block, "
+              f"{overhead * len(books):.2f} in all)")
 
     rounds = 1 if args.quick else args.rounds
     cost_stop = min(stop, 2.0)  # many short rounds: the best of each variant is less at the machine's mercy
