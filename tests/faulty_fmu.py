@@ -5,7 +5,7 @@ becomes fmi2Fatal), so the statuses a master must handle come from this small FM
 FMU. Its parameters say where it fails and how:
 
     fault       0 never, 1 fmi2DoStep, 2 fmi2EnterInitializationMode, 3 fmi2ExitInitializationMode,
-                4 output y becomes NaN, 5 output y becomes +Inf
+                4 output y becomes NaN, 5 output y becomes +Inf, 6 fmi2GetReal (from t >= fault_time)
     status      the status returned: 2 Discard, 3 Error, 4 Fatal
     fault_time  from this time on [s] (doStep from t >= fault_time; y at t >= fault_time)
 
@@ -146,6 +146,7 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
     Instance* m = (Instance*)c;
     allowed(m, "fmi2GetReal", 0);
     update(m);
+    if (m->fault == 6 && m->time >= m->fault_time - 1e-12) return fail(m, "fmi2GetReal");
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == 2) value[i] = m->fault_time;
         else if (vr[i] == 3) value[i] = m->y;
@@ -235,7 +236,7 @@ MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
   </LogCategories>
   <ModelVariables>
     <ScalarVariable name="fault" valueReference="0" causality="parameter" variability="fixed" initial="exact"
-        description="0 never, 1 doStep, 2 enterInitializationMode, 3 exitInitializationMode, 4 y NaN, 5 y Inf">
+        description="0 never, 1 doStep, 2 enterInitializationMode, 3 exitInitializationMode, 4 y NaN, 5 y Inf, 6 getReal">
       <Integer start="0"/>
     </ScalarVariable>
     <ScalarVariable name="status" valueReference="1" causality="parameter" variability="fixed" initial="exact"

@@ -107,15 +107,20 @@ def test_an_exception_in_a_lean_call_is_a_logged_error_not_fatal(built):
             sim.close()
 
 
-@pytest.mark.parametrize("fault, status", [(1, 2), (1, 3), (1, 4)], ids=["Discard", "Error", "Fatal"])
-def test_a_dostep_fault_in_the_c_loop_is_the_python_loops(faulty_system, fault, status):  # noqa: F811
+@pytest.mark.parametrize("fault, status", [(1, 2), (1, 3), (1, 4), (6, 2), (6, 3), (6, 4)],
+                         ids=["doStep-Discard", "doStep-Error", "doStep-Fatal", "getReal-Discard", "getReal-Error",
+                              "getReal-Fatal"])
+def test_a_fault_in_the_c_loop_is_the_python_loops(faulty_system, fault, status):  # noqa: F811
+    """A doStep fault at t = 0.05 s: the row at its start is the last (51 rows); a getReal fault when the outputs at
+    t = 0.05 s are read: the row at 0.049 s is the last (50 rows). Same message, same rows, either loop."""
     parameters = {"Faulty.fault": fault, "Faulty.status": status}
     (c_run,), used = run(faulty_system, stop=0.1, parameters=parameters)
     (py_run,), _ = run(faulty_system, stop=0.1, parameters=parameters, native_loop=False)
     assert used
     assert isinstance(c_run.error, SimulationError) and str(c_run.error) == str(py_run.error)
-    assert "t = 0.05 s Faulty: fmi2DoStep returned" in str(c_run.error)
-    assert c_run.rows == py_run.rows == 51 and identical(c_run.values, py_run.values)
+    call = "fmi2DoStep" if fault == 1 else "fmi2GetReal"
+    assert f"t = 0.05 s Faulty: {call} returned {['Discard', 'Error', 'Fatal'][status - 2]}" in str(c_run.error)
+    assert c_run.rows == py_run.rows == (51 if fault == 1 else 50) and identical(c_run.values, py_run.values)
 
 
 def test_without_a_compiler_the_python_loop_runs_and_the_cache_is_left_clean(built, monkeypatch, tmp_path):

@@ -131,9 +131,13 @@ def _address(fn) -> int | None:
 class NativeLoop:
     """run_steps over one Simulation's plan: built once per compiled plan, or None where it does not apply."""
 
-    def __init__(self, run_steps, steps: ctypes.Array, plan: ctypes.Array, keep: list) -> None:
+    def __init__(self, run_steps, steps: ctypes.Array, n_steps: int, calls: ctypes.Array, plan: list,
+                 values: ctypes.Array, n_values: int, keep: list) -> None:
         self._run_steps = run_steps
-        self._steps, self._plan, self._keep = steps, plan, keep
+        self._steps, self._n_steps, self._calls, self._keep = steps, n_steps, calls, keep
+        #: the exchange plan in call order: Outcome.index of a failed exchange call points into it
+        self.plan = plan
+        self._values, self._values_at, self._n_values = values, ctypes.addressof(values), n_values
         self.outcome = Outcome()
         self._outcome_at = ctypes.addressof(self.outcome)
 
@@ -142,7 +146,7 @@ class NativeLoop:
         """A NativeLoop for these instances (in step order) and this exchange plan (in call order), or None with
         the reason logged at debug level: a call that is not Real, a binary called through Python."""
         funcs = library()
-        if funcs is None:
+        if funcs is None or not instances:
             return None
         steps = (_Step * max(len(instances), 1))()
         keep: list = []
@@ -176,23 +180,17 @@ class NativeLoop:
                     offset = np.ascontiguousarray(scaled[1], dtype=np.float64)
                     keep += [factor, offset]
                     c.factor, c.offset = factor.ctypes.data, offset.ctypes.data
-        if len(instances) == 0:
-            return None
         all_python = all(inst.runs_python for inst in instances)
         # pythonfmu binaries take the GIL themselves: called holding it, as the Python loop does (PYFUNCTYPE);
         # other FMUs with it released (their logger callbacks may come from another thread)
         run_steps = funcs[0] if all_python else funcs[1]
-        keep += [values]
-        loop = cls(run_steps, steps, calls, keep)
-        loop._n_steps, loop._n_plan = len(instances), len(plan)
-        loop._values, loop._n_values = ctypes.addressof(values), n_values
-        return loop
+        return cls(run_steps, steps, len(instances), calls, list(plan), values, n_values, keep)
 
     def run(self, rows: np.ndarray, first_row: int, k0: int, count: int, t0: float, h: float) -> Outcome:
         """Run `count` full steps from step index k0, their rows into rows[first_row:first_row + count]
         (C-contiguous float64, time then the Real values). Returns the Outcome (also `self.outcome`)."""
         stride = rows.shape[1]
         address = rows.ctypes.data + first_row * stride * 8
-        self._run_steps(ctypes.addressof(self._steps), self._n_steps, ctypes.addressof(self._plan), self._n_plan,
-                        self._values, self._n_values, address, stride, k0, count, t0, h, self._outcome_at)
+        self._run_steps(ctypes.addressof(self._steps), self._n_steps, ctypes.addressof(self._calls), len(self.plan),
+                        self._values_at, self._n_values, address, stride, k0, count, t0, h, self._outcome_at)
         return self.outcome

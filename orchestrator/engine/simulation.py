@@ -299,7 +299,6 @@ class Simulation:
             plan = self._gets + self._sets if jacobi else self.plan
             self._native[jacobi] = NativeLoop.build(list(self.instances.values()), plan, self.values,
                                                     len(self.layout))
-            self._native_plan = {jacobi: plan, **getattr(self, "_native_plan", {})}
         return self._native[jacobi]
 
     def initialize(self) -> None:
@@ -627,8 +626,8 @@ class Simulation:
                         if outcome.where == 2:  # an exchange call, at the end of step k
                             k += 1
                             t = t0 + k * h
-                            call = self._native_plan[jacobi][outcome.index]
-                            raise call.inst.fail("fmi2GetReal" if call.kind == GET else "fmi2SetReal", outcome.status, t)
+                            call = native.plan[outcome.index]
+                            raise call.instance.fail("fmi2GetReal" if call.kind == GET else "fmi2SetReal", outcome.status, t)
                         first, first_status = outcome.index, outcome.status  # a doStep: handled as below
                     dt = h if k < n_full else tail
                     for index in range(first, len(step_fns)):
