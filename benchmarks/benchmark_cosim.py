@@ -328,23 +328,18 @@ def do_nothing_blocks(sim: Simulation, lean: bool):
     bases = {next(c for c in type(o).__mro__ if c.__name__ == "Block") for o in slaves}
     zeros = [0.0] * 256
     saved = [(b, {m: b.__dict__[m] for m in ("get_real", "set_real", "do_step")}) for b in bases]
-    previous = os.environ.get("QUADCOSIM_LEAN_CALLS")
-    os.environ["QUADCOSIM_LEAN_CALLS"] = "1" if lean else "0"  # read by the launcher when it (re)creates a block
     try:
         for b in bases:
             b.get_real = lambda self, vrs: zeros[:len(vrs)]
             b.set_real = lambda self, vrs, values: None
             b.do_step = lambda self, t, h: True
-        sim.reset()  # pythonfmu makes new Python objects: they take the methods above
+        with lean_calls(lean):
+            sim.reset()  # pythonfmu makes new Python objects: they take the methods above
         yield
     finally:
         for b, methods in saved:
             for name, fn in methods.items():
                 setattr(b, name, fn)
-        if previous is None:
-            os.environ.pop("QUADCOSIM_LEAN_CALLS", None)
-        else:
-            os.environ["QUADCOSIM_LEAN_CALLS"] = previous
         sim.reset()
 
 

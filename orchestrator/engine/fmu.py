@@ -251,11 +251,21 @@ class FmuInstance:
             self._bind_fmi3()
         else:
             self._bind_fmi2()
+        self._own_calls = (self.get_real_fn, self.set_real_fn, self.do_step_fn)
         self.freed = False
+
+    def is_own_call(self, fn) -> bool:
+        """Whether `fn` is this instance's own getReal/setReal/doStep entry (over the FMU's function of that name),
+        not something a caller put in its place; a C caller may then call the FMU's function directly."""
+        return any(fn is own for own in self._own_calls)
+
+    def function_address(self, name: str) -> int:
+        """The C address of the FMU's function `name` (fmi2DoStep, fmi3GetFloat64, ...), for a caller in C."""
+        return ctypes.cast(self.fmu._functions[name], ctypes.c_void_p).value
 
     def _void_pointers(self, name: str, *argtypes):
         proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
-        return proto(ctypes.c_int, *argtypes)(ctypes.cast(self.fmu._functions[name], ctypes.c_void_p).value)
+        return proto(ctypes.c_int, *argtypes)(self.function_address(name))
 
     def _bind_fmi2(self) -> None:
         vp, size, fn = ctypes.c_void_p, ctypes.c_size_t, self._void_pointers

@@ -121,13 +121,6 @@ def library() -> Any:
     return _library or None
 
 
-def _address(fn) -> int | None:
-    """The C address behind a ctypes function pointer; None for a Python callable."""
-    if isinstance(fn, ctypes._CFuncPtr):  # noqa: SLF001 (ctypes has no public name for it)
-        return ctypes.cast(fn, ctypes.c_void_p).value
-    return None
-
-
 class NativeLoop:
     """run_steps over one Simulation's plan: built once per compiled plan, or None where it does not apply."""
 
@@ -143,8 +136,8 @@ class NativeLoop:
 
     @classmethod
     def build(cls, instances: list, plan: list, values: ctypes.Array, n_values: int) -> "NativeLoop | None":
-        """A NativeLoop for these instances (in step order) and this exchange plan (in call order), or None with
-        the reason logged at debug level: a call that is not Real, a binary called through Python."""
+        """A NativeLoop for these instances (in step order) and this exchange plan (in call order), or None: no
+        library, or a call that is not Real (logged at debug level)."""
         funcs = library()
         if funcs is None or not instances:
             return None
@@ -152,23 +145,25 @@ class NativeLoop:
         keep: list = []
         for i, inst in enumerate(instances):
             version = inst.model.fmi_version
-            name = "fmi3DoStep" if version == 3 else "fmi2DoStep"
-            address = ctypes.cast(inst.fmu._functions[name], ctypes.c_void_p).value
+            if not inst.is_own_call(inst.do_step_fn):
+                log.debug("the step loop runs in Python: %s's doStep is wrapped in Python", inst.name)
+                return None
+            address = inst.function_address("fmi3DoStep" if version == 3 else "fmi2DoStep")
             steps[i].fmi_version, steps[i].fn, steps[i].instance = version, address, inst.c
             if version == 3:
                 steps[i].flags = ctypes.addressof(inst._step_flags)
                 steps[i].last_successful_time = ctypes.addressof(inst._last_successful)
         calls = (_Call * max(len(plan), 1))()
+        names = {(2, 1): "fmi2GetReal", (2, 0): "fmi2SetReal", (3, 1): "fmi3GetFloat64", (3, 0): "fmi3SetFloat64"}
         for i, (kind, inst, fn, vrs, n, buf, _buf_np, sources, scaled, stage) in enumerate(plan):
             if kind not in (0, 1):
                 log.debug("the step loop runs in Python: %s has a %s call", stage.component, kind)
                 return None
             version = inst.model.fmi_version
-            address = _address(fn) if version == 2 else ctypes.cast(
-                inst.fmu._functions["fmi3GetFloat64" if kind == 1 else "fmi3SetFloat64"], ctypes.c_void_p).value
-            if address is None:
-                log.debug("the step loop runs in Python: %s is called through Python", stage.component)
+            if not inst.is_own_call(fn):
+                log.debug("the step loop runs in Python: %s's call is wrapped in Python", stage.component)
                 return None
+            address = inst.function_address(names[version, kind])
             c = calls[i]
             c.kind, c.fmi_version, c.fn, c.instance, c.vr, c.n, c.buf = kind, version, address, inst.c, vrs, n, buf
             if kind == 0:

@@ -119,6 +119,9 @@ static int instantiating; /* pythonfmu fmi2Instantiate calls in progress: its Py
 static PythonFmu fmu;
 
 /* the lean path's record of an instance (see "the lean path" below) */
+#define LEAN_KEYS 4 /* value-reference lists remembered per call kind */
+enum { LEAN_GET, LEAN_SET };
+
 typedef struct {
     unsigned int *vr; /* a copy of the value references */
     size_t n;
@@ -126,8 +129,8 @@ typedef struct {
 } LeanKey;
 
 typedef struct {
-    struct PyObj *self, *get_real, *set_real, *do_step, *log_queue;
-    LeanKey keys[8]; /* LEAN_KEYS for fmi2GetReal, then LEAN_KEYS for fmi2SetReal */
+    struct PyObj *get_real, *set_real, *do_step, *log_queue; /* the block's; get_real NULL: pythonfmu's path */
+    LeanKey keys[2][LEAN_KEYS]; /* per call kind (LEAN_GET, LEAN_SET) */
     unsigned next_key[2];
     double last_successful_time;
 } Lean;
@@ -142,7 +145,7 @@ typedef struct {
     size_t n_categories;
     char **categories;
     fmi2Status logged; /* worst status pythonfmu logged during the current call */
-    Lean lean; /* the direct path of the step loop's calls into the block (NULL self: pythonfmu's path) */
+    Lean lean; /* the direct path of the step loop's calls into the block */
 } Instance;
 
 typedef struct {
@@ -247,7 +250,6 @@ static struct {
 } api;
 
 #define VECTORCALL_ARGUMENTS_OFFSET ((size_t)1 << (8 * sizeof(size_t) - 1))
-#define LEAN_KEYS 4 /* value-reference lists remembered per call kind */
 #define LEAN_VARIABLE "QUADCOSIM_LEAN_CALLS" /* "0": every call through pythonfmu */
 
 static int resolve_lean_api(void) {
@@ -292,18 +294,31 @@ static int resolve_lean_api(void) {
     return api.ready > 0;
 }
 
+static int lean_on(const Instance *inst) { return inst->lean.get_real != NULL; }
+
 static void lean_drop(Lean *lean) { /* with the GIL */
-    size_t i;
-    PyObj **refs[] = {&lean->self, &lean->get_real, &lean->set_real, &lean->do_step, &lean->log_queue};
+    size_t i, kind;
+    PyObj **refs[] = {&lean->get_real, &lean->set_real, &lean->do_step, &lean->log_queue};
     for (i = 0; i < sizeof refs / sizeof refs[0]; i++) {
         if (*refs[i] != NULL) api.DecRef(*refs[i]);
         *refs[i] = NULL;
     }
-    for (i = 0; i < 2 * LEAN_KEYS; i++) {
-        if (lean->keys[i].tuple != NULL) api.DecRef(lean->keys[i].tuple);
-        free(lean->keys[i].vr);
-        memset(&lean->keys[i], 0, sizeof lean->keys[i]);
-    }
+    for (kind = 0; kind < 2; kind++)
+        for (i = 0; i < LEAN_KEYS; i++) {
+            LeanKey *k = &lean->keys[kind][i];
+            if (k->tuple != NULL) api.DecRef(k->tuple);
+            free(k->vr);
+            memset(k, 0, sizeof *k);
+        }
+}
+
+/* Back to pythonfmu's path (fmi2FreeInstance, or an fmi2Reset without a claimant): the block is let go. */
+static void lean_release(Instance *inst) {
+    int gil;
+    if (!lean_on(inst)) return;
+    gil = api.GILState_Ensure();
+    lean_drop(&inst->lean);
+    api.GILState_Release(gil);
 }
 
 /* Before pythonfmu constructs the block (fmi2Instantiate, fmi2Reset): a list the block appends itself to. */
@@ -343,11 +358,7 @@ static void lean_close_claim(Instance *inst, PyObj *list, PyObj *previous) {
     PyObj *claims, *key, *self;
     int gil;
     if (list == NULL) { /* pythonfmu's path from now on: a block made before (fmi2Reset) is not called again */
-        if (inst->lean.self != NULL) {
-            gil = api.GILState_Ensure();
-            lean_drop(&inst->lean);
-            api.GILState_Release(gil);
-        }
+        lean_release(inst);
         return;
     }
     gil = api.GILState_Ensure();
@@ -369,12 +380,9 @@ static void lean_close_claim(Instance *inst, PyObj *list, PyObj *previous) {
         lean->do_step = api.Object_GetAttrString(self, "do_step");
         lean->log_queue = getter ? api.Object_Vectorcall(getter, argv, 0, NULL) : NULL;
         if (getter != NULL) api.DecRef(getter);
-        if (lean->get_real && lean->set_real && lean->do_step && lean->log_queue && api.List_Size(lean->log_queue) >= 0) {
-            api.IncRef(self);
-            lean->self = self;
-        } else {
-            lean_drop(lean);
-        }
+        if (!(lean->get_real && lean->set_real && lean->do_step && lean->log_queue &&
+              api.List_Size(lean->log_queue) >= 0))
+            lean_drop(lean); /* all of them, or pythonfmu's path */
     }
     if (api.Err_Occurred() != NULL) api.Err_Clear();
     api.DecRef(list);
@@ -429,10 +437,10 @@ static fmi2Status lean_failed(Instance *inst, const char *call) {
 }
 
 /* The tuple of value references vr[0..n): the one made for the same list before, or a new one kept in one of
- * the LEAN_KEYS slots of the call kind (`slots`). Borrowed; NULL with a Python error set. */
-static PyObj *lean_keys(Lean *lean, LeanKey *slots, const fmi2ValueReference vr[], size_t n) {
+ * the LEAN_KEYS slots of the call kind. Borrowed; NULL with a Python error set. */
+static PyObj *lean_keys(Lean *lean, int kind, const fmi2ValueReference vr[], size_t n) {
     size_t i, bytes = n * sizeof vr[0];
-    LeanKey *k;
+    LeanKey *slots = lean->keys[kind], *k;
     PyObj *tuple;
     fmi2ValueReference *copy;
     for (i = 0; i < LEAN_KEYS; i++)
@@ -447,9 +455,12 @@ static PyObj *lean_keys(Lean *lean, LeanKey *slots, const fmi2ValueReference vr[
         }
     }
     copy = (fmi2ValueReference *)malloc(bytes ? bytes : 1);
-    if (copy == NULL) return tuple == NULL ? NULL : (api.DecRef(tuple), (PyObj *)NULL);
+    if (copy == NULL) {
+        api.DecRef(tuple);
+        return NULL;
+    }
     memcpy(copy, vr, bytes);
-    k = &slots[lean->next_key[slots == lean->keys ? 0 : 1]++ % LEAN_KEYS];
+    k = &slots[lean->next_key[kind]++ % LEAN_KEYS];
     if (k->tuple != NULL) api.DecRef(k->tuple);
     free(k->vr);
     k->tuple = tuple;
@@ -462,7 +473,7 @@ static fmi2Status lean_get_real(Instance *inst, const fmi2ValueReference vr[], s
     Lean *lean = &inst->lean;
     fmi2Status status = fmi2OK;
     int gil = api.GILState_Ensure();
-    PyObj *keys = lean_keys(lean, lean->keys, vr, nvr), *argv[2] = {NULL, keys}, *result;
+    PyObj *keys = lean_keys(lean, LEAN_GET, vr, nvr), *argv[2] = {NULL, keys}, *result;
     result = keys ? api.Object_Vectorcall(lean->get_real, argv + 1, 1 | VECTORCALL_ARGUMENTS_OFFSET, NULL) : NULL;
     if (result == NULL) {
         status = lean_failed(inst, "get_real");
@@ -488,7 +499,7 @@ static fmi2Status lean_set_real(Instance *inst, const fmi2ValueReference vr[], s
     Lean *lean = &inst->lean;
     fmi2Status status = fmi2OK;
     int gil = api.GILState_Ensure();
-    PyObj *keys = lean_keys(lean, lean->keys + LEAN_KEYS, vr, nvr), *values = api.Tuple_New((PySize)nvr), *result = NULL;
+    PyObj *keys = lean_keys(lean, LEAN_SET, vr, nvr), *values = api.Tuple_New((PySize)nvr), *result = NULL;
     size_t i;
     for (i = 0; values != NULL && i < nvr; i++) {
         PyObj *v = api.Float_FromDouble(value[i]);
@@ -696,11 +707,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (inst == NULL) return;
-    if (inst->lean.self != NULL) {
-        int gil = api.GILState_Ensure();
-        lean_drop(&inst->lean);
-        api.GILState_Release(gil);
-    }
+    lean_release(inst);
     fmu.FreeInstance(inst->inner);
     free_instance_record(inst);
 }
@@ -756,14 +763,14 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) { /* pythonfmu makes a new Python o
 /* the step loop's calls: the lean path into the block, else pythonfmu's */
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     CHECK(c);
-    if (((Instance *)c)->lean.self != NULL && (vr != NULL || nvr == 0) && (value != NULL || nvr == 0))
+    if (lean_on((Instance *)c) && (vr != NULL || nvr == 0) && (value != NULL || nvr == 0))
         return lean_get_real((Instance *)c, vr, nvr, value);
     return fmu.GetReal(INNER(c), vr, nvr, value);
 }
 
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     CHECK(c);
-    if (((Instance *)c)->lean.self != NULL && (vr != NULL || nvr == 0) && (value != NULL || nvr == 0))
+    if (lean_on((Instance *)c) && (vr != NULL || nvr == 0) && (value != NULL || nvr == 0))
         return lean_set_real((Instance *)c, vr, nvr, value);
     return fmu.SetReal(INNER(c), vr, nvr, value);
 }
@@ -771,7 +778,7 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     CHECK(c);
-    if (((Instance *)c)->lean.self != NULL)
+    if (lean_on((Instance *)c))
         return lean_do_step((Instance *)c, currentCommunicationPoint, communicationStepSize);
     return fmu.DoStep(INNER(c), currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint);
 }
@@ -997,7 +1004,7 @@ EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Sta
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     CHECK(c);
-    if (((Instance *)c)->lean.self != NULL && s == fmi2LastSuccessfulTime && value != NULL) { /* its doSteps were lean */
+    if (lean_on((Instance *)c) && s == fmi2LastSuccessfulTime && value != NULL) { /* its doSteps were lean */
         *value = ((Instance *)c)->lean.last_successful_time;
         return fmi2OK;
     }
