@@ -128,7 +128,7 @@ def test_analyze_writes_margins_figures_and_the_measured_cycle(built, tmp_path):
     assert len(rows) == 3 * 2 * (4 * 2 + 1)  # axes x tau_m x (smooth functions x widths + sign)
     sat = {(r["tau_m"], r["width"]): r for r in rows if r["axis"] == "roll" and r["switching"] == "sat"}
     assert sat[("0.02", "0.01")]["stable"] == "True" and float(sat[("0.02", "0.01")]["phase_margin_deg"]) == \
-        pytest.approx(31.0, abs=0.1)  # docs/spec-notes.md: the continuous motor, w = 0.01
+        pytest.approx(31.0, abs=0.1)  # model §18: the continuous motor, w = 0.01
     assert sat[("0.02", "0.0005")]["stable"] == "False"
     sign = [r for r in rows if r["axis"] == "roll" and r["switching"] == "sign"]
     assert all(float(r["measured_cycle_frequency_hz"]) > 0 for r in sign)

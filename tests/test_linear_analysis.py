@@ -346,7 +346,7 @@ def test_predicted_instability_iff_the_flight_oscillates(built, width, period, a
 
 
 def test_sign_limit_cycle_in_the_cosimulation(built):
-    """SPEC §7 / docs/spec-notes.md: sign's s alternates with amplitude ~ lambda1 Tc / 2 at fs/2. The exact
+    """SPEC §7, §18: sign's s alternates with amplitude ~ lambda1 Tc / 2 at fs/2. The exact
     sampled prediction holds to 5 %; the describing function is 4/pi above it (the sampled relay's output
     at fs/2 is a sequence whose fundamental is its value, not 4/pi of a continuous square wave)."""
     T = 1e-3

@@ -23,7 +23,7 @@ def _axis_parameters(axis: str, label: str):
         parameter(f"k2_{axis}", _G.k2, "1/s2", f"{label}: sliding-surface gain on the integral of the error"),
         parameter(f"lambda2_{axis}", _G.lambda2, "1/s", f"{label}: linear term -lambda2 s of the law"),
         parameter(f"L_{axis}", DEFAULT_L, "rad/s3", f"{label}: bound L of |d/dt(matched disturbance / inertia)|; "
-                  f"alpha = alpha_factor sqrt(L), beta = beta_factor L (default: docs/spec-notes.md)"),
+                  f"alpha = alpha_factor sqrt(L), beta = beta_factor L (default: model §16)"),
     )
 
 

@@ -8,7 +8,7 @@ smoothness = 4 (SPEC §17) replaces S by S4(u) = 126u^5 - 420u^6 + 540u^7 - 315u
 derivatives vanish at 0 and 1, in z and in the phase ramp, p = w Tr (21u^6 - 60u^7 + 67.5u^8 - 35u^9 + 7u^10)
 (p' = w S4(t/Tr), p(Tr) = w Tr/2 as before), and runs the yaw on the ramped time tau = p/w:
 psi_d = (Psi/2)(1 - cos(w_psi tau)). With S the desired yaw starts with psi_d'' = Psi w_psi^2 / 2 from rest;
-on tau every desired signal leaves rest with its derivatives up to the snap at zero (docs/spec-notes.md).
+on tau every desired signal leaves rest with its derivatives up to the snap at zero (model §17).
 """
 
 from __future__ import annotations

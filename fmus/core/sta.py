@@ -21,7 +21,7 @@ from .ismc import IsmcInputs, IsmcParameters, attitude_errors, drifts, ism_integ
 from .parameters import AxisIsmcGains, QuadrotorParameters
 from .switching import sign
 
-#: Default bound L [rad/s^3] of |d/dt(Delta/I)| (docs/spec-notes.md, "The super-twisting gains"): the rate of
+#: Default bound L [rad/s^3] of |d/dt(Delta/I)| (model §16): the rate of
 #: change of the matched disturbance per unit inertia that the realistic scenario produces.
 DEFAULT_L = 10.0
 

@@ -8,7 +8,7 @@ constant, the sensors' attitude and gyro delays, the master's algorithm) and ana
 describing-function limit cycle is put next to the one measured in a co-simulation of the system itself
 (flown through the study executors).
 
-What the model assumes about our blocks (see docs/spec-notes.md, SPEC §18): `MotorDynamics` latches the
+What the model assumes about our blocks (see model §18): `MotorDynamics` latches the
 command at the start of each period and hands the plant the exact mean thrust of the continuous response,
 so the co-simulated motor is the continuous lag 1/(tau_m s + 1) behind a ZOH (`motor_held=False`), not
 a motor whose output is sampled and held (which would add a sample of delay); an allocator whose b-hat,

@@ -525,7 +525,7 @@ def critical_width(loop: AxisLoop, low: float = 1e-9, high: float = 1e3) -> floa
     bisection on log w of the closed-loop poles. 0 if stable at `low`, inf if unstable at `high`.
 
     The SPEC §7 estimate lambda1 Tc / (2 - lambda2 Tc) is this width for the reaching law alone with an
-    instant actuator and no delay; motor lag and delay raise it (see docs/spec-notes.md).
+    instant actuator and no delay; motor lag and delay raise it (model §18).
     """
     if loop.switching == "sign":
         raise ValueError("sign has no width")
