@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -45,6 +46,22 @@ def fmu_paths(built: Path) -> dict[str, Path]:
     return {name: built / "fmus" / f"{name}.fmu" for name in FMU_NAMES}
 
 
+#: set (to 1) by .ci/run: a test whose optional outside resource is missing fails instead of skipping, so CI
+#: runs every test and cannot pass by skipping
+REQUIRE_ALL_VARIABLE = "QUADCOSIM_TEST_REQUIRE_ALL"
+
+
+def need(what: str, present: bool, how: str) -> None:
+    """Go on only with an optional outside resource (a third-party source, valgrind, cmake): without it the
+    calling test skips with `how` to provide it, or fails where REQUIRE_ALL_VARIABLE is set (CI)."""
+    if present:
+        return
+    message = f"{what} is not available: {how}"
+    if os.environ.get(REQUIRE_ALL_VARIABLE, "") not in ("", "0"):
+        pytest.fail(f"{message} ({REQUIRE_ALL_VARIABLE} is set, so a missing resource is a failure)", pytrace=False)
+    pytest.skip(message)
+
+
 def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600):
     """Run the installed `quadcosim` console script as a user would; returns the CompletedProcess."""
     import subprocess
@@ -53,17 +70,26 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600):
     return subprocess.run([str(exe), *args], cwd=cwd or REPO, capture_output=True, text=True, timeout=timeout)
 
 
-REFERENCE_FMUS_SOURCE = REPO.parent / "shared" / "third_party" / "Reference-FMUs"
+#: the Modelica Reference FMUs' source (https://github.com/modelica/Reference-FMUs), for the third-party tests:
+#: the folder this variable names, else the copy our CI keeps beside the checkout
+REFERENCE_FMUS_VARIABLE = "QUADCOSIM_REFERENCE_FMUS"
+
+
+def reference_fmus_source() -> Path:
+    named = os.environ.get(REFERENCE_FMUS_VARIABLE)
+    return Path(named) if named else REPO.parent / "shared" / "third_party" / "Reference-FMUs"
 
 
 def _build_reference_fmus(fmi_version: int) -> Path:
     """The Modelica Reference FMUs of one FMI version, built with CMake once (cached by the source's hash)."""
     import hashlib
-    import shutil
     import subprocess
 
-    source = REFERENCE_FMUS_SOURCE
-    assert source.is_dir(), f"the Reference FMUs' source is missing: {source}"
+    source = reference_fmus_source()
+    need(f"the Reference FMUs' source ({source})", (source / "CMakeLists.txt").is_file(),
+         f"clone https://github.com/modelica/Reference-FMUs and set {REFERENCE_FMUS_VARIABLE} to its folder")
+    cmake = shutil.which("cmake")
+    need("cmake", cmake is not None, "install it (Debian: apt-get install cmake; or pip install cmake)")
     digest = hashlib.sha256()
     for path in sorted(p for p in source.rglob("*") if p.is_file() and "build" not in p.relative_to(source).parts):
         digest.update(path.relative_to(source).as_posix().encode() + path.read_bytes())
@@ -75,9 +101,8 @@ def _build_reference_fmus(fmi_version: int) -> Path:
         if stamp.exists() and stamp.read_text() == digest.hexdigest() and (out / "fmus").is_dir():
             return out / "fmus"
         shutil.rmtree(out, ignore_errors=True)
-        cmake = shutil.which("cmake")
-        assert cmake, "cmake is needed to build the Reference FMUs (Debian package cmake)"
         flags = ["-DCMAKE_C_FLAGS=-Wno-error=stringop-truncation"] if fmi_version == 3 else []
+        assert cmake is not None
         subprocess.run([cmake, "-S", str(source), "-B", str(out), f"-DFMI_VERSION={fmi_version}",
                         "-DCMAKE_BUILD_TYPE=Release", *flags], check=True, capture_output=True, timeout=600)
         subprocess.run([cmake, "--build", str(out), "-j2"], check=True, capture_output=True, timeout=900)

@@ -29,7 +29,7 @@ import pytest
 from fmus.core.parameters import QuadrotorParameters
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 
-from .conftest import FMU_NAMES, REPO
+from .conftest import FMU_NAMES, REPO, need
 from .helpers import initialize_alone, simulate
 
 SSP = REPO / "build" / "quadrotor.ssp"
@@ -199,7 +199,8 @@ def memcheck(argv: list[str], log: Path, env: dict[str, str] | None = None) -> t
     """valgrind memcheck's report of a whole process and the process's output (addressability only: invalid
     reads, writes and frees, which is what the exit path got wrong; no leak check)."""
     valgrind = shutil.which("valgrind")
-    assert valgrind, "valgrind is needed for this check (Debian package valgrind)"
+    need("valgrind", valgrind is not None, "install it (Debian: apt-get install valgrind)")
+    assert valgrind is not None
     done = subprocess.run([valgrind, "--error-exitcode=99", "--undef-value-errors=no", "--leak-check=no",
                            "--num-callers=12", f"--suppressions={SUPPRESSIONS}", f"--log-file={log}", *argv],
                           capture_output=True, text=True, env=env or host_environment(), timeout=900)
@@ -213,6 +214,7 @@ def assert_clean(report: str) -> None:
     assert re.search(r"ERROR SUMMARY: 0 errors", report), report[-3000:]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", EVERY_FMU)
 def test_fmpy_simulate_is_valgrind_clean_at_exit(built, name, tmp_path):
     fmpy = Path(sys.executable).with_name("fmpy")
@@ -248,6 +250,7 @@ print(len(instances), "instances")
 """
 
 
+@pytest.mark.slow
 def test_a_python_script_with_every_fmu_loaded_is_valgrind_clean_at_exit(built, tmp_path):
     script = tmp_path / "all_loaded.py"
     script.write_text(_ALL_LOADED.format(tmp=str(tmp_path)))
@@ -268,6 +271,7 @@ print("stepped", execution.status().current_time)
 """
 
 
+@pytest.mark.slow
 def test_libcosimpy_on_the_ssp_is_valgrind_clean_at_exit(built, tmp_path):
     script = tmp_path / "libcosimpy_run.py"
     script.write_text(_LIBCOSIMPY)
@@ -276,6 +280,7 @@ def test_libcosimpy_on_the_ssp_is_valgrind_clean_at_exit(built, tmp_path):
     assert "stepped 20000000" in out  # 20 steps of 1 ms, in ns
 
 
+@pytest.mark.slow
 def test_the_c_hosts_are_valgrind_clean_at_exit(built, c_hosts, unzipped, tmp_path):
     directory, md = unzipped(CONTAINER)  # a C host with four of our FMUs inside the container's binary
     report, out = memcheck(fmi2_host_argv(c_hosts["fmi2"], directory, md, "Plant.x", 20, {}), tmp_path / "fmi2.log")
@@ -286,6 +291,7 @@ def test_the_c_hosts_are_valgrind_clean_at_exit(built, c_hosts, unzipped, tmp_pa
     assert len(out.splitlines()) == 21
 
 
+@pytest.mark.slow
 def test_the_exit_check_catches_pythonfmus_own_fault(built, tmp_path):
     """The control: with pythonfmu's library itself as the FMU's binary (the layout before the launcher),
     the same script shows the library destructor reading the freed PyState at exit."""
