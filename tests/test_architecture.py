@@ -21,7 +21,7 @@ def _tool(name: str) -> str:
 def test_the_layers_hold_and_no_package_has_an_import_cycle():
     done = subprocess.run([_tool("lint-imports")], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
-    assert "2 kept, 0 broken" in done.stdout, done.stdout[-2000:]
+    assert "3 kept, 0 broken" in done.stdout, done.stdout[-2000:]
 
 
 def test_import_linter_sees_a_cycle_when_there_is_one(tmp_path):
@@ -29,7 +29,8 @@ def test_import_linter_sees_a_cycle_when_there_is_one(tmp_path):
     import shutil
 
     copy = tmp_path / "orchestrator"
-    shutil.copytree(REPO / "orchestrator", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    for package in ("orchestrator", "fmus"):
+        shutil.copytree(REPO / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
     with open(copy / "engine" / "schedule.py", "a") as f:
         f.write("\nfrom . import simulation  # noqa: E402,F401  (simulation imports schedule)\n")
     shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
@@ -37,6 +38,21 @@ def test_import_linter_sees_a_cycle_when_there_is_one(tmp_path):
                           env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
     assert done.returncode != 0 and "no import cycles among the modules of any package BROKEN" in done.stdout, \
         done.stdout[-3000:]
+
+
+def test_import_linter_sees_a_generic_layer_importing_a_block(tmp_path):
+    """The forbidden contract is not vacuous: the SSP writer importing the FMU builder (as it once did) breaks it."""
+    import shutil
+
+    for package in ("orchestrator", "fmus"):
+        shutil.copytree(REPO / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    with open(tmp_path / "orchestrator" / "ssp" / "writer.py", "a") as f:
+        f.write("\nfrom fmus.fmi import build  # noqa: E402,F401\n")
+    shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
+    done = subprocess.run([_tool("lint-imports")], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
+    assert done.returncode != 0 and "the generic layers know no block" in done.stdout, done.stdout[-3000:]
+    assert "orchestrator.ssp.writer -> fmus.fmi.build" in done.stdout, done.stdout[-3000:]
 
 
 def test_ruff_finds_nothing():

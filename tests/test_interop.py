@@ -300,6 +300,31 @@ def test_container_fmu_exposes_parameters_disturbances_and_units(built):
     assert ours["Plant.x"][-1] - simulate(SSP, stop_time=1.0, algorithm="jacobi")["Plant.x"][-1] > 1e-3
 
 
+def test_the_container_takes_a_third_party_fmus_units_from_its_own_unit_definitions(reference_fmus, tmp_path):
+    """A unit no block of ours defines (degC, an offset unit) reaches the container as the inner FMU defines it."""
+    from fmpy import read_model_description
+
+    from .helpers import system_of
+
+    with zipfile.ZipFile(reference_fmus["Dahlquist"]) as zf:
+        files = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
+    md = etree.fromstring(files["modelDescription.xml"])
+    units = etree.Element("UnitDefinitions")
+    etree.SubElement(etree.SubElement(units, "Unit", name="degC"), "BaseUnit", K="1", offset="273.15")
+    md.find("CoSimulation").addnext(units)
+    md.find("ModelVariables/ScalarVariable[@name='x']/Real").set("unit", "degC")
+    files["modelDescription.xml"] = etree.tostring(md, xml_declaration=True, encoding="UTF-8")
+    fmu = tmp_path / "Dahlquist.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+    ssp = pack(system_of(tmp_path / "celsius.ssd", {"D": fmu}), tmp_path / "celsius.ssp")
+    container = read_model_description(str(build_container(ssp, tmp_path / "Celsius.fmu")))
+    assert {v.name: v.unit for v in container.modelVariables}["D.x"] == "degC"
+    (unit,) = [u for u in container.unitDefinitions if u.name == "degC"]
+    assert (unit.baseUnit.K, unit.baseUnit.offset, unit.baseUnit.s) == (1, 273.15, 0)
+
+
 def test_container_build_is_byte_reproducible(built, tmp_path):
     again = build_container(SSP, tmp_path / "QuadrotorClosedLoop.fmu")  # the fixture built the first one
     assert again.read_bytes() == CONTAINER.read_bytes()

@@ -32,18 +32,18 @@ import logging
 import os
 import shlex
 import shutil
-import stat
 import subprocess
 import sys
 import sysconfig
 import tempfile
 import uuid
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from lxml import etree
+
+from orchestrator.archive import write_zip
 
 import pythonfmu
 import pythonfmu3
@@ -68,7 +68,6 @@ PYTHONFMU_LIBRARY = "libpythonfmu-export.so"
 RUNTIME_RECORD = "python_runtime.txt"
 #: reproducible: no debug information, no symbol table (only the exported FMI functions), no paths
 LAUNCHER_FLAGS = ("-std=c11", "-O2", "-fPIC", "-shared", "-s", "-fvisibility=hidden")
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _GUID_NAMESPACE = uuid.UUID("5b2f1d0e-8c7a-4a53-9a0e-7f3c2b6d9e11")
 _LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi2Warning status.",
@@ -546,25 +545,6 @@ def fmu_contents(name: str, fmi_version: int = 2) -> dict[str, bytes]:
     files["modelDescription.xml"] = (model_description(cls, guid) if fmi_version == 2
                                      else model_description3(cls, guid))
     return files
-
-
-def write_zip(path: Path, files: dict[str, bytes]) -> Path:
-    """Write a zip with sorted entries and fixed time stamps (byte-reproducible)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # a unique temporary name: concurrent builds of the same file each replace it atomically
-    fd, tmp_name = tempfile.mkstemp(prefix=path.name + ".", suffix=".part", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    with zipfile.ZipFile(tmp, "w") as zf:
-        for arc in sorted(files):
-            info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (stat.S_IFREG | 0o644) << 16
-            info.create_system = 3  # unix, so the permissions above are read the same everywhere
-            zf.writestr(info, files[arc], compresslevel=9)
-    tmp.chmod(0o644)
-    tmp.replace(path)
-    return path
 
 
 def build_fmu(name: str, out_dir: Path, fmi_version: int = 2) -> Path:

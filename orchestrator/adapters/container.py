@@ -17,14 +17,16 @@ from pathlib import Path
 
 from lxml import etree
 
-from fmus.fmi.build import write_zip
-from fmus.fmi.variables import UNITS
-
+from ..archive import write_zip
 from ..engine.schedule import schedule
 from ..engine.system import load_system
 from ..errors import InputError, SspError
 from ..ssp.literals import format_literal
+from ..ssp.model import BASE_UNITS
 from ..workfolder import WorkFolder
+
+log = logging.getLogger(__name__)
+
 
 class _Collect(logging.Handler):
     def __init__(self) -> None:
@@ -114,6 +116,24 @@ def build_container(ssp: Path, out: Path, *, step: float | None = None, fmi_vers
     return path
 
 
+def _base_units(md) -> dict[str, dict[str, str]]:
+    """unit name -> the attributes of its BaseUnit in an FMU's own UnitDefinitions (fmpy's model description):
+    the nonzero exponents, and factor and offset where they are not 1 and 0."""
+    out: dict[str, dict[str, str]] = {}
+    for unit in md.unitDefinitions:
+        base = unit.baseUnit
+        if base is None:
+            continue
+        attrs = {k: str(int(getattr(base, k))) for k in BASE_UNITS if int(getattr(base, k, 0) or 0)}
+        factor, offset = float(getattr(base, "factor", 1.0) or 1.0), float(getattr(base, "offset", 0.0) or 0.0)
+        if factor != 1.0:
+            attrs["factor"] = format_literal(factor, "Real")
+        if offset != 0.0:
+            attrs["offset"] = format_literal(offset, "Real")
+        out[unit.name] = attrs
+    return out
+
+
 def _finish_container(built: Path, out: Path, bound, order: list[str], system_name: str) -> Path:
     """Units and output dependencies from the inner FMUs, a content-derived GUID (FMI 3.0: instantiation token),
     fixed time stamps."""
@@ -124,22 +144,27 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
     variables = root.find("ModelVariables")
     index = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
     vr_of = {sv.get("name"): sv.get("valueReference") for sv in variables}
-    units: set[str] = set()
+    units: dict[str, dict[str, str]] = {}  # unit name -> its BaseUnit attributes, as the inner FMU defines it
     for sv in variables:
         comp, sep, var = sv.get("name").partition(".")
         model = bound.models.get(comp)
         if not sep or model is None or var not in model.variables:
             continue  # the container's own variables (time, links)
         unit = model.variables[var].unit
+        definition = _base_units(model.md).get(unit) if unit else None
         real = sv if fmi3 and sv.tag == "Float64" else sv.find("Real")
-        if real is not None and unit in UNITS:
-            real.set("unit", unit)
-            units.add(unit)
+        if real is None or definition is None:
+            continue
+        if units.setdefault(unit, definition) != definition:
+            log.warning("%s defines unit %r unlike an FMU before it: the container keeps the first definition",
+                        model.path.name, unit)
+            continue
+        real.set("unit", unit)
     if units:  # UnitDefinitions come right after CoSimulation (fmi2ModelDescription.xsd, fmi3ModelDescription.xsd)
         definitions = etree.Element("UnitDefinitions")
         for name in sorted(units):
             u = etree.SubElement(definitions, "Unit", name=name)
-            etree.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+            etree.SubElement(u, "BaseUnit", units[name])
         root.find("CoSimulation").addnext(definitions)
     # an output depends directly on a container input only through its own FMU's declared feedthrough
     if fmi3:

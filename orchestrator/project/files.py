@@ -8,8 +8,8 @@ from pathlib import Path
 
 from fmus.blocks import block_class
 
-from ..ssp.writer import ComponentSpec, parameter_set, system_structure
 from .realistic import realistic_files
+from .writers import ComponentSpec, parameter_set, system_structure
 from .wiring import FIG3_CONNECTIONS, WIND_CONNECTIONS
 
 #: where `quadcosim build` writes each FMI version's FMUs (under its --out-dir, build/ by default)

@@ -10,7 +10,7 @@ centre-of-gravity offset, and the attitude controller (super-twisting, bandwidth
 
 from __future__ import annotations
 
-from ..ssp.writer import ComponentSpec, parameter_set, system_structure
+from .writers import ComponentSpec, parameter_set, system_structure
 from .wiring import FIG3_CONNECTIONS, WIND_CONNECTIONS
 
 Connection = tuple[str, str, str, str]

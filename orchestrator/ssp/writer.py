@@ -1,20 +1,18 @@
 """Writing SSP 1.0 files: parameter sets (.ssv) from a block's declarations, system structures (.ssd)
 from a wiring list, and self-contained .ssp archives from any .ssd.
 
-The project's own files in ssp/ are made from these by `orchestrator.project.write_project_files`.
+The project's own files in ssp/ are made from these by `orchestrator.project.files.write_project_files`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from lxml import etree
 
-from fmus.fmi.build import write_zip
-from fmus.fmi.variables import UNITS
-
+from ..archive import write_zip
 from ..errors import SspError
 from .literals import format_literal
 from .model import NS, OSP_ANNOTATION
@@ -26,22 +24,38 @@ NSMAP_SSD = {"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "osp": NS["os
 NSMAP_SSV = {"ssv": NS["ssv"], "ssc": NS["ssc"]}
 
 
-def _units_element(parent: etree._Element, tag: str, units: Iterable[str]) -> None:
+#: unit name -> its SI base-unit exponents, as SSP's BaseUnit attributes ({"kg": 1, "m": 2, "s": -2})
+UnitTable = Mapping[str, Mapping[str, int]]
+
+
+def _units_element(parent: etree._Element, tag: str, used: Iterable[str], units: UnitTable) -> None:
     el = etree.SubElement(parent, tag)
-    for name in sorted(set(units)):
+    for name in sorted(set(used)):
+        if name not in units:
+            raise SspError(f"unit {name!r} has no definition in the unit table the writer was given")
         u = etree.SubElement(el, f"{SSC}Unit", name=name)
-        etree.SubElement(u, f"{SSC}BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+        etree.SubElement(u, f"{SSC}BaseUnit", {k: str(v) for k, v in units[name].items()})
 
 
 def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] | None = None,
-                  description: str | None = None) -> bytes:
-    """An .ssv with every parameter of a block (name, type, start value, unit)."""
+                  description: str | None = None, *, units: UnitTable) -> bytes:
+    """An .ssv with every parameter of a block (name, type, start value, unit).
+
+    Parameters:
+        name: the parameter set's name.
+        variables: the block's declarations (objects with name, causality, type, start and unit).
+        units: the definition of every unit the parameters use (the block author's table).
+        overrides: name -> value written instead of a declaration's start value.
+        description: the set's description attribute.
+    Returns: the .ssv file's bytes.
+    Raises: SspError for a unit missing from `units`.
+    """
     overrides = overrides or {}
     root = etree.Element(f"{SSV}ParameterSet", nsmap=NSMAP_SSV, version="1.0", name=name)
     if description:
         root.set("description", description)
     params = etree.SubElement(root, f"{SSV}Parameters")
-    units = []
+    used = []
     for v in variables:
         if v.causality != "parameter":
             continue
@@ -49,10 +63,10 @@ def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] |
         attrs = {"value": format_literal(overrides.get(v.name, v.start), v.type)}
         if v.type == "Real":
             attrs["unit"] = v.unit
-            units.append(v.unit)
+            used.append(v.unit)
         etree.SubElement(p, f"{SSV}{v.type}", attrs)
-    if units:
-        _units_element(root, f"{SSV}Units", units)
+    if used:
+        _units_element(root, f"{SSV}Units", used, units)
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 
@@ -66,12 +80,23 @@ class ComponentSpec:
 
 
 def system_structure(name: str, description: str, components: Sequence[ComponentSpec],
-                     connections: Sequence[tuple[str, str, str, str]], stop_time: float, step: float) -> bytes:
-    """An .ssd: components with typed connectors (declared inputs, every output), connections, units."""
+                     connections: Sequence[tuple[str, str, str, str]], stop_time: float, step: float, *,
+                     units: UnitTable) -> bytes:
+    """An .ssd: components with typed connectors (declared inputs, every output), connections, units.
+
+    Parameters:
+        name, description: the system's.
+        components: each component's name, block declarations, FMU and parameter-set paths.
+        connections: (start element, start connector, end element, end connector).
+        stop_time, step: the DefaultExperiment's stop time and the fixed step [s].
+        units: the definition of every unit a connector uses.
+    Returns: the .ssd file's bytes.
+    Raises: SspError for a unit missing from `units`.
+    """
     root = etree.Element(f"{SSD}SystemStructureDescription", nsmap=NSMAP_SSD, version="1.0", name=name)
     system = etree.SubElement(root, f"{SSD}System", name=name, description=description)
     elements = etree.SubElement(system, f"{SSD}Elements")
-    units = []
+    used = []
     for spec in components:
         comp = etree.SubElement(elements, f"{SSD}Component", name=spec.name,
                                 type="application/x-fmu-sharedlibrary", source=spec.source)
@@ -83,7 +108,7 @@ def system_structure(name: str, description: str, components: Sequence[Component
             c = etree.SubElement(connectors, f"{SSD}Connector", name=cname, kind=v.causality)
             if v.type == "Real":
                 etree.SubElement(c, f"{SSC}Real", unit=v.unit)
-                units.append(v.unit)
+                used.append(v.unit)
             else:
                 etree.SubElement(c, f"{SSC}{v.type}")
         if spec.parameters:
@@ -92,7 +117,7 @@ def system_structure(name: str, description: str, components: Sequence[Component
     conns = etree.SubElement(system, f"{SSD}Connections")
     for se, sc, ee, ec in connections:
         etree.SubElement(conns, f"{SSD}Connection", startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
-    _units_element(root, f"{SSD}Units", units)
+    _units_element(root, f"{SSD}Units", used, units)
     ex = etree.SubElement(root, f"{SSD}DefaultExperiment", startTime="0.0", stopTime=format_literal(stop_time, "Real"))
     ann = etree.SubElement(etree.SubElement(ex, f"{SSD}Annotations"), f"{SSC}Annotation", type=OSP_ANNOTATION)
     etree.SubElement(etree.SubElement(ann, f"{OSP}Algorithm"), f"{OSP}FixedStepAlgorithm", baseStepSize=format_literal(step, "Real"))
