@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["simulate", "load_system", "Simulation", "SimulationResult", "SavedState", "run_sweep", "SweepResult",
+__all__ = ["simulate", "RunOptions", "load_system", "Simulation", "SimulationResult", "SavedState", "run_sweep", "SweepResult",
            "validate",
            "compare", "CompareResult", "analyze", "AnalyzeResult", "study", "StudyResult", "QuadcosimError", "InputError", "SimulationError", "DivergedError",
            "FmuError"]

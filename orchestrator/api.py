@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from . import project
 from .adapters import ENGINES, run_engine
@@ -25,18 +25,14 @@ from .engine.state import SavedState
 from .engine.system import System
 from .engine.system import load_system as _load_system
 from .engine.validate import problems_of
-from .errors import InputError
-from .outputs import compare_figures
-from .outputs.compare_report import write_report as write_compare_report
-from .outputs.compare_report import write_summary
-from .outputs.sweep_report import write_report as write_sweep_report
-from .studies.compare import FUNCTIONS, Case, Outcome, Plan, run_compare
+from .engine.settings import RunSettings
+from .errors import InputError, did_you_mean
 from .studies.metrics import result_metrics
-from .studies.sweep import SweepResult
-from .studies.sweep import run_sweep as _run_sweep
 
-if TYPE_CHECKING:  # the analysis needs the `analysis` extra (scipy, python-control): imported when used
+if TYPE_CHECKING:  # imported where used: the analysis needs the `analysis` extra (scipy, python-control)
     from .studies.analysis import Analysis, Flight
+    from .studies.compare import Case, Outcome, Plan
+    from .studies.sweep import SweepResult
 
 Limits = dict[str, tuple[float, float]]
 
@@ -59,7 +55,7 @@ def load_system(path: str | Path | None = None) -> System:
     return _load_system(system_path(path))
 
 
-def named_parameters(parameters: dict[str, object] | None) -> dict[str, object]:
+def named_parameters(parameters: Mapping[str, object] | None) -> dict[str, object]:
     """'Component.variable' -> value with the values our blocks let users give by name turned into codes
     (e.g. 'AttitudeController.switching': 'sign' -> 0). Raises: InputError for an unknown name."""
     out: dict[str, object] = {}
@@ -71,104 +67,155 @@ def named_parameters(parameters: dict[str, object] | None) -> dict[str, object]:
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    """How one run goes: the options of `simulate()`, `Simulation` and `quadcosim run`, defined once.
+
+    None means the system file's value (its DefaultExperiment), else the default. The CLI's options are these
+    names in kebab case (`--stop-time`, `--output-interval`, `--save-state`, ...).
+
+    Attributes:
+        stop_time: simulated time to stop at [s] (None: the file's, else 10 s).
+        step: the communication step [s] (None: the file's, else 1 ms); it must divide every controller's `Tc`.
+        start_time: [s] (None: the file's, else 0).
+        parameters: 'Component.variable' -> value: start values and parameters, applied after the .ssv values
+            (an Enumeration may be given by its item's name).
+        record: patterns of the outputs to keep ('Plant.*'); None: every output.
+        algorithm: 'ordered' (outputs propagated in feedthrough order, no added delay) or 'jacobi'.
+        limits: 'pattern' -> (min, max) that stop a diverging run; None: the project's flight limits
+            (|phi|, |theta| < 90 deg, |x|, |y|, |z| < 1 km); {}: none.
+        output_interval: record only the communication points that are whole multiples of this interval [s]
+            from the start (a whole number of steps); None: every one.
+        output: a results.csv (or .parquet) to write as the run goes.
+        engine: 'quadcosim' (our master), 'libcosim' or 'fmpy-ssp' (Jacobi-type engines).
+        progress: True for a progress report on stderr, or a callable taking the simulated time.
+        check: raise the run's SimulationError (it carries the result as `error.result`); False: return the
+            result with status 'diverged' or 'failed' and its `error`.
+        keep: keep the rows in the result (`values`); False for long runs written to `output`.
+        start_from: a saved state (or its file, from `save_state`): the run goes on from its time, every FMU
+            restored (parameters included), to `stop_time`.
+        save_state: write every FMU's state at the stop time to this file.
+    """
+
+    stop_time: float | None = None
+    step: float | None = None
+    start_time: float | None = None
+    parameters: Mapping[str, object] | None = None
+    record: Sequence[str] | None = None
+    algorithm: str = "ordered"
+    limits: Limits | None = None
+    output_interval: float | None = None
+    output: str | Path | None = None
+    engine: str = "quadcosim"
+    progress: bool | Callable[[float], None] = False
+    check: bool = True
+    keep: bool = True
+    start_from: str | Path | SavedState | None = None
+    save_state: str | Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise InputError(f"unknown engine {self.engine!r}: use one of {', '.join(ENGINES)}")
+        if self.engine != "quadcosim" and (self.start_from is not None or self.save_state is not None):
+            raise InputError(f"saved states are our master's (start_from, save_state; --start-from, --save-state): "
+                             f"engine {self.engine} runs without them")
+
+    @classmethod
+    def of(cls, options: "RunOptions | None" = None, **changes: Any) -> "RunOptions":
+        """`options` (default: all defaults) with some fields changed.
+
+        Raises: InputError naming a keyword that is not an option.
+        """
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            names = [f.name for f in dataclasses.fields(cls)]
+            raise InputError(f"{unknown[0]!r} is not a run option{did_you_mean(unknown[0], names)}")
+        return dataclasses.replace(options or cls(), **changes)
+
+    def settings(self) -> RunSettings:
+        """The engine's RunSettings of these options, with this project's defaults (limits, the `Tc` rule)."""
+        return project.run_settings(start_time=self.start_time, stop_time=self.stop_time, step=self.step,
+                                    algorithm=self.algorithm, overrides=named_parameters(self.parameters),
+                                    record=None if self.record is None else list(self.record), limits=self.limits,
+                                    output_interval=self.output_interval)
+
+
 class Simulation(EngineSimulation):
     """A system's FMU instances, kept between runs: `run(parameters)` resets them (fmi2Reset) and runs again.
 
-    Parameters: `system` a loaded System; the keywords are simulate()'s. For sweeps and optimisation:
+    Parameters: `system` a loaded System; `options` a RunOptions, or its fields as keywords (simulate()'s).
+    For sweeps and optimisation:
 
         with load_system() as system, Simulation(system, stop_time=5) as sim:
             for w in (0.01, 0.1):
                 print(sim.run({"AttitudeController.width": w}).metrics().rmse_phi_rad)
+
+    Raises: InputError for a bad option or value (nothing is instantiated then).
     """
 
-    def __init__(self, system: System, *, stop_time: float | None = None, step: float | None = None,
-                 start_time: float | None = None, parameters: dict[str, object] | None = None,
-                 record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-                 output_interval: float | None = None) -> None:
-        super().__init__(system, project.run_settings(
-            start_time=start_time, stop_time=stop_time, step=step, algorithm=algorithm,
-            overrides=named_parameters(parameters), record=record, limits=limits, output_interval=output_interval),
-            metrics=result_metrics)
+    def __init__(self, system: System, options: RunOptions | None = None, **changes: Any) -> None:
+        super().__init__(system, RunOptions.of(options, **changes).settings(), metrics=result_metrics)
 
     def run(self, parameters: dict[str, object] | None = None, **options: Any) -> SimulationResult:
         return super().run(named_parameters(parameters) if parameters else parameters, **options)
 
 
-def simulate(system_or_path: System | str | Path | None = None, *, stop_time: float | None = None,
-             step: float | None = None, start_time: float | None = None, parameters: dict[str, object] | None = None,
-             record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-             output: str | Path | None = None, output_interval: float | None = None, engine: str = "quadcosim",
-             progress: bool | Callable[[float], None] = False, check: bool = True, keep: bool = True,
-             start_from: str | Path | SavedState | None = None, save_state: str | Path | None = None
-             ) -> SimulationResult:
+def simulate(system_or_path: System | str | Path | None = None, options: RunOptions | None = None,
+             **changes: Any) -> SimulationResult:
     """Run a system once and return its result, as `fmpy.simulate_fmu` does for one FMU.
+
+        simulate("ssp/Wind.ssd", stop_time=5, parameters={"AttitudeController.switching": "sign"})
 
     Parameters:
         system_or_path: a loaded System, an .ssd/.ssp path, a shipped system's name ('Wind'), or None for
             the default system (Fig. 3).
-        stop_time, step, start_time: seconds (None: the file's DefaultExperiment, else 10 s and 1 ms).
-        parameters: 'Component.variable' -> value (start values and parameters, after the .ssv values;
-            switching functions may be given by name).
-        record: patterns of the outputs to keep ('Plant.*'); None: every output.
-        algorithm: 'ordered' (outputs propagated in feedthrough order, no added delay) or 'jacobi'.
-        limits: 'pattern' -> (min, max) that stop a diverging run; None: the project's flight limits
-            (|phi|, |theta| < 90 deg, |x|, |y|, |z| < 1 km); {}: none.
-        output: a results.csv to write as the run goes.
-        output_interval: record only the communication points that are whole multiples of this interval [s]
-            from the start (it must be a whole number of steps); None: every one.
-        engine: 'quadcosim' (our master), 'libcosim' or 'fmpy-ssp' (Jacobi-type engines).
-        progress: True for a progress report on stderr, or a callable taking the simulated time.
-        check: raise the run's SimulationError (it carries the result as `error.result`); False: return
-            the result with status 'diverged' or 'failed' and its `error`.
-        start_from: a saved state (or its file, from `save_state`): the run goes on from its time, every FMU
-            restored (parameters included), to `stop_time`.
-        save_state: write every FMU's state at the stop time to this file (our master only).
-        keep: keep the rows in the result (`values`); False for long runs written to `output` (memory stays
-            flat; read the file back, e.g. with orchestrator.engine.recorder.read_results).
+        options: a RunOptions (its fields are documented there).
+        **changes: RunOptions fields as keywords, on top of `options`: stop_time, step, start_time,
+            parameters, record, algorithm, limits, output, output_interval, engine, progress, check, keep,
+            start_from, save_state.
     Returns: a SimulationResult: `values` (structured array: 'time', then 'Component.variable', as
         fmpy.util.plot_result and write_csv take), status, error, settings, wall time, metrics().
     Raises: InputError/SspError for bad input (before anything runs); SimulationError (with check) when an
         FMU fails or the flight diverges, after every row before the fault was handed over.
     """
-    if engine not in ENGINES:
-        raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
-    if engine != "quadcosim" and (start_from is not None or save_state is not None):
-        raise InputError(f"saved states are our master's: --engine {engine} runs without them")
-    run = dict(stop_time=stop_time, step=step, start_time=start_time, parameters=parameters, record=record,
-               algorithm=algorithm, limits=limits, output=output, output_interval=output_interval, engine=engine,
-               progress=progress, check=check, keep=keep, start_from=start_from, save_state=save_state)
+    options = RunOptions.of(options, **changes)
     if isinstance(system_or_path, System):
-        return _simulate(system_or_path, **run)
+        return execute(prepare(system_or_path, options), options)
     with load_system(system_or_path) as system:
-        return _simulate(system, **run)
+        return execute(prepare(system, options), options)
 
 
-def prepared(system: System, *, stop_time: float | None = None, step: float | None = None,
-             start_time: float | None = None, parameters: dict[str, object] | None = None,
-             record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-             output_interval: float | None = None, start_from: str | Path | SavedState | None = None) -> Simulation:
-    """The Simulation a run of simulate() would make, every input checked (nothing instantiated or written)."""
-    sim = Simulation(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
-                     record=record, algorithm=algorithm, limits=limits, output_interval=output_interval)
-    if start_from is not None:
+def prepare(system: System, options: RunOptions) -> Simulation:
+    """The Simulation of one run of `options` on `system`, every input checked: nothing is instantiated or
+    written, so a caller can check first and then create its output folder.
+
+    Returns: the Simulation, to hand to `execute` (for another engine it only checked the inputs).
+    Raises: InputError/SspError for a bad option, value or saved state.
+    """
+    sim = Simulation(system, options)
+    if options.start_from is not None:
+        # a saved state holds every FMU's parameters, fixed after initialization: the one rule of saved states
         fixed = [f"{comp}.{var.name}" for comp, items in sim.overrides.items() for var, _ in items
                  if var.causality == "parameter"]
         if fixed:
             raise InputError(f"--set {fixed[0]}: a saved state holds every FMU's parameters (fixed after "
                              "initialization); run without --start-from to change them")
-        saved = start_from if isinstance(start_from, SavedState) else SavedState.read(Path(start_from))
-        sim.restore(saved)
+        start = options.start_from
+        sim.restore(start if isinstance(start, SavedState) else SavedState.read(Path(start)))
     return sim
 
 
-def _simulate(system: System, *, stop_time, step, start_time, parameters, record, algorithm, limits, output,
-              output_interval, engine, progress, check, keep, start_from, save_state) -> SimulationResult:
-    sim = prepared(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
-                   record=record, algorithm=algorithm, limits=limits, output_interval=output_interval,
-                   start_from=start_from)  # every input checked
+def execute(sim: Simulation, options: RunOptions) -> SimulationResult:
+    """Run a prepared Simulation once with `options` (the same that prepared it); see simulate().
+
+    Returns: the SimulationResult.
+    Raises: SimulationError (with `options.check`) when an FMU fails or the flight diverges; KeyboardInterrupt
+        after the rows computed so far are handed over.
+    """
+    system, engine, output = sim.system, options.engine, options.output
     label = f"run {system.origin.name}" if engine == "quadcosim" else f"{engine} {system.origin.name}"
-    meter = Progress(sim.start_time, sim.stop_time, label) if progress is True else None
-    report = meter if meter is not None else (progress if callable(progress) else None)
+    meter = Progress(sim.start_time, sim.stop_time, label) if options.progress is True else None
+    report = meter if meter is not None else (options.progress if callable(options.progress) else None)
     interrupt = DeferredInterrupt()
 
     def on_progress(t: float) -> None:  # between steps: a deferred Ctrl-C stops the run here
@@ -181,13 +228,13 @@ def _simulate(system: System, *, stop_time, step, start_time, parameters, record
             if engine == "quadcosim":
                 with sim:
                     result = sim.run(output=None if output is None else Path(output), progress=on_progress,
-                                     check=check, keep=keep)
-                    if save_state is not None and result.ok:
-                        result.settings["saved_state"] = str(sim.checkpoint().write(Path(save_state)))
+                                     check=options.check, keep=options.keep)
+                    if options.save_state is not None and result.ok:
+                        result.settings["saved_state"] = str(sim.checkpoint().write(Path(options.save_state)))
                     return result
             settings = dataclasses.replace(sim.settings, algorithm="jacobi")
             result = run_engine(engine, system.origin, settings, output=None if output is None else Path(output),
-                                progress=on_progress, check=check, keep=keep)
+                                progress=on_progress, check=options.check, keep=options.keep)
             result.metrics_function = result_metrics
             return result
     finally:
@@ -222,10 +269,14 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
     out_dir/report.md. Returns: a SweepResult whose `rows` have typed metrics.
     Raises: InputError for a bad sweep file or when no case can run.
     """
+    from .studies.sweep import run_sweep as _run_sweep
+
     result = _run_sweep(project.sweep_path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
                         resume=resume, retry_failed=retry_failed, stop_time=stop_time, step=step, progress=progress,
                         command=command)
     if report:
+        from .outputs.sweep_report import write_report as write_sweep_report
+
         result.report = write_sweep_report(result.spec, result.text_rows, Path(out_dir), result.meta)
     return result
 
@@ -252,6 +303,11 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
     before the runs and as each one finishes; `options` as orchestrator.studies.compare.make_plan (preset, functions, width,
     stop_time, step, widths, steps, parameters, record, limits). Returns: a CompareResult.
     """
+    from .outputs import compare_figures
+    from .outputs.compare_report import write_report as write_compare_report
+    from .outputs.compare_report import write_summary
+    from .studies.compare import run_compare
+
     path = system_path(path)
     if path.is_absolute() and path.is_relative_to(Path.cwd()):
         path = path.relative_to(Path.cwd())  # as the user would type it, in the report's command line
@@ -287,7 +343,7 @@ class AnalyzeResult:
 
 def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | None = None,
             widths: list[float] | None = None, motor_time_constants: list[float] | None = None,
-            functions: list[str] | tuple[str, ...] = FUNCTIONS, out: str | Path = "results/analyze",
+            functions: Sequence[str] | None = None, out: str | Path = "results/analyze",
             flights: bool = True, plots: bool = True, stop_time: float = 4.0, workers: int | None = None,
             on_flight: "Callable[[Flight], None] | None" = None, command: str | None = None,
             inject: bool = False) -> AnalyzeResult:
@@ -296,7 +352,7 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
     Parameters: `path` the system (a path or a shipped name; None: the default one); `parameters`
     'Component.variable' -> value applied to the loop and to the flights; `widths` [rad/s] and
     `motor_time_constants` [s] the grid (default: SPEC's, plus the system's own); `functions` the switching
-    functions; `flights` fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and
+    functions (None: all five); `flights` fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and
     put the measured limit cycle next to the describing function's; `stop_time` of each flight; `out` the
     folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png, limit_cycle.png);
     `inject` measure the roll loop gain at crossover by sinusoid injection into injection.csv.
@@ -305,11 +361,13 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
     """
     from .outputs.analysis_report import analysis_figures, write_analysis_report, write_injection, write_margins
     from .studies.analysis import analyze as _analyze
+    from .studies.compare import FUNCTIONS
 
     resolved = system_path(path)
     out = Path(out)
     analysis = _analyze(resolved, parameters=named_parameters(parameters), widths=widths,
-                        motor_time_constants=motor_time_constants, functions=functions, flights=flights,
+                        motor_time_constants=motor_time_constants,
+                        functions=FUNCTIONS if functions is None else tuple(functions), flights=flights,
                         stop_time=stop_time, executor="processes" if (workers or 1) > 1 else "serial",
                         workers=workers, on_flight=on_flight, inject=inject)
     out.mkdir(parents=True, exist_ok=True)
@@ -338,7 +396,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
           workers: int | None = None, executor: str | None = None, resume: bool = False, report_only: bool = False,
           progress: bool = False, command: str | None = None,
           on_part: Callable[[Any, SweepResult], None] | None = None) -> StudyResult:
-    """The paper's claims examined (issue 16, SPEC §18-§20): every part of the study run through the sweep machinery,
+    """The paper's claims examined (SPEC §18-§20): every part of the study run through the sweep machinery,
     the linear analysis of the loop with the motor block, and the report with its figures and tables.
 
     Parameters: `out` the study's folder (docs/study for the committed one); `quick` the CI version (3 seeds,

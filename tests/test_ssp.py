@@ -11,7 +11,7 @@ import pytest
 from orchestrator.ssp.safety import parse_xml
 from orchestrator.ssp.reader import read_system
 from orchestrator.ssp.schema import xsd_problems
-from orchestrator.project import project_files
+from orchestrator.project.files import project_files
 from orchestrator.ssp.writer import pack
 from orchestrator.engine.validate import problems_of
 

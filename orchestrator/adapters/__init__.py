@@ -12,12 +12,13 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-from ..engine.result import SimulationResult
-from ..engine.settings import RunSettings
 from ..errors import InputError, SimulationError
-from .common import Rows, plan_run
+
+if TYPE_CHECKING:
+    from ..engine.result import SimulationResult
+    from ..engine.settings import RunSettings
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +42,8 @@ def run_engine(engine: str, path: Path, settings: RunSettings, *, output: Path |
     """
     if engine not in JACOBI_ENGINES:
         raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
+    from .common import Rows, plan_run  # the engines' shared checks, imported when an engine runs
+
     try:
         if engine == "libcosim":
             from . import libcosim as runner

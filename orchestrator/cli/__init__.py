@@ -16,7 +16,7 @@ from typing import Sequence
 from fmus import __version__
 
 from ..errors import InputError, QuadcosimError
-from . import analyze, compare, run, study, sweep
+from .verbs import VERBS
 
 
 class _MessageOnly(logging.Formatter):
@@ -24,18 +24,42 @@ class _MessageOnly(logging.Formatter):
         return record.getMessage()
 
 
-def build_parser() -> argparse.ArgumentParser:
+EPILOG = """examples:
+  quadcosim build                      build the FMUs (FMI 2.0 and 3.0) and build/quadrotor.ssp
+  quadcosim run                        the default closed loop (ISMC with sat, 30 s helix)
+  quadcosim run PidAttitude            the same loop with another attitude controller (ssp/PidAttitude.ssd)
+  quadcosim init my-loop               copies of the systems and parameter sets to edit, in my-loop/
+  quadcosim compare                    the five switching functions side by side: table, figures, conclusion
+
+`quadcosim VERB --help` shows a verb's options and examples.
+"""
+
+
+def _requested_verb(argv: Sequence[str]) -> str | None:
+    """The verb of a command line: its first word that is not an option (the top level's options take no value)."""
+    return next((word for word in argv if not word.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of `quadcosim`: every verb, with the options of the verb that `argv` asks for (the others are
+    listed with their help only, so that their modules are not imported); with argv None, every verb's options."""
     parser = argparse.ArgumentParser(
-        prog="quadcosim", description="Quadrotor ISMC/PD flight control as FMI 2.0 co-simulation (FMUs + SSP).",
-        epilog=run.EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        prog="quadcosim", description="Quadrotor ISMC/PD flight control as FMI 2.0 and 3.0 co-simulation "
+                                      "(FMUs + SSP).",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"quadcosim {__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     sub.required = True
-    run.add_parsers(sub)
-    compare.add_parser(sub)
-    sweep.add_parser(sub)
-    analyze.add_parser(sub)
-    study.add_parser(sub)
+    wanted = set(VERBS) if argv is None else {_requested_verb(argv)}
+    modules = {VERBS[verb][0] for verb in wanted if verb in VERBS}
+    for verb, (module, help_text) in VERBS.items():
+        if module in modules:
+            if verb not in sub.choices:  # a module adds all its verbs at once
+                import importlib
+
+                importlib.import_module(f"{__name__}.{module}").add_parsers(sub)
+        else:
+            sub.add_parser(verb, help=help_text)
     for verb in sub.choices.values():  # every verb takes the log options
         add_log_options(verb)
     return parser
@@ -85,8 +109,8 @@ def add_log_options(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
     handlers: list[logging.Handler] = []
     try:
         handlers = _configure_logging(args.log_level, args.log_file)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from .. import api
 from ..studies.compare import FUNCTIONS, _numbers
+from .verbs import help_of
 from .common import parse_parameters
 
 
@@ -85,9 +86,9 @@ outputs in --out (default results/analyze):
 """
 
 
-def add_parser(subparsers) -> None:
+def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
-        "analyze", help="linear analysis of the ISMC attitude loop: margins, poles, limit cycles (SPEC §18)",
+        "analyze", help=help_of("analyze"),
         description="The ISMC attitude loop of a system, linearised inside the boundary layer and broken at the "
                     "actuator: per axis, switching function, width and motor time constant the gain, phase and delay "
                     "margins, crossover, sensitivity peak, closed-loop poles and critical width; the matched-"

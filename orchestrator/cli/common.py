@@ -7,14 +7,15 @@ import math
 import sys
 from fnmatch import fnmatchcase
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from fmus.core.switching import CODES, code_of
 
 from .. import project
-from ..engine.overrides import expand_shortcuts
-from ..engine.system import System
 from ..errors import InputError, SimulationError, did_you_mean
+
+if TYPE_CHECKING:
+    from ..engine.system import System
 
 
 def key_value(text: str, option: str) -> tuple[str, str]:
@@ -56,6 +57,8 @@ def parse_parameters(items: Sequence[str] | None) -> dict[str, object]:
 
 def run_parameters(args: argparse.Namespace, system: System) -> dict[str, object]:
     """--switching and --width (for every component with that parameter), then --set."""
+    from ..engine.overrides import expand_shortcuts
+
     shortcuts: dict[str, object] = {}
     if args.switching is not None:
         try:

@@ -9,6 +9,7 @@ from pathlib import Path
 from .. import api
 from ..outputs.compare_report import comparison_table, conclusion, grid_findings
 from ..studies.compare import DEFAULT_WIDTH, FUNCTIONS, PRESETS, Outcome, Plan
+from .verbs import help_of
 from .common import parse_limits, parse_parameters
 
 
@@ -67,9 +68,9 @@ outputs in --report-dir (default: --out):
 """
 
 
-def add_parser(subparsers) -> None:
+def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
-        "compare", help="compare the ISMC's switching functions (sign, sat, quasi, tanh, erf): table, figures, conclusion",
+        "compare", help=help_of("compare"),
         description="Fly the helix once per switching function of the ISMC, in parallel, and compare tracking "
                     "(position and attitude RMSE) and chattering of the torques (SPEC §12). The conclusion "
                     "checks the claims of the paper's Sect. 6 against the numbers. With --widths/--steps it also "

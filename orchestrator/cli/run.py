@@ -7,19 +7,12 @@ import json
 import logging
 from pathlib import Path
 
-from fmus.fmi.build import build_all
-
-from .. import api, project
-from ..adapters.container import build_container
+from .. import project
 from ..errors import InputError, SimulationError
-from ..engine.observers import read_parquet
-from ..engine.recorder import read_results
-from ..outputs.animation import animate
-from ..outputs.diagram import draw
-from ..outputs.figures import run_figures
-from ..ssp.writer import pack
-from ..studies.metrics import flight_columns, metrics_of, metrics_text
 from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
+from .verbs import help_of
+
+# each verb imports what it runs when it runs (orchestrator.cli.verbs): --help and validate start quickly
 
 EPILOG = f"""examples:
   quadcosim build                      build the FMUs (FMI 2.0 and 3.0) and build/quadrotor.ssp
@@ -41,6 +34,11 @@ one quadcosim is installed from in editable mode); for an installed wheel in the
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    from fmus.fmi.build import build_all
+
+    from ..adapters.container import build_container
+    from ..ssp.writer import pack
+
     out_dir = Path(args.out_dir) if args.out_dir else project.build_folder()
     fmu_dir, fmu3_dir = out_dir / project.FMU_FOLDERS[2], out_dir / project.FMU_FOLDERS[3]
     for path in build_all(fmu_dir):
@@ -79,22 +77,27 @@ def cmd_init(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .. import api
+    from ..engine.observers import read_parquet
+    from ..engine.recorder import read_results
+    from ..outputs.figures import run_figures
+    from ..studies.metrics import flight_columns, metrics_of, metrics_text
+
     path = api.system_path(args.path)
     out = Path(args.out)
     csv = out / ("results.parquet" if args.format == "parquet" else "results.csv")
     with api.load_system(path) as system:
-        options = dict(stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
-                       record=args.record or None, algorithm=args.algorithm, output_interval=args.output_interval,
-                       limits=parse_limits(args.limit or (), args.no_limits, system.output_names()))
-        if args.engine != "quadcosim" and (args.start_from or args.save_state):
-            raise InputError(f"--start-from and --save-state are our master's: --engine {args.engine} runs without them")
-        start_from = api.SavedState.read(Path(args.start_from)) if args.start_from else None
-        api.prepared(system, **options, start_from=start_from)  # every input checked before anything is written
+        options = api.RunOptions(
+            stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
+            record=args.record or None, algorithm=args.algorithm, output_interval=args.output_interval,
+            limits=parse_limits(args.limit or (), args.no_limits, system.output_names()), output=csv,
+            engine=args.engine, progress=not args.quiet, start_from=args.start_from, save_state=args.save_state,
+            keep=False)
+        sim = api.prepare(system, options)  # every input checked before anything is written
         make_out_dir(out)
         fmu_messages = fmu_log_file(out / "fmu.log")  # every FMU message of the run, whatever --log-level says
         try:
-            result = api.simulate(system, **options, output=csv, engine=args.engine, progress=not args.quiet,
-                                  start_from=start_from, save_state=args.save_state, keep=False)
+            result = api.execute(sim, options)
         except (SimulationError, KeyboardInterrupt) as error:
             return stopped_run(error, csv, "" if args.engine == "quadcosim" else f"{args.engine}: ")
         finally:
@@ -140,6 +143,8 @@ class fmu_log_file:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from .. import api
+
     failed = 0
     for path in args.paths or [project.default_system()]:
         problems = api.validate(path)
@@ -154,11 +159,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_pack(args: argparse.Namespace) -> int:
+    from .. import api
+    from ..ssp.writer import pack
+
     print(f"packed {pack(api.system_path(args.path), Path(args.out))}")
     return 0
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
+    from .. import api
+    from ..outputs.diagram import draw
+
     path = api.system_path(args.path)
     out = Path(args.out) if args.out else Path(path.stem + ".svg")
     print(f"wrote {draw(path, out)}")
@@ -166,6 +177,10 @@ def cmd_diagram(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
+    from ..engine.observers import read_parquet
+    from ..engine.recorder import read_results
+    from ..outputs.animation import animate
+
     folder = Path(args.results)
     source = folder / "results.parquet" if (folder / "results.parquet").exists() else folder / "results.csv"
     if folder.is_file():
@@ -186,7 +201,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("build", help="build the FMUs into build/fmus/ (FMI 2.0) and build/fmus3/ (FMI 3.0) and pack build/quadrotor.ssp",
+    p = sub.add_parser("build", help=help_of("build"),
                        description="Build the FMUs (byte-reproducible) and pack the default system into quadrotor.ssp. "
                                    "In a checkout they go to its build/; for an installed wheel to the user cache "
                                    f"folder <cache>/quadcosim/<version>/build (${project.HOME_VARIABLE} names another "
@@ -199,7 +214,7 @@ def add_parsers(sub) -> None:
                         "importers (fmu-manipulation-toolbox container, the 'interop' extra; see docs/interop.md)")
     p.set_defaults(func=cmd_build)
 
-    p = sub.add_parser("init", help="copy the example systems and parameter sets into a folder, to edit them",
+    p = sub.add_parser("init", help=help_of("init"),
                        description="Copy the systems (SystemStructure.ssd, PidAttitude.ssd, Wind.ssd), their parameter "
                                    "sets (parameters/*.ssv) and the sweep files (sweeps/*.toml) into DIR, for you to "
                                    "edit: swap a block, change a parameter. Their components stay the built FMUs "
@@ -208,7 +223,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace files of the same names in DIR")
     p.set_defaults(func=cmd_init)
 
-    p = sub.add_parser("run", help="co-simulate an .ssd/.ssp (default: ssp/SystemStructure.ssd)",
+    p = sub.add_parser("run", help=help_of("run"),
                        description="Co-simulate a system: the default closed loop of Fig. 3, or any .ssd/.ssp. "
                                    "Writes results.csv (as the run goes), metrics.json and figures to --out.",
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -241,7 +256,7 @@ def add_parsers(sub) -> None:
                         "Jacobi-type, so compare them with --algorithm jacobi (see docs/interop.md)")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("animate", help="a 3-D animation (GIF, and MP4 with ffmpeg) of a flight from its results",
+    p = sub.add_parser("animate", help=help_of("animate"),
                        description="Animate the quadrotor's body and rotors along the flown and the desired path of a "
                                    "run's results (the folder `quadcosim run --out` wrote), with the time and the "
                                    "attitude on every frame.")
@@ -253,16 +268,16 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-mp4", action="store_true", help="only the GIF, even where ffmpeg exists")
     p.set_defaults(func=cmd_animate)
 
-    p = sub.add_parser("validate", help="list every problem of .ssd/.ssp files (exit 0 only if there are none)")
+    p = sub.add_parser("validate", help=help_of("validate"))
     p.add_argument("paths", nargs="*", metavar="PATH", help="files to check (default: ssp/SystemStructure.ssd)")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("pack", help="pack an .ssd and everything it references into a self-contained .ssp")
+    p = sub.add_parser("pack", help=help_of("pack"))
     p.add_argument("path", metavar="SSD")
     p.add_argument("--out", required=True, metavar="FILE.ssp")
     p.set_defaults(func=cmd_pack)
 
-    p = sub.add_parser("diagram", help="draw the wiring of an .ssd/.ssp as a block diagram (SVG or PNG)")
+    p = sub.add_parser("diagram", help=help_of("diagram"))
     p.add_argument("path", nargs="?", metavar="PATH")
     p.add_argument("--out", metavar="FILE", help="output file, .svg or .png (default: <name>.svg)")
     p.set_defaults(func=cmd_diagram)

@@ -1,4 +1,4 @@
-"""`quadcosim study`: the paper's claims examined (issue 16): every part of the study through the sweep machinery,
+"""`quadcosim study`: the paper's claims examined: every part of the study through the sweep machinery,
 the linear analysis, and docs/study/report.md with its figures, tables and computed conclusion."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from .. import api
+from .verbs import help_of
 
 EXAMPLES = """examples:
   quadcosim study --out docs/study                        the whole study (about 1800 runs; 2 cores: see the report)
@@ -50,9 +51,9 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(subparsers) -> None:
+def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
-        "study", help="the paper's claims examined: ideal and realistic worlds, Monte Carlo, margins (issue 16)",
+        "study", help=help_of("study"),
         description="Run the study of the paper's claims (SPEC §18-§20) through the sweep machinery: the comparison "
                     "in the ideal world (paper-literal and default, gain-matched, Pareto fronts), the linear analysis "
                     "against flights with the motor block, and the realistic world (motors, sensor noise, gusts, "

@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 from .. import api, project
+from .verbs import help_of
 from ..errors import InputError
 from ..ssp.literals import format_literal
 from ..studies.cases import cases_of
@@ -27,9 +28,9 @@ the sweep file format is described in orchestrator/studies/spec.py and in the RE
   """
 
 
-def add_parser(subparsers) -> None:
+def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="run every case of a parameter sweep file on Dask and write results.csv and a report",
+        "sweep", help=help_of("sweep"),
         description=textwrap.fill(
             "Run every case of a sweep file (a base .ssd/.ssp, a grid and/or seeded random samples over any "
             "Component.variable, the metrics to collect) on a Dask cluster: by default a local one on this "

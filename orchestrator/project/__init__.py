@@ -35,8 +35,9 @@ from ..engine.settings import RunSettings
 from ..errors import InputError, did_you_mean
 from ..ssp.model import NS
 from ..ssp.safety import parse_xml
-from .files import FMU_FOLDERS, project_files, write_project_files  # noqa: F401 (the project's ssp/ files)
 
+#: where `quadcosim build` writes each FMI version's FMUs (under its --out-dir, build/ by default)
+FMU_FOLDERS = {2: "fmus", 3: "fmus3"}
 #: the folder of the repository (a checkout) this package lives in, if it lives in one
 CHECKOUT = Path(__file__).resolve().parents[2]
 SYSTEMS_DIR = "ssp"  # in a home: the systems, parameters/ and sweeps/

@@ -8,12 +8,10 @@ from pathlib import Path
 
 from fmus.blocks import block_class
 
-from .realistic import realistic_files
 from .writers import ComponentSpec, parameter_set, system_structure
+from . import FMU_FOLDERS
+from .realistic import realistic_files
 from .wiring import FIG3_CONNECTIONS, WIND_CONNECTIONS
-
-#: where `quadcosim build` writes each FMI version's FMUs (under its --out-dir, build/ by default)
-FMU_FOLDERS = {2: "fmus", 3: "fmus3"}
 
 
 def _inputs_of(connections, component: str) -> tuple[str, ...]:

@@ -1,4 +1,4 @@
-"""The study of issue 16: the paper's claims examined as a control engineer would (SPEC §18-§20).
+"""The study: the paper's claims examined as a control engineer would (SPEC §18-§20).
 
 A study is a list of *parts*, each a sweep (orchestrator.studies.spec) over one system, generated here and
 written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs through the sweep machinery
