@@ -7,9 +7,12 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from .conftest import REPO
 
 
+@pytest.mark.slow
 def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
     out = tmp_path / "bench.json"
     done = subprocess.run([sys.executable, "benchmarks/benchmark_cosim.py", "--quick", "--json", str(out)],

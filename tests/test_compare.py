@@ -82,6 +82,7 @@ def comparison(built, tmp_path_factory):
     return out, done.stdout, runs
 
 
+@pytest.mark.xdist_group("compare-fixture")
 def test_compare_reports_every_run_and_writes_its_results(comparison):
     out, stdout, runs = comparison
     assert sum(line.startswith("[") and "/5] " in line for line in stdout.splitlines()) == 5
@@ -90,6 +91,7 @@ def test_compare_reports_every_run_and_writes_its_results(comparison):
         assert json.loads((out / f / "metrics.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.xdist_group("compare-fixture")
 def test_sign_chatters_1000_times_more_than_every_smooth_function(comparison):
     """At w = 0.01 and 1 ms: sign switches u2 by 2 Ix lambda1 at every sample; the approximations stay smooth."""
     _, _, runs = comparison
@@ -99,6 +101,7 @@ def test_sign_chatters_1000_times_more_than_every_smooth_function(comparison):
         assert tv["sign"] >= 1000 * tv[f], f
 
 
+@pytest.mark.xdist_group("compare-fixture")
 def test_all_five_functions_track_the_helix(comparison):
     """3-D position RMSE below 2 mm and roll error below 0.05 deg over the first 5 s, for every function."""
     _, _, runs = comparison
@@ -107,6 +110,7 @@ def test_all_five_functions_track_the_helix(comparison):
         assert np.max(np.abs(np.degrees(r["Plant.phi"] - r["PositionController.phi_d"]))) < 0.05, f
 
 
+@pytest.mark.xdist_group("compare-fixture")
 def test_the_summary_and_the_report_are_computed_from_the_runs_own_results(comparison):
     out, stdout, runs = comparison
     rows = {r["function"]: r for r in _summary(out / "summary.csv")}
@@ -140,6 +144,7 @@ def test_the_summary_and_the_report_are_computed_from_the_runs_own_results(compa
     assert "## Conclusion" in report and "The claims of the paper's Sect. 6" in stdout
 
 
+@pytest.mark.xdist_group("compare-fixture")
 def test_every_figure_exists_and_is_drawn_after_the_runs(comparison):
     out, _, _ = comparison
     newest_csv = max((out / f / "results.csv").stat().st_mtime for f in FUNCTIONS)

@@ -56,6 +56,7 @@ def test_readme_lines_that_read_an_earlier_output_share_its_block():
         assert savers and group[lines[savers[-1]]] == group[lines[i]], lines[i]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", readme_commands())
 def test_readme_command_runs(built, command):
     argv = shlex.split(command, comments=True)

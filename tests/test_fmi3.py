@@ -280,6 +280,7 @@ def test_a_plain_c_fmi3_host_runs_every_fmi3_fmu_as_this_process_does(fmi3_host,
     assert float(done.stdout) == ours and abs(ours) > 1e-9  # bit for bit, and it moved
 
 
+@pytest.mark.slow
 def test_the_fmi3_hosts_are_valgrind_clean_at_exit(fmi3_host, fmu3_paths, tmp_path, built):
     """fmpy simulate of an FMI 3.0 FMU and the plain C host: no invalid access at exit (pythonfmu3's PyState
     is released by the launcher, as pythonfmu 0.7's is)."""
@@ -378,6 +379,7 @@ print(len(keep), "instances")
 """
 
 
+@pytest.mark.slow
 def test_pythonfmu3s_own_binary_has_the_exit_fault_and_the_launcher_does_not(fmu3_paths, tmp_path):
     """The control for FMI 3.0: with pythonfmu3's library itself as the FMU's binary, valgrind shows its library
     destructor reading the freed PyState at exit (pythonfmu 0.7's fault); through the launcher: no error."""

@@ -31,6 +31,8 @@ from orchestrator.ssp.model import NS
 from .conftest import FMU_NAMES, REPO
 from .helpers import snapshot
 
+pytestmark = pytest.mark.slow  # builds the sdist and the wheel, installs them in fresh environments
+
 VERSION = fmus.__version__
 WHEEL = f"quadcosim-{VERSION}-py3-none-any.whl"
 SDIST = f"quadcosim-{VERSION}.tar.gz"

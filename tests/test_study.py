@@ -59,6 +59,8 @@ def _csv(path):
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
 def test_the_report_has_every_section_figure_and_table(quick_study):
     out, stdout = quick_study
     report = (out / "report.md").read_text(encoding="utf-8")
@@ -90,6 +92,8 @@ def _values(out, part, condition, controller, metric):
     return {int(r["seed"]): float(r[metric]) for r in rows if r["status"] == "ok"}
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
 def test_the_means_and_intervals_are_the_results_own(quick_study):
     """realistic_summary.csv and the report's tables against a mean and a t interval computed here from results.csv."""
     out, _ = quick_study
@@ -112,6 +116,8 @@ def _all_lambda1_labels(out):
     return {r["controller"] for r in _csv(out / "lambda1" / "results.csv")}
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
 def test_every_paired_verdict_follows_its_interval(quick_study):
     """paired.csv: each difference recomputed from the two parts' rows on the common seeds, and its verdict the side
     of 0 its 95 % interval lies on."""
@@ -137,6 +143,8 @@ def test_every_paired_verdict_follows_its_interval(quick_study):
     assert checked >= 20
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
 def test_the_conclusion_quotes_the_numbers_of_its_sections(quick_study):
     """The conclusion's paired differences are the ones of the sections below it, digit for digit."""
     out, _ = quick_study
@@ -149,6 +157,8 @@ def test_the_conclusion_quotes_the_numbers_of_its_sections(quick_study):
         assert q.strip() in body, q
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
 def test_resume_runs_nothing_again(quick_study):
     out, _ = quick_study
     before = (out / "realistic" / "results.csv").read_bytes()
@@ -175,6 +185,8 @@ def test_the_readme_quotes_the_committed_study():
         assert (REPO / "docs" / "study" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
 def test_resume_refuses_the_other_version(quick_study):
     out, _ = quick_study
     done = run_cli("study", "--out", str(out), "--resume", "--quiet", timeout=300)
