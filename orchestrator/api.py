@@ -341,7 +341,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     """The paper's claims examined (issue 16, SPEC §18-§20): every part of the study run through the sweep machinery,
     the linear analysis of the loop with the motor block, and the report with its figures and tables.
 
-    Parameters: `out` the study's folder (docs/study for the committed one); `quick` the CI version (3 seeds,
+    Parameters: `out` the study's folder (docs/results/study for the committed one); `quick` the CI version (3 seeds,
     short flights, fewer levels); `scheduler` a Dask cluster's address (else `executor`: processes on `workers`,
     default the cores; serial for one worker); `resume` keep the cases already in each part's results.csv;
     `report_only` write the report from the results already in `out` (nothing runs); `progress` a bar per

@@ -213,7 +213,7 @@ def test_the_readme_shows_the_committed_report():
     table is the one its `quadcosim compare` report wrote, and every number of the prose is one a report states."""
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     section = readme.split("## Comparing the switching functions", 1)[1].split("\n## ", 1)[0]
-    reports = [(REPO / "docs" / "compare" / d / "report.md").read_text(encoding="utf-8")
+    reports = [(REPO / "docs" / "results" / "compare" / d / "report.md").read_text(encoding="utf-8")
                for d in ("paper-literal", "paper-literal-matched", ".")]
     tables = re.findall(r"((?:^\|.*\|\n)+)", section, flags=re.M)
     tables = [t for t in tables if t.startswith("| function |")]
@@ -224,10 +224,10 @@ def test_the_readme_shows_the_committed_report():
     assert section.index("paper-literal setting") < section.index("gain-matched") < section.index("default setting")
     prose = re.sub(r"^\|.*$", "", section, flags=re.M)
     prose = re.sub(r"```.*?```", "", prose, flags=re.S)
-    study = (REPO / "docs" / "study" / "report.md").read_text(encoding="utf-8")
+    study = (REPO / "docs" / "results" / "study" / "report.md").read_text(encoding="utf-8")
     prose = re.sub(r"^!\[.*$", "", prose, flags=re.M)  # the figures' captions
     numbers = re.findall(r"\d+\.\d+(?:e[+-]\d+)?", prose)
     assert len(numbers) > 10
     assert [n for n in numbers if not any(n in r for r in (*reports, study))] == []
     for name in ("tracking.png", "controls.png", "summary.png", "sensitivity.png", "pareto.png"):
-        assert (REPO / "docs" / "compare" / name).stat().st_size > 10_000
+        assert (REPO / "docs" / "results" / "compare" / name).stat().st_size > 10_000

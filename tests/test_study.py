@@ -161,18 +161,18 @@ def test_resume_runs_nothing_again(quick_study):
 
 
 def test_the_readme_quotes_the_committed_study():
-    """Every number of the README's summary of the study is one that docs/study/report.md states."""
+    """Every number of the README's summary of the study is one that docs/results/study/report.md states."""
     from .conftest import REPO
 
     readme = (REPO / "README.md").read_text(encoding="utf-8")
-    report = (REPO / "docs" / "study" / "report.md").read_text(encoding="utf-8")
+    report = (REPO / "docs" / "results" / "study" / "report.md").read_text(encoding="utf-8")
     section = readme.split("## What the study found", 1)[1].split("![", 1)[0]
     numbers = re.findall(r"\d+\.\d+(?:e[+-]\d+)?", section)
     assert len(numbers) > 25
     missing = [n for n in numbers if n not in report]
     assert not missing, missing
     for name in ("realistic.png", "pareto_realistic.png", "lambda1.png", "pareto_ideal.png", "margins.png"):
-        assert (REPO / "docs" / "study" / name).stat().st_size > 10_000
+        assert (REPO / "docs" / "results" / "study" / name).stat().st_size > 10_000
 
 
 def test_resume_refuses_the_other_version(quick_study):

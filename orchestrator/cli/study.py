@@ -1,5 +1,5 @@
 """`quadcosim study`: the paper's claims examined (issue 16): every part of the study through the sweep machinery,
-the linear analysis, and docs/study/report.md with its figures, tables and computed conclusion."""
+the linear analysis, and docs/results/study/report.md with its figures, tables and computed conclusion."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ from pathlib import Path
 from .. import api
 
 EXAMPLES = """examples:
-  quadcosim study --out docs/study                        the whole study (about 1800 runs; 2 cores: see the report)
-  quadcosim study --quick --out results/study-quick       the same parts, 3 seeds and short flights (CI)
-  quadcosim study --out docs/study --resume               continue after an interruption (finished cases are kept)
-  quadcosim study --out docs/study --report-only          rewrite the report from the results already there
-  quadcosim study --scheduler tcp://10.0.0.5:8786 --out docs/study   on an existing Dask cluster
+  quadcosim study --out docs/results/study                      the whole study (about 1800 runs; 2 cores: see the report)
+  quadcosim study --quick --out results/study-quick             the same parts, 3 seeds and short flights (CI)
+  quadcosim study --out docs/results/study --resume             continue after an interruption (finished cases are kept)
+  quadcosim study --out docs/results/study --report-only        rewrite the report from the results already there
+  quadcosim study --scheduler tcp://10.0.0.5:8786 --out docs/results/study   on an existing Dask cluster
 
 outputs in --out: report.md (the conclusion, computed), margins.csv, realistic_summary.csv, paired.csv, the figures
 (pareto_ideal.png, pareto_ideal_lambda1.png, pareto_realistic.png, realistic.png, lambda1.png, mismatch.png,

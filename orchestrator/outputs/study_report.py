@@ -1,5 +1,5 @@
-"""The study's report (`quadcosim study`, docs/study/report.md): tables, figures, and a conclusion in which every
-sentence that states a result is worded from a computed number (orchestrator.studies.findings).
+"""The study's report (`quadcosim study`, docs/results/study/report.md): tables, figures, and a conclusion in
+which every sentence that states a result is worded from a computed number (orchestrator.studies.findings).
 
 The wording functions take small structures (estimates, paired differences, verdicts) and return text, one
 branch per possible outcome; tests/test_study_report.py feeds each branch synthetic numbers. Claims about
