@@ -49,12 +49,17 @@ def system_path(path: str | Path | None) -> Path:
 
 
 def load_system(path: str | Path | None = None) -> System:
-    """Read a system and load its FMUs: `path` an .ssd/.ssp, a shipped system's name, or None for the
-    default system (ssp/SystemStructure.ssd).
+    """Read a system and load its FMUs.
 
-    Returns: a System, a context manager that owns its one work folder (removed when it is closed).
-    Raises: SspError listing every problem of the file and its FMUs (a missing FMU names the command that
-    builds it); InputError for an unknown name.
+    Parameters:
+        path: an .ssd/.ssp, a shipped system's name, or None for the default system (ssp/SystemStructure.ssd).
+
+    Returns:
+        A System, a context manager that owns its one work folder (removed when it is closed).
+
+    Raises:
+        SspError: listing every problem of the file and its FMUs (a missing FMU names the command that builds it).
+        InputError: for an unknown name.
     """
     return _load_system(system_path(path))
 
@@ -74,11 +79,19 @@ def named_parameters(parameters: dict[str, object] | None) -> dict[str, object]:
 class Simulation(EngineSimulation):
     """A system's FMU instances, kept between runs: `run(parameters)` resets them (fmi2Reset) and runs again.
 
-    Parameters: `system` a loaded System; the keywords are simulate()'s. For sweeps and optimisation:
+    For sweeps and optimisation:
 
         with load_system() as system, Simulation(system, stop_time=5) as sim:
             for w in (0.01, 0.1):
                 print(sim.run({"AttitudeController.width": w}).metrics().rmse_phi_rad)
+
+    Parameters:
+        system: a loaded System (load_system()).
+        stop_time: as for simulate(); likewise step, start_time, parameters, record, algorithm, limits and
+            output_interval.
+
+    Raises:
+        InputError: for bad settings or parameters (before anything runs).
     """
 
     def __init__(self, system: System, *, stop_time: float | None = None, step: float | None = None,
@@ -106,7 +119,9 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
     Parameters:
         system_or_path: a loaded System, an .ssd/.ssp path, a shipped system's name ('Wind'), or None for
             the default system (Fig. 3).
-        stop_time, step, start_time: seconds (None: the file's DefaultExperiment, else 10 s and 1 ms).
+        stop_time: the simulated time to stop at [s] (None: the file's DefaultExperiment, else 10 s).
+        step: the communication step [s] (None: the file's, else 1 ms).
+        start_time: the simulated time to start at [s] (None: the file's, else 0).
         parameters: 'Component.variable' -> value (start values and parameters, after the .ssv values;
             switching functions may be given by name).
         record: patterns of the outputs to keep ('Plant.*'); None: every output.
@@ -199,9 +214,13 @@ def validate(path: str | Path | None = None) -> list[str]:
     """Every problem of a system file and its FMUs at once: XSD, structure, FMU validity (fmpy's), names,
     kinds, types, units, parameter values, algebraic loops.
 
-    Parameters: `path` an .ssd, .ssp or folder, or a shipped system's name; None: the default system.
-    Returns: one message per problem, each naming the file, line and element; [] when there are none.
     Never raises for a bad file: that is what the messages are for.
+
+    Parameters:
+        path: an .ssd, .ssp or folder, or a shipped system's name; None: the default system.
+
+    Returns:
+        One message per problem, each naming the file, line and element; [] when there are none.
     """
     try:
         resolved = system_path(path)
@@ -216,11 +235,25 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
               progress: bool = False, command: str | None = None) -> SweepResult:
     """Run a sweep file's cases (orchestrator.studies.sweep) and write its report (report.md and figures).
 
-    Parameters: `spec` a sweep file, or the name of one shipped with quadcosim ('quick' for
-    ssp/sweeps/quick.toml); `executor` serial | processes | dask (`scheduler` an existing Dask cluster); `workers` the
-    pool or local cluster size; `resume` keep the cases already in out_dir/results.csv; `report` write
-    out_dir/report.md. Returns: a SweepResult whose `rows` have typed metrics.
-    Raises: InputError for a bad sweep file or when no case can run.
+    Parameters:
+        spec: a sweep file, or the name of one shipped with quadcosim ('quick' for ssp/sweeps/quick.toml).
+        out_dir: the folder of results.csv, report.md and the figures.
+        executor: 'serial', 'processes' or 'dask'.
+        workers: the size of the process pool or of the local Dask cluster (default: the cores).
+        resume: keep the cases already in out_dir/results.csv and run the rest.
+        scheduler: the address of an existing Dask cluster to run on ('tcp://HOST:PORT').
+        retry_failed: with resume, run the failed cases again too.
+        stop_time: overrides the sweep file's stop time [s].
+        step: overrides the sweep file's communication step [s].
+        report: write out_dir/report.md and its figures.
+        progress: a progress bar over the cases on stderr.
+        command: the command line recorded in sweep.json.
+
+    Returns:
+        A SweepResult whose `rows` have typed metrics.
+
+    Raises:
+        InputError: for a bad sweep file or when no case can run.
     """
     result = _run_sweep(project.sweep_path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
                         resume=resume, retry_failed=retry_failed, stop_time=stop_time, step=step, progress=progress,
@@ -247,10 +280,23 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
             on_outcome: Callable[[Outcome, int, int], None] | None = None, **options: Any) -> CompareResult:
     """Compare the ISMC's switching functions and write the report (report.md, summary.csv, figures).
 
-    Parameters: `path` the system (a path or a shipped system's name; None: the default one); `out` the runs' folder; `report_dir` the
-    report's (default: `out`); `on_start(plan, workers)` and `on_outcome(outcome, finished, total)` are called
-    before the runs and as each one finishes; `options` as orchestrator.studies.compare.make_plan (preset, functions, width,
-    stop_time, step, widths, steps, parameters, record, limits). Returns: a CompareResult.
+    Parameters:
+        path: the system (a path or a shipped system's name; None: the default one).
+        out: the runs' folder (each run's results.csv and metrics.json).
+        report_dir: the folder of report.md, summary.csv and the figures (default: `out`).
+        plots: draw the figures.
+        executor: 'serial', 'processes' or 'dask'.
+        workers: the number of parallel workers (default: min(cores, runs)).
+        on_start: called as on_start(plan, workers) before the runs.
+        on_outcome: called as on_outcome(outcome, finished, total) as each run finishes.
+        **options: as orchestrator.studies.compare.make_plan (preset, functions, width, match_gain, stop_time,
+            step, widths, steps, parameters, record, limits).
+
+    Returns:
+        A CompareResult: the plan, every case's outcome and the files written.
+
+    Raises:
+        InputError: for bad options or parameters (before anything runs).
     """
     path = system_path(path)
     if path.is_absolute() and path.is_relative_to(Path.cwd()):
@@ -293,15 +339,28 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
             inject: bool = False) -> AnalyzeResult:
     """SPEC §18's linear analysis of a system's ISMC attitude loop, with the sign limit cycle measured.
 
-    Parameters: `path` the system (a path or a shipped name; None: the default one); `parameters`
-    'Component.variable' -> value applied to the loop and to the flights; `widths` [rad/s] and
-    `motor_time_constants` [s] the grid (default: SPEC's, plus the system's own); `functions` the switching
-    functions; `flights` fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and
-    put the measured limit cycle next to the describing function's; `stop_time` of each flight; `out` the
-    folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png, limit_cycle.png);
-    `inject` measure the roll loop gain at crossover by sinusoid injection into injection.csv.
-    Returns: an AnalyzeResult (`rows` are margins.csv's, numbers as numbers).
-    Raises: InputError for bad options or parameters, or a system without the ISMC.
+    Parameters:
+        path: the system (a path or a shipped name; None: the default one).
+        parameters: 'Component.variable' -> value applied to the loop and to the flights.
+        widths: the boundary-layer widths of the grid [rad/s] (default: SPEC's, plus the system's own).
+        motor_time_constants: the motor time constants of the grid [s] (default: SPEC's, plus the system's own).
+        functions: the switching functions.
+        out: the folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png,
+            limit_cycle.png).
+        flights: fly sign at every tau_m the system can (a motor block is needed for tau_m > 0) and put the
+            measured limit cycle next to the describing function's.
+        plots: draw the figures.
+        stop_time: the simulated time of each flight [s].
+        workers: processes for the flights (1 or None: serial).
+        on_flight: called with each flight as it ends.
+        command: the command line the report shows.
+        inject: measure the roll loop gain at crossover by sinusoid injection into injection.csv.
+
+    Returns:
+        An AnalyzeResult (`rows` are margins.csv's, numbers as numbers).
+
+    Raises:
+        InputError: for bad options or parameters, or a system without the ISMC.
     """
     from .outputs.analysis_report import analysis_figures, write_analysis_report, write_injection, write_margins
     from .studies.analysis import analyze as _analyze
@@ -341,13 +400,24 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     """The paper's claims examined (issue 16, SPEC §18-§20): every part of the study run through the sweep machinery,
     the linear analysis of the loop with the motor block, and the report with its figures and tables.
 
-    Parameters: `out` the study's folder (docs/results/study for the committed one); `quick` the CI version (3 seeds,
-    short flights, fewer levels); `scheduler` a Dask cluster's address (else `executor`: processes on `workers`,
-    default the cores; serial for one worker); `resume` keep the cases already in each part's results.csv;
-    `report_only` write the report from the results already in `out` (nothing runs); `progress` a bar per
-    part; `command` the command line the report shows; `on_part(part, sweep_result)` after each part.
-    Returns: a StudyResult (`findings` holds every number the report states).
-    Raises: InputError for bad options, or (`report_only`) missing results.
+    Parameters:
+        out: the study's folder (docs/results/study for the committed one).
+        quick: the CI version (3 seeds, short flights, fewer levels).
+        scheduler: a Dask cluster's address to run the parts on.
+        workers: the size of the process pool (default: the cores).
+        executor: 'serial', 'processes' or 'dask' (default: dask with a scheduler, else serial for one
+            worker and processes otherwise).
+        resume: keep the cases already in each part's results.csv.
+        report_only: write the report from the results already in `out` (nothing runs).
+        progress: a progress bar per part.
+        command: the command line the report shows.
+        on_part: called as on_part(part, sweep_result) after each part.
+
+    Returns:
+        A StudyResult (`findings` holds every number the report states).
+
+    Raises:
+        InputError: for bad options, or (`report_only`) missing results.
     """
     from .outputs.analysis_report import analysis_figures, write_margins
     from .outputs.study_figures import study_figures

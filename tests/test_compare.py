@@ -208,11 +208,12 @@ def test_bad_input_is_one_clear_message(built, tmp_path, args, says):
     assert not (tmp_path / "bad").exists()  # nothing ran
 
 
-def test_the_readme_shows_the_committed_report():
-    """The README leads with the paper-literal reproduction, then the gain-matched one and the default setting: each
-    table is the one its `quadcosim compare` report wrote, and every number of the prose is one a report states."""
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
-    section = readme.split("## Comparing the switching functions", 1)[1].split("\n## ", 1)[0]
+def test_the_compare_page_shows_the_committed_report():
+    """docs/compare.md leads with the paper-literal reproduction, then the gain-matched one and the default setting:
+    each table is the one its `quadcosim compare` report wrote, and every number of the prose is one a report
+    states."""
+    page = (REPO / "docs" / "compare.md").read_text(encoding="utf-8")
+    section = page.split("# Comparing the switching functions", 1)[1].split("\n## ", 1)[0]
     reports = [(REPO / "docs" / "results" / "compare" / d / "report.md").read_text(encoding="utf-8")
                for d in ("paper-literal", "paper-literal-matched", ".")]
     tables = re.findall(r"((?:^\|.*\|\n)+)", section, flags=re.M)

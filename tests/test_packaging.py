@@ -1,7 +1,7 @@
 """The package as a user gets it: the sdist and the wheel that `python -m build` makes (the wheel from the
 sdist, so the sdist is complete), their metadata checked by twine, and the wheel installed with its extras
-into a fresh virtual environment (no system site-packages, so a missing dependency shows) where the README's
-"Install from a wheel" commands run as written in an empty folder and fly the checkout's numbers.
+into a fresh virtual environment (no system site-packages, so a missing dependency shows) where the
+"Install from a wheel" commands (docs/install.md) run as written in an empty folder and fly the checkout's numbers.
 
 The sdist and the wheel are built once per test session and shared by the xdist workers (a lock, as for the
 FMUs in conftest.py). Installing the wheel and its dependencies into the new environment takes about half a
@@ -134,7 +134,7 @@ def test_the_wheel_carries_the_systems_parameter_sets_sweeps_and_every_module(di
     assert [m for m in modules if m not in names] == []
     assert not [n for n in names if n.startswith(("tests/", "ssp/", "benchmarks/", "docs/")) or n.endswith(".fmu")]
     assert f"\nVersion: {VERSION}\n" in metadata and "\nRequires-Dist: platformdirs" in metadata
-    assert "Description-Content-Type: text/markdown" in metadata and "## Install from a wheel" in metadata
+    assert "Description-Content-Type: text/markdown" in metadata and "## Things to try" in metadata  # the README
     assert "quadcosim = orchestrator.cli:main" in entry_points
 
 
@@ -145,17 +145,17 @@ def test_twine_finds_the_metadata_of_both_valid(dist):
     assert done.stdout.count("PASSED") == 2, done.stdout
 
 
-def readme_wheel_commands() -> list[str]:
-    """The `quadcosim` lines of the README's "Install from a wheel" section, as written."""
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
-    section = readme.split("## Install from a wheel\n", 1)[1].split("\n## ", 1)[0]
+def documented_wheel_commands() -> list[str]:
+    """The `quadcosim` lines of docs/install.md, "Install from a wheel", as written."""
+    page = (REPO / "docs" / "install.md").read_text(encoding="utf-8")
+    section = page.split("# Install from a wheel\n", 1)[1].split("\n## ", 1)[0]
     blocks = re.findall(r"```text\n(.*?)```", section, flags=re.S)
     assert len(blocks) == 2 and f"dist/{WHEEL}[{EXTRAS}]" in blocks[0], blocks
     return [line.strip() for line in blocks[1].splitlines() if line.strip().startswith("quadcosim ")]
 
 
 def test_the_installed_wheel_builds_and_flies_in_an_empty_folder(wheel_venv, built, tmp_path):
-    """The README's commands in an empty folder, with HOME there too (the FMUs go to ~/.cache/quadcosim/),
+    """The documented commands in an empty folder, with HOME there too (the FMUs go to ~/.cache/quadcosim/),
     and a private TMPDIR that every command leaves empty; the FMUs and the numbers are the checkout's."""
     cwd, home, tmp = tmp_path / "empty", tmp_path / "home", tmp_path / "tmp"
     for folder in (cwd, home, tmp):
@@ -178,7 +178,7 @@ def test_the_installed_wheel_builds_and_flies_in_an_empty_folder(wheel_venv, bui
     early = run("quadcosim", "run", "--stop-time", "0.1", "--quiet", code=2)
     assert "FMU not found (run `quadcosim build`" in early.stderr and str(cache) in early.stderr, early.stderr
 
-    commands = readme_wheel_commands()
+    commands = documented_wheel_commands()
     assert [c.split()[1] for c in commands] == ["build", "run", "compare", "sweep", "validate", "diagram", "init",
                                                 "run"]
     outputs = {}

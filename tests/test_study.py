@@ -160,13 +160,13 @@ def test_resume_runs_nothing_again(quick_study):
     assert len(json.loads((out / "study.json").read_text())["sessions"]) == 2
 
 
-def test_the_readme_quotes_the_committed_study():
-    """Every number of the README's summary of the study is one that docs/results/study/report.md states."""
+def test_the_study_page_quotes_the_committed_study():
+    """Every number of the summary of the study (docs/study.md) is one that docs/results/study/report.md states."""
     from .conftest import REPO
 
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    page = (REPO / "docs" / "study.md").read_text(encoding="utf-8")
     report = (REPO / "docs" / "results" / "study" / "report.md").read_text(encoding="utf-8")
-    section = readme.split("## What the study found", 1)[1].split("![", 1)[0]
+    section = page.split("# What the study found", 1)[1].split("![", 1)[0]
     numbers = re.findall(r"\d+\.\d+(?:e[+-]\d+)?", section)
     assert len(numbers) > 25
     missing = [n for n in numbers if n not in report]

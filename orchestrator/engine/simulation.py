@@ -368,8 +368,9 @@ class Simulation:
     def checkpoint(self) -> SavedState:
         """Every FMU's state where the last run ended (a communication point), to go on from later.
 
-        Raises: SimulationError when no run ended on a communication point of the grid here, or an FMU
-            cannot save its state.
+        Raises:
+            SimulationError: when no run ended on a communication point of the grid here, or an FMU cannot
+                save its state.
         """
         if self._position is None or not self.instances or self._broken:
             raise SimulationError("no state to save: the instances did not end a run on a communication point")
