@@ -189,3 +189,13 @@ def test_the_readme_links_resolve():
     assert len(targets) > 15
     missing = [t for t in targets if t and not (REPO / t).exists() and t not in LANDING_ELSEWHERE]
     assert missing == []
+
+
+def test_no_escaped_pipe_inside_code_on_a_page():
+    r"""GitHub needs `\|` for a pipe in a table cell, but the site's Markdown keeps the backslash inside a code
+    span: write such options as --help does, `--format {csv,parquet}`."""
+    found = []
+    for page in GUIDES[1:]:
+        text = re.sub(r"```.*?```", "", page.read_text(encoding="utf-8"), flags=re.S)  # the fenced blocks
+        found += [(page.name, span) for span in re.findall(r"`[^`\n]*`", text) if "\\|" in span]
+    assert found == []
