@@ -85,3 +85,21 @@ def test_fmpy_reads_our_ssp(built):
     assert len(ssd.system.connections) == 32
     plant = ssd.system.elements[3]
     assert plant.parameterBindings[0].parameterValues[0].parameters[0].name == "m"
+
+
+@pytest.mark.parametrize("path", SSD_FILES, ids=lambda p: p.name)
+def test_every_system_carries_omsimulators_annotation_in_the_form_it_reads(path):
+    """OMSimulator (OMSimulatorLib/Model.cpp, SystemWC.cpp) takes a system's type from the first ssc:Annotation of
+    the System's ssd:Annotations when its type is org.openmodelica, matching the qualified names literally:
+    oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster with description "oms-ma" and the stepSize."""
+    from orchestrator.ssp.model import NS
+
+    root = parse_xml(path).getroot()
+    system = root.find(f"{{{NS['ssd']}}}System")
+    first = system.find(f"{{{NS['ssd']}}}Annotations/{{{NS['ssc']}}}Annotation")
+    assert first is not None and first.get("type") == "org.openmodelica"
+    master = first.find(f"{{{NS['oms']}}}Annotations/{{{NS['oms']}}}SimulationInformation/{{{NS['oms']}}}FixedStepMaster")
+    assert master is not None and master.prefix == "oms" and master.get("description") == "oms-ma"
+    assert master.getparent().prefix == master.getparent().getparent().prefix == "oms"
+    assert float(master.get("stepSize")) == read_system(path).step_size == 1e-3  # the same step as the OSP one
+    assert float(master.get("relativeTolerance")) > 0

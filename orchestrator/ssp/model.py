@@ -21,8 +21,12 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    # OMSimulator's annotations, under the prefix it reads them by (it matches "oms:..." names literally)
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: OMSimulator's vendor annotation: without it, its importer cannot tell a system's type ([NewSystem] internal error)
+OMS_ANNOTATION = "org.openmodelica"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 

@@ -15,12 +15,12 @@ from lxml import etree
 from ..archive import write_zip
 from ..errors import SspError
 from .literals import format_literal
-from .model import NS, OSP_ANNOTATION
+from .model import NS, OMS_ANNOTATION, OSP_ANNOTATION
 from .reader import exists, read_system
 from .safety import parse_xml
 
-SSC, SSD, SSV, OSP = (f"{{{NS[p]}}}" for p in ("ssc", "ssd", "ssv", "osp"))
-NSMAP_SSD = {"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "osp": NS["osp"]}
+SSC, SSD, SSV, OSP, OMS = (f"{{{NS[p]}}}" for p in ("ssc", "ssd", "ssv", "osp", "oms"))
+NSMAP_SSD = {"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "osp": NS["osp"], "oms": NS["oms"]}
 NSMAP_SSV = {"ssv": NS["ssv"], "ssc": NS["ssc"]}
 
 
@@ -117,11 +117,22 @@ def system_structure(name: str, description: str, components: Sequence[Component
     conns = etree.SubElement(system, f"{SSD}Connections")
     for se, sc, ee, ec in connections:
         etree.SubElement(conns, f"{SSD}Connection", startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
+    _oms_annotation(system, step)
     _units_element(root, f"{SSD}Units", used, units)
     ex = etree.SubElement(root, f"{SSD}DefaultExperiment", startTime="0.0", stopTime=format_literal(stop_time, "Real"))
     ann = etree.SubElement(etree.SubElement(ex, f"{SSD}Annotations"), f"{SSC}Annotation", type=OSP_ANNOTATION)
     etree.SubElement(etree.SubElement(ann, f"{OSP}Algorithm"), f"{OSP}FixedStepAlgorithm", baseStepSize=format_literal(step, "Real"))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def _oms_annotation(system: etree._Element, step: float) -> None:
+    """OMSimulator's vendor annotation of a system: a fixed-step master ("oms-ma") at the system's step. OMSimulator
+    takes a system's type only from it, and reads only the first ssc:Annotation of ssd:Annotations."""
+    annotations = etree.SubElement(system, f"{SSD}Annotations")
+    annotation = etree.SubElement(annotations, f"{SSC}Annotation", type=OMS_ANNOTATION)
+    information = etree.SubElement(etree.SubElement(annotation, f"{OMS}Annotations"), f"{OMS}SimulationInformation")
+    etree.SubElement(information, f"{OMS}FixedStepMaster", description="oms-ma", stepSize=format_literal(step, "Real"),
+                     relativeTolerance="0.0001")
 
 
 # ---- packing ---------------------------------------------------------------------------------------
