@@ -86,3 +86,35 @@ def test_checkpoint_and_restore_in_the_api(built):
             whole = sim.run()  # the next run starts from the start again
     assert rest["time"][0] == 0.3 and whole["time"][0] == 0.0
     assert np.array_equal(rest["Plant.x"], whole["Plant.x"][300:])
+
+
+@pytest.mark.parametrize("algorithm", ["ordered", "jacobi"])
+def test_a_run_that_goes_on_a_few_steps_at_a_time_equals_one_run(built, algorithm):
+    """run(stop_time=..., go_on=True), the stepping that orchestrator.rl uses: the instances stand where the last
+    run ended (no reset, no initialization) and each run's first row is the last one's last row."""
+    with orchestrator.load_system(DEFAULT) as system:
+        with orchestrator.Simulation(system, stop_time=0.3, algorithm=algorithm) as sim:
+            whole = sim.run()
+            start = sim.run(stop_time=0.0)  # initialization only: the row at the start time
+            parts = [sim.run(stop_time=k * 0.001, go_on=True) for k in (1, 2, 5, 64, 65, 300)]
+            checkpoint = sim.checkpoint()
+    assert start.rows == 1 and start["time"].tolist() == [0.0]
+    assert [p["time"][0] for p in parts] == [0.0, 0.001, 0.002, 0.005, 0.064, 0.065]
+    rows = np.concatenate([start.values] + [p.values[1:] for p in parts])
+    assert rows.dtype == whole.values.dtype and np.array_equal(rows, whole.values)  # bit for bit, every output
+    assert checkpoint.time == 0.3 and checkpoint.step_index == 300
+
+
+def test_going_on_needs_a_run_that_ended_on_the_grid(built):
+    with orchestrator.load_system(DEFAULT) as system:
+        with orchestrator.Simulation(system, stop_time=0.3) as sim:
+            with pytest.raises(orchestrator.SimulationError, match="nothing to go on from"):
+                sim.run(stop_time=0.1, go_on=True)
+            sim.run(stop_time=0.1)
+            with pytest.raises(InputError, match=r"stop time 0.05 s is not within \[0.1, 0.3\] s"):
+                sim.run(stop_time=0.05, go_on=True)
+            with pytest.raises(InputError, match=r"stop time 0.4 s is not within \[0, 0.3\] s"):
+                sim.run(stop_time=0.4)
+            with pytest.raises(InputError, match="no parameters or restored state"):
+                sim.run({"Plant.m": 0.7}, stop_time=0.2, go_on=True)
+            assert sim.run(stop_time=0.2, go_on=True)["time"][-1] == 0.2  # the refusals changed nothing

@@ -105,6 +105,7 @@ class Simulation:
         self._check_sample_periods(self._base_overrides)
         self.recorded = self._resolve_record(settings.record)
         self.limits = resolve_limits([o for o in system.output_names() if self._type(o) != "String"], settings.limits)
+        self._checker: LimitChecker | None = None  # checker(), made at the first run
         needed: dict[str, list[str]] = {}
         for name in set(self.recorded) | {n for n, _, _ in self.limits}:
             comp, var = name.split(".", 1)
@@ -471,17 +472,37 @@ class Simulation:
         self.propagate(t, self._sets)
 
     def checker(self) -> LimitChecker:
-        """The check of this run's rows (every number output read, and the limits)."""
-        columns = self.layout + self.int_layout
-        units = {name: self.system.variable(*name.split(".", 1)).unit for name in columns}
-        return LimitChecker(columns, self.limits, units)
+        """The check of this run's rows (every number output read, and the limits); made once, as runs that go
+        on a few steps at a time (run(go_on=True)) would otherwise pay for it at each one."""
+        if self._checker is None:
+            columns = self.layout + self.int_layout
+            units = {name: self.system.variable(*name.split(".", 1)).unit for name in columns}
+            self._checker = LimitChecker(columns, self.limits, units)
+        return self._checker
 
     # ---- a run -------------------------------------------------------------------------------
+    def _stop_of_run(self, stop_time: float | None, go_on: bool, parameters: dict[str, object] | None) -> float:
+        """The stop time of one run, checked against where it starts; with `go_on`, that there is a run to go
+        on from. Raises: InputError, SimulationError (see run())."""
+        begin = self.start_time if self._resume is None else self._resume.time
+        if go_on:
+            if self._position is None or self._broken or not self.instances:
+                raise SimulationError("nothing to go on from: no run ended on a communication point here")
+            if parameters or self._resume is not None:
+                raise InputError("a run that goes on takes its instances as they stand: no parameters or restored "
+                                 "state (run without go_on)")
+            begin = self._position[1]
+        stop = self.stop_time if stop_time is None else stop_time
+        if not (isinstance(stop, (int, float)) and math.isfinite(stop) and begin <= stop <= self.stop_time):
+            raise InputError(f"the run's stop time {stop!r} s is not within [{begin:g}, {self.stop_time:g}] s")
+        return float(stop)
+
     def run(self, parameters: dict[str, object] | None = None, *, output: Path | None = None, keep: bool = True,
             on_row: Callable[[float, list[float]], None] | None = None,
             progress: Callable[[float], None] | None = None, observers: tuple[Observer, ...] = (),
             after_initialize: Callable[["Simulation"], None] | None = None, check: bool = True,
-            block_rows: int = 256, flush_seconds: float = 0.5) -> SimulationResult:
+            block_rows: int = 256, flush_seconds: float = 0.5, stop_time: float | None = None,
+            go_on: bool = False) -> SimulationResult:
         """Initialise and run to the stop time.
 
         Parameters:
@@ -492,13 +513,22 @@ class Simulation:
             progress: called with the time of the latest row (a few times a second of simulated time;
                 it may raise KeyboardInterrupt to stop the run at that point).
             observers: further receivers of the rows (orchestrator.engine.observers.Observer).
-            after_initialize: called once between initialization and the first step.
+            after_initialize: called once between initialization (or the point a run goes on from) and the
+                first step.
             check: raise the run's SimulationError (with every row up to and including the faulty one
                 handed over, and the result as `error.result`); False: return the result with its status.
+            stop_time: end this run at this time [s] instead of the settings' stop time (not after it; at the
+                start time the run only initializes), e.g. to go on from there with `go_on`.
+            go_on: continue from the communication point where the last run ended, every instance as it stands:
+                no reset, no initialization (values set on the instances in between count from there on). Its
+                first row is the last run's last one.
         Returns: the SimulationResult.
-        Raises: InputError for bad parameters (before anything runs); SimulationError (check=True) when an FMU
-            fails or the run diverges; KeyboardInterrupt after the rows computed so far are handed over.
+        Raises: InputError for bad parameters or stop time (before anything runs); SimulationError (check=True)
+            when an FMU fails or the run diverges, or for `go_on` with no run ended on the grid; KeyboardInterrupt
+            after the rows computed so far are handed over.
         """
+        stop = self._stop_of_run(stop_time, go_on, parameters)
+        position = self._position if go_on else None  # (step index, time) to go on from
         if parameters:
             merged = {**self._base_overrides, **parameters}
             self.overrides = resolve_overrides(self.system, merged, "parameters")
@@ -508,11 +538,11 @@ class Simulation:
             self.overrides = resolve_overrides(self.system, self._base_overrides)
             self._overrides_are_base = True
         self.instantiate()
-        if self._used:
+        if self._used and position is None:
             self.reset()
         self._used = True
         wall0 = time.perf_counter()
-        t0, h, stop = self.start_time, self.step, self.stop_time
+        t0, h = self.start_time, self.step
         resume, self._resume = self._resume, None
         self._position = None
         n_full = int(math.floor((stop - t0) / h + 1e-9))
@@ -575,7 +605,7 @@ class Simulation:
         step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
         native = self._native_loop(jacobi)
         exchange = self._exchange if jacobi else self.propagate
-        k = 0 if resume is None else resume.step_index
+        k = position[0] if position is not None else 0 if resume is None else resume.step_index
         t = t0 + k * h  # the grid of the first run, so that a resumed run is bit-identical to one that went on
         error: SimulationError | None = None
         terminated: tuple[str, float] | None = None  # (component, time) of an FMU that ended the simulation
@@ -583,7 +613,8 @@ class Simulation:
             sink.start(self.recorded, total // every + 1, self.recorded_types)
         try:
             try:
-                self.initialize()
+                if position is None:
+                    self.initialize()
                 if resume is not None:
                     self._restore_instances(resume)
                 if after_initialize is not None:
