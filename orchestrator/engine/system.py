@@ -67,6 +67,21 @@ class System:
         """Every output as 'Component.variable', in component order."""
         return [f"{c}.{v}" for c in self.components for v in self.outputs(c)]
 
+    def without(self, component: str) -> "System":
+        """This system with one component taken out, and every connection to or from it: the inputs it fed are
+        then unconnected, for a caller to set (orchestrator.rl's agent takes its place this way).
+
+        Returns: a System sharing this one's loaded FMUs and work folder, which stay this system's (closing the
+            copy removes nothing).
+        Raises: SspError naming an unknown component.
+        """
+        self.structure.component(component)
+        kept = [c for c in self.structure.connections if component not in (c.start_element, c.end_element)]
+        structure = dataclasses.replace(self.structure, connections=kept,
+                                        components={n: c for n, c in self.components.items() if n != component})
+        return System(structure, {n: m for n, m in self.models.items() if n != component},
+                      {c: self.conversions[c] for c in kept if c in self.conversions}, self.work_dir)
+
     def close(self) -> None:
         if self.work_folder is not None:
             self.work_folder.close()
