@@ -7,7 +7,7 @@ The public API (documented in orchestrator.api), the counterpart of `fmpy.simula
     r["Plant.x"], r.metrics().rmse_x_m, r.status
 
 Layers, each importing only the ones below it (checked by import-linter):
-cli -> api -> outputs -> studies | adapters -> project -> engine -> ssp -> errors | workfolder.
+cli -> rl -> api -> outputs -> studies | adapters -> project -> engine -> ssp -> errors | workfolder.
 The names below are imported on first use, so that `import orchestrator.engine` stays light.
 """
 

@@ -56,7 +56,7 @@ def test_import_linter_sees_a_generic_layer_importing_a_block(tmp_path):
 
 
 def test_ruff_finds_nothing():
-    done = subprocess.run([_tool("ruff"), "check", "orchestrator", "fmus", "tests", "benchmarks"], cwd=REPO,
+    done = subprocess.run([_tool("ruff"), "check", "orchestrator", "fmus", "tests", "benchmarks", "docs"], cwd=REPO,
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-3000:]
 

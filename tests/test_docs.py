@@ -76,8 +76,10 @@ def test_readme_command_runs(built, command):
 
 
 def test_the_readme_python_example_runs(built, monkeypatch):
-    """The README's Python block, as written, from the repository root."""
-    blocks = re.findall(r"```python\n(.*?)```", README, flags=re.S)
+    """The README's Python block, as written, from the repository root (the 'Reinforcement learning' section's
+    is tests/test_rl.py's)."""
+    rl = re.search(r"^## Reinforcement learning\n.*?(?=^## |\Z)", README, flags=re.S | re.M)
+    blocks = re.findall(r"```python\n(.*?)```", README if rl is None else README.replace(rl.group(0), ""), flags=re.S)
     assert blocks, "the README has no Python example"
     monkeypatch.chdir(REPO)
     for block in blocks:
