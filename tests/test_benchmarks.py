@@ -35,3 +35,17 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
     for line in ("the direct loop", "libcosim", "fmpy-ssp", "peak RSS", "realistic loop", "through the lean path",
                  "ours / (direct + pythonfmu floor)"):
         assert line in done.stdout
+
+
+@pytest.mark.slow
+def test_the_rl_benchmark_reports_every_figure(built, tmp_path):
+    out = tmp_path / "rl.json"
+    done = subprocess.run([sys.executable, "benchmarks/rl_env.py", "--repeats", "3", "--json", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = json.loads(out.read_text())
+    for name in ("reset", "reset_without_checkpoint", "reload", "new_environment"):
+        assert figures[name]["cpu_ms"] > 0 and figures[name]["wall_ms"] > 0, name
+    assert set(figures["step_per_communication_step"]) == {"period 1 steps", "period 10 steps",
+                                                           "one run of the whole system"}
+    assert "reload / reset" in done.stdout and "per communication step" in done.stdout
