@@ -66,6 +66,7 @@ nav:
       - The blocks as FMUs: fmus.md
       - Comparing the switching functions: compare.md
       - Parameter sweeps on Dask: sweeps.md
+      - Reinforcement learning: rl.md
       - What the study found: study.md
       - Our files in other tools: interop.md
       - Blocks we did not write: any-fmu.md

@@ -100,8 +100,18 @@ def test_documented_command_runs(built, command):
             assert out.exists() and (out.is_dir() or out.stat().st_size > 0), out
 
 
+def _flight_blocks(page: Path) -> list[str]:
+    """The Python blocks of a page that fly a system (`r = simulate(...)`); the reinforcement-learning ones (docs/rl.md
+    and the README's 'Reinforcement learning' section) are tests/test_rl.py's."""
+    if page.name == "rl.md":
+        return []
+    text = page.read_text(encoding="utf-8")
+    text = re.sub(r"^## Reinforcement learning\n.*?(?=^## |\Z)", "", text, flags=re.S | re.M)
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
 PYTHON_EXAMPLES = [pytest.param(page, number, id=f"{page.relative_to(REPO).as_posix()}-{number}")
-                   for page in GUIDES for number, _ in enumerate(_blocks(page, "python"))]
+                   for page in GUIDES for number, _ in enumerate(_flight_blocks(page))]
 
 
 def test_the_readme_and_the_python_guide_show_python():
@@ -111,7 +121,7 @@ def test_the_readme_and_the_python_guide_show_python():
 @pytest.mark.parametrize("page, number", PYTHON_EXAMPLES)
 def test_the_python_examples_run(built, monkeypatch, page, number):
     """Each Python block of the README and the guides, as written, from the repository root: each flies 5 s."""
-    block = _blocks(page, "python")[number]
+    block = _flight_blocks(page)[number]
     monkeypatch.chdir(REPO)
     namespace: dict = {}
     exec(compile(block, str(page.relative_to(REPO)), "exec"), namespace)  # noqa: S102 - the documented example
