@@ -36,6 +36,15 @@ REALISTIC_SENSORS: dict[str, tuple[float, float, float, float]] = {
 }
 
 
+#: the rotor-speed measurements (ESC telemetry) that INDI feeds back (model §22): a group of their own, off by
+#: default (no noise, no delay, every sample), so that a system that does not read them is unchanged
+ROTOR_GROUPS: dict[str, tuple[str, ...]] = {"rotor": ("Omega1", "Omega2", "Omega3", "Omega4")}
+ROTOR_SIGNALS: tuple[str, ...] = ROTOR_GROUPS["rotor"]
+ROTOR_SENSORS_OFF: dict[str, tuple[float, float, float, float]] = {"rotor": (0.0, 0.0, 0.0, 1e-3)}
+#: the rotor speeds as an ESC reports them (model §22): 1 rad/s of noise (0.44 % of hover), 1 ms late, at 1 kHz
+REALISTIC_ROTOR_SENSORS: dict[str, tuple[float, float, float, float]] = {"rotor": (1.0, 0.0, 1e-3, 1e-3)}
+
+
 class ChannelParameters(NamedTuple):
     sigma: float  # white noise standard deviation per sample, in the signal's unit
     bias_walk: float  # bias random-walk density sigma_b, in the signal's unit per sqrt(s)
@@ -60,12 +69,14 @@ def whole_multiple(value: float, Tc: float, what: str, minimum: int) -> int:
 
 
 def sensor_parameters(groups: dict[str, tuple[float, float, float, float]], Tc: float = 1e-3,
-                      seed: int = 1) -> SensorParameters:
-    """From {group: (sigma, bias_walk, delay [s], sample_period [s])}; raises ValueError on a bad value."""
+                      seed: int = 1, layout: dict[str, tuple[str, ...]] = GROUPS) -> SensorParameters:
+    """From {group: (sigma, bias_walk, delay [s], sample_period [s])} for every group of `layout` (GROUPS, or
+    ROTOR_GROUPS, or both merged: one channel per signal, in the layout's order); raises ValueError on a bad
+    value."""
     if not (Tc > 0.0 and math.isfinite(Tc)):
         raise ValueError(f"the sensor clock Tc must be > 0 s (got {Tc!r})")
     channels = []
-    for group, signals in GROUPS.items():
+    for group, signals in layout.items():
         sigma, bias_walk, delay, period = groups[group]
         for name, value in ((f"sigma_{group}", sigma), (f"bias_walk_{group}", bias_walk)):
             if not (value >= 0.0 and math.isfinite(value)):
