@@ -16,6 +16,8 @@ BLOCKS: dict[str, str] = {
     "MotorDynamics": "fmus.actuators.motor_dynamics",
     "SensorModel": "fmus.sensing.sensor_model",
     "AttitudeEstimator": "fmus.sensing.attitude_estimator",
+    "LqgAttitudeController": "fmus.attitude.lqg_attitude_controller",
+    "IndiAttitudeController": "fmus.attitude.indi_attitude_controller",
 }
 
 

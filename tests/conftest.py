@@ -16,7 +16,7 @@ os.environ.pop("QUADCOSIM_HOME", None)
 BUILD = REPO / "build"
 FMU_NAMES = ("QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
              "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
-             "MotorDynamics", "SensorModel", "AttitudeEstimator")
+             "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController")
 
 
 @pytest.fixture(scope="session")

@@ -6,6 +6,8 @@ state and its rotor speeds held over the last period; the sensors' tick; the ref
 measured position; the ISMC on the measured attitude and the plant's Omega_d; the allocation with the nominal
 coefficients; the motors' ESC period (its RMS speeds); then the plant integrates [t_k, t_k+1) on those speeds
 with its true coefficients. Every block samples at Tc (the sensors' clock, the ESC period and both controllers).
+`RealisticConfig.attitude` puts the LQG (model §21) or INDI (model §22, which reads the rotor speeds held over the
+last period through their own sensors) in the ISMC's place.
 """
 
 from __future__ import annotations
@@ -15,15 +17,17 @@ from dataclasses import dataclass, field
 from typing import Iterator, NamedTuple
 
 from .allocation import Allocation, allocate
+from .indi import IndiInputs, IndiParameters, IndiState, indi_step
 from .ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
+from .lqg import LqgParameters, LqgState, lqg_step
 from .mixer import RotorCommand, from_speeds
 from .motor import MotorParameters, latched_command, motor_interval, motor_parameters
 from .parameters import HelixParameters, QuadrotorParameters
 from .plant import Forcing, advance, body_rates, euler_rates_from_body, plant_model
 from .position import PositionInputs, PositionParameters, PositionState, position_parameters, position_step
 from .reference import ReferenceSample, helix
-from .sensors import (REALISTIC_SENSORS, SensorParameters, SensorStreams, initial_sensor_state, sensor_parameters,
-                      sensor_tick)
+from .sensors import (REALISTIC_SENSORS, ROTOR_GROUPS, ROTOR_SENSORS_OFF, ROTOR_SIGNALS, SensorParameters,
+                      SensorStreams, initial_sensor_state, sensor_parameters, sensor_tick)
 
 
 @dataclass(frozen=True)
@@ -39,6 +43,11 @@ class RealisticConfig:
     sensors: SensorParameters = field(default_factory=lambda: sensor_parameters(REALISTIC_SENSORS))
     cg: tuple[float, float] = (0.0, 0.0)  # m, the plant's cg_x, cg_y
     internal_step: float = 1e-4  # s
+    #: another attitude law in place of the ISMC: the LQG (model §21) or INDI (model §22); None: `ismc`
+    attitude: LqgParameters | IndiParameters | None = None
+    #: the rotor-speed measurements INDI reads (the sensor block's fifth group, with the sensors' seed)
+    rotor_sensors: SensorParameters = field(
+        default_factory=lambda: sensor_parameters(ROTOR_SENSORS_OFF, layout=ROTOR_GROUPS))
 
 
 class RealisticSample(NamedTuple):
@@ -49,7 +58,7 @@ class RealisticSample(NamedTuple):
     measured: tuple  # the sensors' outputs: x..vz, phi..psi, p, q, r, phi', theta', psi'
     reference: ReferenceSample
     outer: object  # PositionOutputs
-    inner: object  # IsmcOutputs
+    inner: object  # IsmcOutputs (LqgOutputs, IndiOutputs)
     allocation: Allocation
     rotor_speeds: tuple  # the motors' RMS speeds over the coming period
     rotor: RotorCommand  # what the plant delivers over the coming period
@@ -74,8 +83,10 @@ def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator
 
     Raises ValueError if a block's period differs from Tc.
     """
-    for what, period in (("position", config.position.Tc), ("ismc", config.ismc.Tc), ("motors", config.motors.period),
-                         ("sensors", config.sensors.Tc)):
+    law = config.attitude
+    for what, period in (("position", config.position.Tc), ("attitude", (law or config.ismc).Tc),
+                         ("motors", config.motors.period), ("sensors", config.sensors.Tc),
+                         ("rotor sensors", config.rotor_sensors.Tc)):
         if abs(period - Tc) > 1e-12:
             raise ValueError(f"the {what} period {period} s must equal the loop period Tc = {Tc} s")
     p, n = config.plant, config.nominal
@@ -85,7 +96,10 @@ def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator
     omega = (hover,) * 4  # the motors' state
     held = from_speeds(hover, hover, hover, hover, p.b, p.d, p.l, p.Omega_max)  # before the first step
     sensors, streams = initial_sensor_state(), SensorStreams(config.sensors.seed)
-    outer_state, inner_state = PositionState(), IsmcState()
+    rotor_sensors, rotor_streams = initial_sensor_state(len(ROTOR_SIGNALS)), SensorStreams(config.sensors.seed,
+                                                                                           ROTOR_SIGNALS)
+    outer_state = PositionState()
+    inner_state = LqgState() if isinstance(law, LqgParameters) else IndiState() if law is not None else IsmcState()
     cg_x, cg_y = config.cg
     m = config.motors
     n_steps = int(math.floor(stop_time / Tc + 1e-9))
@@ -98,9 +112,17 @@ def run(config: RealisticConfig, stop_time: float, Tc: float = 1e-3) -> Iterator
         outer, outer_next = position_step(
             outer_state, PositionInputs(*measured[:6], ref.x, ref.y, ref.z, ref.vx, ref.vy, ref.vz,
                                         ref.ax, ref.ay, ref.az, ref.psi), config.position)
-        inner, inner_next = ismc_step(
-            inner_state, IsmcInputs(*measured[6:9], *measured[12:15], outer.phi_d, outer.theta_d,
-                                    ref.psi, ref.psi_dot, ref.psi_ddot, held.Omega_d), config.ismc)
+        attitude_inputs = IsmcInputs(*measured[6:9], *measured[12:15], outer.phi_d, outer.theta_d,
+                                     ref.psi, ref.psi_dot, ref.psi_ddot, held.Omega_d)
+        if law is None:
+            inner, inner_next = ismc_step(inner_state, attitude_inputs, config.ismc)  # type: ignore[arg-type]
+        elif isinstance(law, LqgParameters):
+            inner, inner_next = lqg_step(inner_state, attitude_inputs, law)  # type: ignore[arg-type]
+        else:  # INDI reads the rotor speeds the plant held over the last step, through their sensors
+            speeds_measured, rotor_next = sensor_tick(rotor_sensors, held[4:8], config.rotor_sensors, rotor_streams)
+            inner, inner_next = indi_step(inner_state, IndiInputs(*attitude_inputs[:11], *speeds_measured),  # type: ignore[arg-type]
+                                          law)
+            rotor_sensors = rotor_next
         a, ends, speeds = actuate(omega, outer.u1, inner.u2, inner.u3, inner.u4, n, m)
         rotor = from_speeds(*speeds, p.b, p.d, p.l, p.Omega_max)
         yield RealisticSample(t, x, measured, ref, outer, inner, a, speeds, rotor)

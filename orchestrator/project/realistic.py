@@ -5,7 +5,7 @@ dynamics (MotorDynamics) between it and the plant (input_mode 1: driven by rotor
 (SensorModel) between the plant and the controllers, and the reference with smoothness 4. Each variant
 changes one thing: motors only, sensors only, the attitude estimator, wind, coefficient mismatch, a
 centre-of-gravity offset, and the attitude controller (super-twisting, bandwidth-matched PID), also in the wind
-(the study compares the three controllers on the same gusts).
+(the study compares the three controllers on the same gusts), and the LQG and INDI baselines (model §21, §22).
 """
 
 from __future__ import annotations
@@ -63,6 +63,44 @@ def _unique(connections) -> tuple[Connection, ...]:
     return tuple(dict.fromkeys(connections))
 
 
+#: the rotor-speed measurements INDI reads (model §22): Plant -> Sensors -> AttitudeController
+ROTOR_SENSING: tuple[Connection, ...] = (
+    *(("Plant", f"Omega{i}", "Sensors", f"Omega{i}_true") for i in range(1, 5)),
+    *(("Sensors", f"Omega{i}", "AttitudeController", f"Omega{i}") for i in range(1, 5)),
+)
+
+
+def _starts(block) -> dict[str, object]:
+    return {v.name: v.start for v in block.VARIABLES}
+
+
+def baseline_parameter_sets() -> dict[str, bytes]:
+    """The parameter sets of the LQG and INDI baselines (model §21, §22) in the realistic loop: the LQG designed by
+    `quadcosim design lqg` for the realistic blocks' defaults, INDI synchronised with the rotor-speed sensors."""
+    from fmus.attitude.lqg_attitude_controller import design_description, design_for, parameter_values
+    from fmus.blocks import block_class
+    from fmus.core.sensors import REALISTIC_ROTOR_SENSORS
+
+    sensors = block_class("SensorModel")
+    sensor_values = _starts(sensors)
+    design = design_for(_starts(block_class("QuadrotorPlant")), _starts(block_class("MotorDynamics")), sensor_values,
+                        float(_starts(block_class("LqgAttitudeController"))["Tc"]))
+    sigma, walk, delay, period = REALISTIC_ROTOR_SENSORS["rotor"]
+    rotor = {"sigma_rotor": sigma, "bias_walk_rotor": walk, "delay_rotor": delay, "sample_period_rotor": period}
+    sync = delay - float(sensor_values["delay_gyro"])  # type: ignore[arg-type]
+    return {
+        "parameters/Lqg.ssv": parameter_set("AttitudeController", block_class("LqgAttitudeController").VARIABLES,
+                                            parameter_values(design), description=design_description(design)),
+        "parameters/Indi.ssv": parameter_set(
+            "AttitudeController", block_class("IndiAttitudeController").VARIABLES, {"sync": sync},
+            description=f"model §22: outer law 10 rad/s, critically damped; the acceleration delayed by {sync:g} s, "
+                        "as the rotor speeds lag the gyro"),
+        "parameters/Sensors-rotor.ssv": parameter_set(
+            "Sensors", sensors.VARIABLES, rotor,
+            description="SPEC §15 realistic set, and the rotor speeds as an ESC reports them (model §22)"),
+    }
+
+
 def realistic_parameter_sets() -> dict[str, bytes]:
     """ssp/parameters/*.ssv of the realistic blocks and variants."""
     from fmus.blocks import block_class
@@ -111,24 +149,31 @@ def realistic_files() -> dict[str, bytes]:
     blocks = {n: block_class(n) for n in (
         "QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
         "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
-        "MotorDynamics", "SensorModel", "AttitudeEstimator")}
+        "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController")}
     files = realistic_parameter_sets()
+    files.update(baseline_parameter_sets())
 
     attitude = {"ismc": ("IsmcAttitudeController", "AttitudeController"),
                 "sta": ("SuperTwistingAttitudeController", "StaAttitudeController"),
-                "pid": ("PidAttitudeController", "PidAttitudeController-matched")}
+                "pid": ("PidAttitudeController", "PidAttitudeController-matched"),
+                "lqg": ("LqgAttitudeController", "Lqg"),
+                "indi": ("IndiAttitudeController", "Indi")}
 
     def system(name: str, description: str, *, motors: bool = True, sensors: bool = True, estimator: bool = False,
                wind: bool = False, controller: str = "ismc", plant_ssv: str | None = None,
-               allocator_ssv: str = "Allocator", reference_ssv: str = "Reference-smooth") -> bytes:
+               allocator_ssv: str = "Allocator", reference_ssv: str = "Reference-smooth",
+               sensors_ssv: str = "Sensors") -> bytes:
+        fmu, ssv = attitude[controller]
         connections = list(_CONTROLLERS)
         connections += list(ESTIMATION if estimator else SENSING if sensors else _IDEAL_MEASUREMENTS)
-        connections.append(OMEGA_D)
+        if "Omega_d" in {v.name for v in blocks[fmu].VARIABLES}:  # the LQG and INDI have no gyroscopic input
+            connections.append(OMEGA_D)
+        if controller == "indi":
+            connections += list(ROTOR_SENSING)
         connections += list(ACTUATION if motors else _IDEAL_ACTUATION)
         if wind:
             connections += list(WIND_CONNECTIONS)
         connections = _unique(connections)
-        fmu, ssv = attitude[controller]
         plant_ssv = plant_ssv or ("Plant-realistic" if motors else "Plant")
         comps = [("Reference", "ReferenceTrajectory", reference_ssv),
                  ("PositionController", "PdPositionController", "PositionController"),
@@ -137,7 +182,7 @@ def realistic_files() -> dict[str, bytes]:
             comps += [("Allocator", "ControlAllocator", allocator_ssv), ("Motors", "MotorDynamics", "Motors")]
         comps.append(("Plant", "QuadrotorPlant", plant_ssv))
         if sensors or estimator:
-            comps.append(("Sensors", "SensorModel", "Sensors"))
+            comps.append(("Sensors", "SensorModel", sensors_ssv))
         if estimator:
             comps.append(("Estimator", "AttitudeEstimator", "Estimator"))
         if wind:
@@ -177,6 +222,12 @@ def realistic_files() -> dict[str, bytes]:
     files["RealisticWindPidMatched.ssd"] = system(
         "QuadrotorRealisticWindPidMatched", "SPEC §20 in the gusty wind of Wind.ssd, with the bandwidth-matched PID "
         "attitude controller", wind=True, controller="pid")
+    files["RealisticLqg.ssd"] = system(
+        "QuadrotorRealisticLqg", "SPEC §20 with the LQG attitude controller (model §21), designed for this system by "
+        "quadcosim design lqg", controller="lqg")
+    files["RealisticIndi.ssd"] = system(
+        "QuadrotorRealisticIndi", "SPEC §20 with the INDI attitude controller (model §22), which reads the rotor "
+        "speeds through the sensors (1 rad/s of noise, 1 ms late)", controller="indi", sensors_ssv="Sensors-rotor")
     files["PidMatched.ssd"] = system(
         "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
         "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")
