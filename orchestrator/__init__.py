@@ -17,10 +17,11 @@ from typing import Any
 
 __all__ = ["simulate", "RunOptions", "load_system", "Simulation", "SimulationResult", "SavedState", "run_sweep", "SweepResult",
            "validate",
-           "compare", "CompareResult", "analyze", "AnalyzeResult", "study", "StudyResult", "QuadcosimError", "InputError", "SimulationError", "DivergedError",
+           "compare", "CompareResult", "analyze", "AnalyzeResult", "study", "StudyResult", "design_lqg", "LqgDesignResult", "QuadcosimError", "InputError", "SimulationError", "DivergedError",
            "FmuError"]
 
 _FROM = {"SimulationResult": "orchestrator.engine.result", "SweepResult": "orchestrator.studies.sweep",
+         "LqgDesignResult": "orchestrator.studies.baselines",
          "SavedState": "orchestrator.engine.state",
          **{name: "orchestrator.errors" for name in ("QuadcosimError", "InputError", "SimulationError",
                                                      "DivergedError", "FmuError")}}

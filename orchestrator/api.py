@@ -31,6 +31,7 @@ from .studies.metrics import result_metrics
 
 if TYPE_CHECKING:  # imported where used: the analysis needs the `analysis` extra (scipy, python-control)
     from .studies.analysis import Analysis, Flight
+    from .studies.baselines import LqgDesignResult
     from .studies.compare import Case, Outcome, Plan
     from .studies.sweep import SweepResult
 
@@ -437,3 +438,39 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
         ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
     report = write_study_report(numbers, analysis.rows, out, figures, tables, shown)
     return StudyResult(run, numbers, report, margins, figures, tables, study_conclusion(numbers, analysis.rows))
+
+
+def design_lqg(path: str | Path | None = "Realistic", *, parameters: Mapping[str, object] | None = None,
+               angle_tolerance: float | None = None, rate_tolerance: float | None = None,
+               integral_tolerance: float | None = None, command_tolerance: float | None = None,
+               disturbance: float | None = None, torque_error: float | None = None,
+               out: str | Path | None = None) -> "LqgDesignResult":
+    """Design the LQG attitude controller (model §21) for a system: its gains from the system's plant inertias,
+    motor time constant and sensor noise and delays, and stated weights, by the discrete Riccati equations.
+
+    Parameters: `path` the system (a path or a shipped name; default 'Realistic'; None: the blocks' defaults);
+    `parameters` 'Component.variable' -> value applied first (e.g. {'Motors.tau_m': 0.05}); Bryson's tolerances
+    (None: model §21's defaults): `angle_tolerance` [rad], `rate_tolerance` [rad/s] (math.inf: not weighted),
+    `integral_tolerance` [rad s], `command_tolerance` [rad/s^2]; the Kalman filter's own weights: `disturbance`
+    [rad/s^2 per sample] (unmodelled angular acceleration) and `torque_error` [rad/s^2 per sample]; `out` where
+    to write the design as a parameter set (.ssv) of the LqgAttitudeController (None: not written).
+    Returns: an LqgDesignResult (the gains, the poles, the margins per axis; `.file` the .ssv written or None).
+    Raises: InputError for a system without a plant or sensors, a bad weight, or sensors the filter cannot
+    take (delays that differ, sampling slower than Tc).
+    """
+    from fmus.core.lqg import LqgNoise, LqgWeights
+
+    from .studies.baselines import design_lqg as _design, lqg_parameter_set
+
+    given = {"angle_tolerance": angle_tolerance, "rate_tolerance": rate_tolerance,
+             "integral_tolerance": integral_tolerance, "command_tolerance": command_tolerance}
+    weights = LqgWeights()._replace(**{k: float(v) for k, v in given.items() if v is not None})
+    noise = LqgNoise()._replace(**{k: float(v) for k, v in (("disturbance", disturbance), ("torque", torque_error))
+                                   if v is not None})
+    result = _design(system_path(path) if path is not None else None, named_parameters(parameters), weights, noise)
+    if out is not None:
+        target = Path(out)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(lqg_parameter_set(result))
+        result = dataclasses.replace(result, file=target)
+    return result

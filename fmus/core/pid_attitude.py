@@ -46,7 +46,15 @@ def matched_gains(g: AxisIsmcGains, switching: int = sw.SAT, width: float = 0.01
     With sw(s) = (c/w) s the ISMC is u = I[ff - k1 e' - k2 e - lambda s], lambda = lambda2 + lambda1 c/w and
     s = e' + k1 e + k2 int(e): kD = k1 + lambda [1/s], kP = k2 + lambda k1 [1/s^2], kI = lambda k2 [1/s^3].
     """
-    lam = g.lambda2 + g.lambda1 * linear_layer_slope(switching, width)
+    return lambda_gains(g, g.lambda2 + g.lambda1 * linear_layer_slope(switching, width))
+
+
+def lambda_gains(g: AxisIsmcGains, lam: float) -> AxisPidGains:
+    """The PID of the ISMC's surface (k1, k2 of `g`) at the gain lam [1/s] (model §16): kD = k1 + lam,
+    kP = k2 + lam k1, kI = lam k2, whose closed loop on the double integrator has the poles -lam and the roots of
+    s^2 + k1 s + k2. The PID family over lambda (model §16) is this at several lam. Raises ValueError for lam <= 0."""
+    if not (lam > 0.0 and math.isfinite(lam)):
+        raise ValueError(f"the gain lambda must be > 0 1/s (got {lam!r})")
     return AxisPidGains(kP=g.k2 + lam * g.k1, kD=g.k1 + lam, kI=lam * g.k2)
 
 
