@@ -50,6 +50,8 @@ C_HOST_CASES = {
     "MotorDynamics": ("Omega1", {"Omega1_cmd": 300.0}),  # the first-order lag from the hover speed
     "SensorModel": ("phi", {"phi_true": 0.1}),  # the measured roll: 0.1 rad plus the seeded noise
     "AttitudeEstimator": ("phi", {"phi_meas": 0.1}),  # the complementary filter converging to the measurement
+    "LqgAttitudeController": ("phi_hat", {}),  # its default roll step: the filter's estimate moving with its commands
+    "IndiAttitudeController": ("u2", {"Omega4": 230.0}),  # a roll step with a measured roll torque already applied
     CONTAINER: ("Plant.x", {}),
 }
 
