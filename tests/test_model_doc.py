@@ -76,8 +76,8 @@ def model_sections() -> list[int]:
     return [int(n) for n in SECTION.findall(read(MODEL))]
 
 
-def test_the_model_has_sections_1_to_20_once_each_in_order():
-    assert model_sections() == list(range(1, 21))
+def test_the_model_has_sections_1_to_22_once_each_in_order():
+    assert model_sections() == list(range(1, 23))
 
 
 def test_every_cited_section_is_a_heading_of_the_model():
