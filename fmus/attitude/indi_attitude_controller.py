@@ -4,7 +4,8 @@ edit (its rotor-speed inputs come from the sensor block)."""
 
 from __future__ import annotations
 
-from ..core.indi import AxisIndiGains, IndiInputs, IndiParameters, IndiState, indi_parameters, indi_step
+from ..core.indi import (OMEGA_A, ZETA_A, AxisIndiGains, IndiInputs, IndiParameters, IndiState, indi_parameters,
+                         indi_step)
 from ..core.parameters import QuadrotorParameters
 from ..fmi.slave import DefaultExperiment, SampledBlock
 from ..fmi.variables import input, output, parameter
@@ -44,8 +45,8 @@ class IndiAttitudeController(SampledBlock):
         parameter("b", _P.b, "N.s2", "nominal rotor thrust coefficient: measured speeds -> torques (eq. 9)"),
         parameter("d", _P.d, "N.m.s2", "nominal rotor drag coefficient"),
         parameter("l", _P.l, "m", "nominal arm length"),
-        parameter("omega_a", 50.0, "rad/s", "natural frequency of the filter of the acceleration and the torque"),
-        parameter("zeta_a", 1.0, "1", "damping ratio of that filter"),
+        parameter("omega_a", OMEGA_A, "rad/s", "natural frequency of the filter of the acceleration and the torque"),
+        parameter("zeta_a", ZETA_A, "1", "damping ratio of that filter"),
         parameter("sync", 0.0, "s", "delay of the acceleration estimate, a whole multiple of Tc: the rotor-speed "
                   "measurement's delay minus the gyro's, so that both filtered signals describe one interval"),
         *DERIVATIVE_PARAMETERS,

@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
-from ..core.ismc import IsmcInputs
 from typing import Mapping
 
+from ..core.ismc import IsmcInputs
 from ..core.lqg import (AxisLqgGains, LqgDesign, LqgNoise, LqgParameters, LqgState, LqgWeights, default_design,
                         design, lqg_parameters, lqg_step)
 from ..core.parameters import QuadrotorParameters

@@ -22,9 +22,13 @@ import math
 from typing import NamedTuple
 
 from . import derivative_filter as dfilt
-from .ismc import attitude_errors
 from .attitude_model import axis_model
+from .ismc import attitude_errors
 from .mixer import mix
+
+#: the filter F of the acceleration and the torque: at 1/tau_m of the 20 ms motors, critically damped (model §22)
+OMEGA_A = 50.0  # rad/s
+ZETA_A = 1.0
 
 
 class AxisIndiGains(NamedTuple):
@@ -53,7 +57,7 @@ class IndiParameters(NamedTuple):
 def indi_parameters(Ix: float = 7.5e-3, Iy: float = 7.5e-3, Iz: float = 1.3e-2, b: float = 3.13e-5,
                     d: float = 7.5e-7, l: float = 0.23,
                     gains: tuple[AxisIndiGains, AxisIndiGains, AxisIndiGains] = (AxisIndiGains(),) * 3,
-                    omega_a: float = 50.0, zeta_a: float = 1.0, sync: float = 0.0,
+                    omega_a: float = OMEGA_A, zeta_a: float = ZETA_A, sync: float = 0.0,
                     derivative_mode: int = dfilt.FILTER, omega_f: float = 100.0, zeta: float = 1.0,
                     yaw_feedforward: bool = True, Tc: float = 1e-3) -> IndiParameters:
     """The law's constants. Raises ValueError for inertias, rotor coefficients, omega_a, zeta_a or Tc <= 0, a
