@@ -5,3 +5,8 @@ pythonfmu wrapper that exposes them; `fmus.fmi` holds the shared wrapper base an
 """
 
 __version__ = "0.1.0"
+
+from .fmi import compiled_modules as _compiled_modules  # noqa: E402
+
+# the compiled laws of these sources from the user cache, if `quadcosim build` made them (else the .py modules)
+_compiled_modules.install_for_package(__name__, __path__[0])

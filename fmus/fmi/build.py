@@ -50,6 +50,7 @@ import pythonfmu3
 
 from .. import __version__
 from ..blocks import BLOCKS, block_class
+from . import law_compiler
 from .variables import UNITS, Variable
 
 log = logging.getLogger(__name__)
@@ -505,21 +506,42 @@ def _entry_module(runtime: FmiRuntime, name: str, bundle: str) -> bytes:
             f"    \"\"\"{doc}\"\"\"\n").encode()
 
 
-def fmu_contents(name: str, fmi_version: int = 2) -> dict[str, bytes]:
-    """Archive name -> bytes of the FMU of block `name` for FMI 2.0 or 3.0."""
+def fmu_contents(name: str, fmi_version: int = 2, compiled: bool | None = None) -> dict[str, bytes]:
+    """Archive name -> bytes of the FMU of block `name` for FMI 2.0 or 3.0; with `compiled` (default: unless
+    QUADCOSIM_COMPILED=0) its compiled modules next to their .py (fmus/fmi/law_compiler.py)."""
     runtime = RUNTIMES[fmi_version]
     cls = block_class(name)
     check_declarations(cls, fmi_version)
     modules = sorted(set(import_closure(BLOCKS[name])) | set(import_closure(runtime.binding)))
     sources = {m: _module_path(m).read_bytes() for m in modules}
+    pure = _contents(name, runtime, cls, sources, {})
+    # the GUID is the pure-Python FMU's: a compiled FMU is the same model, and a state saved by one restores
+    # into the other (the launcher checks the GUID)
+    content_hash = hashlib.sha256()
+    for arc in sorted(pure):
+        content_hash.update(arc.encode() + b"\0" + pure[arc] + b"\0")
+    guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, content_hash.hexdigest())) + "}"
+    binaries = law_compiler.compiled_files(modules, compiled)  # module -> its compiled module's bytes
+    files = _contents(name, runtime, cls, sources, binaries) if binaries else pure
+    files["modelDescription.xml"] = (model_description(cls, guid) if fmi_version == 2
+                                     else model_description3(cls, guid))
+    return files
+
+
+def _contents(name: str, runtime: FmiRuntime, cls: type, sources: dict[str, bytes],
+              binaries: dict[str, bytes]) -> dict[str, bytes]:
+    """The FMU's files but the model description: the modules (and their compiled twins) under a package name
+    derived from their content, the entry module, pythonfmu's runtime and the documentation."""
     packages = set()
-    for m in modules:  # every enclosing package needs an __init__.py
+    for m in sources:  # every enclosing package needs an __init__.py
         parts = m.split(".")
         for i in range(1, len(parts)):
             packages.add(".".join(parts[:i]))
     digest = hashlib.sha256()
     for m in sorted(sources):
         digest.update(m.encode() + b"\0" + sources[m] + b"\0")
+    for m in sorted(binaries):
+        digest.update(m.encode() + b"\0" + binaries[m] + b"\0")
     tag = digest.hexdigest()[:12]
     bundle = f"{runtime.bundle_prefix}{tag}"  # content-addressed package name: no clash with other builds in one process
 
@@ -530,21 +552,18 @@ def fmu_contents(name: str, fmi_version: int = 2) -> dict[str, bytes]:
     files: dict[str, bytes] = {}
     for pkg in packages:
         files[arcname(pkg, True)] = b"# bundled by quadcosim build\n"
+    if binaries:  # the package's own __init__ puts the compiled modules first (fmus/fmi/compiled_modules.py)
+        files[arcname(PACKAGE_NAME, True)] = law_compiler.BUNDLE_INIT
     for m, src in sources.items():
         files[arcname(m, _module_path(m).name == "__init__.py")] = src
+    for m, binary in binaries.items():
+        files[arcname(m, False)[: -len(".py")] + law_compiler.SUFFIX] = binary
     entry = f"quadcosim_{name}_{tag}"
     files[f"resources/{entry}.py"] = _entry_module(runtime, name, bundle)
     files["resources/slavemodule.txt"] = entry.encode()
     for arc, data in _pythonfmu_runtime(runtime).items():
         files[arc.replace("{model}", name)] = data
     files["documentation/index.html"] = documentation_html(cls)
-
-    content_hash = hashlib.sha256()
-    for arc in sorted(files):
-        content_hash.update(arc.encode() + b"\0" + files[arc] + b"\0")
-    guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, content_hash.hexdigest())) + "}"
-    files["modelDescription.xml"] = (model_description(cls, guid) if fmi_version == 2
-                                     else model_description3(cls, guid))
     return files
 
 
@@ -567,12 +586,15 @@ def write_zip(path: Path, files: dict[str, bytes]) -> Path:
     return path
 
 
-def build_fmu(name: str, out_dir: Path, fmi_version: int = 2) -> Path:
-    """Build block `name` into out_dir/<name>.fmu (FMI 2.0 or 3.0) and return the path."""
-    return write_zip(Path(out_dir) / f"{name}.fmu", fmu_contents(name, fmi_version))
+def build_fmu(name: str, out_dir: Path, fmi_version: int = 2, compiled: bool | None = None) -> Path:
+    """Build block `name` into out_dir/<name>.fmu (FMI 2.0 or 3.0) and return the path; `compiled` as for
+    `fmu_contents`."""
+    return write_zip(Path(out_dir) / f"{name}.fmu", fmu_contents(name, fmi_version, compiled))
 
 
-def build_all(out_dir: Path, names: list[str] | None = None, fmi_version: int = 2) -> list[Path]:
-    """Build every registered block (or `names`) into out_dir for one FMI version."""
+def build_all(out_dir: Path, names: list[str] | None = None, fmi_version: int = 2,
+              compiled: bool | None = None) -> list[Path]:
+    """Build every registered block (or `names`) into out_dir for one FMI version; `compiled` as for
+    `fmu_contents`."""
     importlib.invalidate_caches()
-    return [build_fmu(name, out_dir, fmi_version) for name in (names or list(BLOCKS))]
+    return [build_fmu(name, out_dir, fmi_version, compiled) for name in (names or list(BLOCKS))]

@@ -30,6 +30,7 @@ from typing import Any, ClassVar, NamedTuple
 
 from enum import IntEnum
 
+from .compiled_modules import pending_notice
 from .variables import Variable
 
 _CAST = {"Real": float, "Integer": int, "Boolean": bool}
@@ -189,6 +190,9 @@ class Block:
             cls._real_getters = {}
             cls._real_setters = {}
         _claim(self)
+        notice = pending_notice()  # a compiled module gave way to its .py: said once per process
+        if notice is not None:
+            self.log(f"{self.instance_name}: {notice}", Status.warning)
 
     # ---- hooks for the blocks -------------------------------------------------------------------
     def configure(self) -> Any:

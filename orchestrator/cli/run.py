@@ -7,6 +7,7 @@ import json
 import logging
 from pathlib import Path
 
+from fmus.fmi import compiled_modules, law_compiler
 from fmus.fmi.build import build_all
 
 from .. import api, project
@@ -43,6 +44,15 @@ one quadcosim is installed from in editable mode); for an installed wheel in the
 def cmd_build(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir) if args.out_dir else project.build_folder()
     fmu_dir, fmu3_dir = out_dir / project.FMU_FOLDERS[2], out_dir / project.FMU_FOLDERS[3]
+    if not compiled_modules.enabled():
+        print(f"the FMUs carry their .py modules only ({compiled_modules.VARIABLE}=0)")
+    else:
+        laws = law_compiler.laws_of_this_build()
+        if laws.folder is None:
+            print(f"the FMUs carry their .py modules only: the laws could not be compiled ({laws.reason})")
+        else:
+            done = "compiled" if laws.compiled_now else "found"
+            print(f"{done} {len(laws.modules)} law modules in {laws.folder} (the FMUs carry them beside their .py)")
     for path in build_all(fmu_dir):
         print(f"built {path}")
     for path in build_all(fmu3_dir, fmi_version=3):  # the same blocks as FMI 3.0 FMUs
