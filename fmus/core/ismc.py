@@ -186,9 +186,10 @@ def ism_integrals(e: AttitudeErrors, p: IsmcParameters) -> tuple[float, float, f
 def axis_law(inertia: float, accel_d: float, drift: float, e: float, e_dot: float, integral: float,
              gains: AxisIsmcGains, switching: int, width: float) -> tuple[float, float]:
     """(torque [N m], s [rad/s]) of one axis: the unique torque that imposes the reaching law on (8)."""
-    s = e_dot + gains.k1 * e + gains.k2 * integral
+    k1, k2, lambda1, lambda2 = gains.k1, gains.k2, gains.lambda1, gains.lambda2
+    s = e_dot + k1 * e + k2 * integral
     sw = FUNCTIONS[switching](s, width)
-    torque = inertia * (accel_d - drift - gains.k1 * e_dot - gains.k2 * e - gains.lambda1 * sw - gains.lambda2 * s)
+    torque = inertia * (accel_d - drift - k1 * e_dot - k2 * e - lambda1 * sw - lambda2 * s)
     return torque, s
 
 

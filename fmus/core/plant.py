@@ -137,7 +137,6 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
     Same operations in the same order as `rk4_step(derivatives)`, so the result is bit-identical
     (tested); it skips the tuples and attribute lookups, and the positions, which no derivative reads.
     """
-    sin, cos = math.sin, math.cos
     px, py, pz, vx, vy, vz, phi, th, psi, p, q, r = x
     m, g, Od = c.m, c.g, f.Omega_d
     T = f.u1 / m
@@ -147,7 +146,8 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
     h2, h6 = 0.5 * h, h / 6.0
     for _ in range(n):
         # k1 at the current state
-        sf, cf, st, ct, ss, cs = sin(phi), cos(phi), sin(th), cos(th), sin(psi), cos(psi)
+        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+        ss, cs = math.sin(psi), math.cos(psi)
         ax1 = (cf * st * cs + sf * ss) * T + fx
         ay1 = (cf * st * ss - sf * cs) * T + fy
         az1 = -g + cf * ct * T + fz
@@ -158,7 +158,8 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
         vx2, vy2, vz2 = vx + h2 * ax1, vy + h2 * ay1, vz + h2 * az1
         phi2, th2, psi2 = phi + h2 * p, th + h2 * q, psi + h2 * r
         p2, q2, r2 = p + h2 * dp1, q + h2 * dq1, r + h2 * dr1
-        sf, cf, st, ct, ss, cs = sin(phi2), cos(phi2), sin(th2), cos(th2), sin(psi2), cos(psi2)
+        sf, cf, st, ct = math.sin(phi2), math.cos(phi2), math.sin(th2), math.cos(th2)
+        ss, cs = math.sin(psi2), math.cos(psi2)
         ax2 = (cf * st * cs + sf * ss) * T + fx
         ay2 = (cf * st * ss - sf * cs) * T + fy
         az2 = -g + cf * ct * T + fz
@@ -169,7 +170,8 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
         vx3, vy3, vz3 = vx + h2 * ax2, vy + h2 * ay2, vz + h2 * az2
         phi3, th3, psi3 = phi + h2 * p2, th + h2 * q2, psi + h2 * r2
         p3, q3, r3 = p + h2 * dp2, q + h2 * dq2, r + h2 * dr2
-        sf, cf, st, ct, ss, cs = sin(phi3), cos(phi3), sin(th3), cos(th3), sin(psi3), cos(psi3)
+        sf, cf, st, ct = math.sin(phi3), math.cos(phi3), math.sin(th3), math.cos(th3)
+        ss, cs = math.sin(psi3), math.cos(psi3)
         ax3 = (cf * st * cs + sf * ss) * T + fx
         ay3 = (cf * st * ss - sf * cs) * T + fy
         az3 = -g + cf * ct * T + fz
@@ -180,7 +182,8 @@ def _advance_paper(x: State, n: int, h: float, f: Forcing, c: PlantModel) -> Sta
         vx4, vy4, vz4 = vx + h * ax3, vy + h * ay3, vz + h * az3
         phi4, th4, psi4 = phi + h * p3, th + h * q3, psi + h * r3
         p4, q4, r4 = p + h * dp3, q + h * dq3, r + h * dr3
-        sf, cf, st, ct, ss, cs = sin(phi4), cos(phi4), sin(th4), cos(th4), sin(psi4), cos(psi4)
+        sf, cf, st, ct = math.sin(phi4), math.cos(phi4), math.sin(th4), math.cos(th4)
+        ss, cs = math.sin(psi4), math.cos(psi4)
         ax4 = (cf * st * cs + sf * ss) * T + fx
         ay4 = (cf * st * ss - sf * cs) * T + fy
         az4 = -g + cf * ct * T + fz

@@ -1,0 +1,14 @@
+# The compiler's types for ismc.py (Cython, pure-Python mode: fmus/fmi/law_compiler.py).
+
+import cython
+
+from . cimport pymath as math
+from . cimport derivative_filter as dfilt
+
+@cython.locals(r=cython.double)
+cpdef double wrap_angle(double angle) except? -1.0
+
+@cython.locals(k1=cython.double, k2=cython.double, lambda1=cython.double, lambda2=cython.double,
+               s=cython.double, sw=cython.double, torque=cython.double)
+cpdef tuple axis_law(double inertia, double accel_d, double drift, double e, double e_dot, double integral, gains,
+                     int switching, double width)
