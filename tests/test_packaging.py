@@ -130,7 +130,7 @@ def test_the_wheel_carries_the_systems_parameter_sets_sweeps_and_every_module(di
         for rel in SHIPPED:  # as package data, byte for byte
             assert wheel.read(f"orchestrator/systems/{rel}") == (REPO / "ssp" / rel).read_bytes(), rel
     modules = sorted(p.relative_to(REPO).as_posix() for package in ("fmus", "orchestrator")
-                     for p in (REPO / package).rglob("*.py"))
+                     for p in [*(REPO / package).rglob("*.py"), *(REPO / package).rglob("*.pxd")])  # and the laws' types
     assert [m for m in modules if m not in names] == []
     assert not [n for n in names if n.startswith(("tests/", "ssp/", "benchmarks/", "docs/")) or n.endswith(".fmu")]
     assert f"\nVersion: {VERSION}\n" in metadata and "\nRequires-Dist: platformdirs" in metadata

@@ -1,0 +1,234 @@
+"""The compiled laws (fmus/fmi/law_compiler.py, compiled_modules.py): the same numbers as the .py, bit for bit, in
+every block, in the master's default and realistic loops over 30 s and in the FMI-free loops; the fallback to
+the .py when an FMU's compiled module is missing or cannot load, said once; FMU states that pass between a
+compiled FMU and its pure-Python twin; Python's exceptions on special values.
+
+Bit for bit means equal bytes of every float of every row (which implies == and tells -0.0 from 0.0).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+from fmus.fmi import compiled_modules
+from fmus.fmi.build import build_fmu
+from fmus.fmi.compiled_modules import SUFFIX
+
+from orchestrator.engine.fmu import FmuModel
+
+from .conftest import FMU_NAMES, REPO
+
+pytestmark = pytest.mark.skipif(not compiled_modules.enabled(), reason="QUADCOSIM_COMPILED=0: nothing compiled")
+
+
+def _compiled_entries(fmu: Path) -> list[str]:
+    with zipfile.ZipFile(fmu) as zf:
+        return sorted(n for n in zf.namelist() if n.endswith(SUFFIX))
+
+
+@pytest.fixture(scope="session")
+def pure_fmus(built, tmp_path_factory) -> dict[tuple[int, str], Path]:
+    """(FMI version, block) -> the pure-Python twin of build/fmus*/<block>.fmu (QUADCOSIM_COMPILED=0's FMU)."""
+    out = tmp_path_factory.mktemp("pure")
+    return {(v, name): build_fmu(name, out / f"fmi{v}", v, compiled=False) for v in (2, 3) for name in FMU_NAMES}
+
+
+def _python(code: str, compiled: bool, timeout: float = 900) -> str:
+    env = {**os.environ, compiled_modules.VARIABLE: "1" if compiled else "0", "PYTHONHASHSEED": "0"}
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_every_block_gives_the_same_numbers_compiled_and_pure(fmu_paths, pure_fmus, name):
+    compiled = fmu_paths[name]
+    entries = _compiled_entries(compiled)
+    assert any("/fmi/slave" in e for e in entries) and len(entries) >= 2, entries  # the bookkeeping and the laws
+    assert _compiled_entries(pure_fmus[2, name]) == []
+    kw = dict(stop_time=0.5, output_interval=1e-3, step_size=2.5e-4)  # between samples too
+    a, b = simulate_fmu(str(compiled), **kw), simulate_fmu(str(pure_fmus[2, name]), **kw)
+    assert a.dtype == b.dtype and len(a) == 501
+    assert a.tobytes() == b.tobytes()
+    loaded = [m for k, m in sys.modules.items() if k.endswith(".fmi.slave") and k.startswith("qcfmu_")]
+    assert any(str(getattr(m, "__file__", "")).endswith(SUFFIX) for m in loaded)  # the compiled twin ran
+
+
+RUN_LOOPS = """
+import hashlib, json, numpy as np
+from orchestrator import simulate
+from fmus.core import closed_loop, realistic_loop
+from fmus.fmi import compiled_modules
+out = {}
+for name, ssd in (("default", "ssp/SystemStructure.ssd"), ("realistic", "ssp/Realistic.ssd")):
+    r = simulate(ssd, stop_time=30.0)
+    assert r.ok, r.status
+    out[name] = [r.values.shape[0], hashlib.sha256(np.ascontiguousarray(r.values).tobytes()).hexdigest()]
+for name, loop, config in (("direct default", closed_loop, closed_loop.LoopConfig()),
+                           ("direct realistic", realistic_loop, realistic_loop.RealisticConfig())):
+    rows = [repr(tuple(s)) for s in loop.run(config, 30.0)]  # repr: every float exactly
+    out[name] = [len(rows), hashlib.sha256("".join(rows).encode()).hexdigest()]
+import fmus.core.plant
+out["plant module"] = fmus.core.plant.__file__.rsplit("/", 1)[-1]
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_the_default_and_realistic_loops_agree_bit_for_bit_over_30_s(built):
+    """The master on the compiled FMUs and on the same FMUs running their .py (QUADCOSIM_COMPILED=0); the FMI-free
+    loops on the compiled modules of the user cache and on the .py."""
+    compiled, pure = (json.loads(_python(RUN_LOOPS, flag)) for flag in (True, False))
+    assert compiled.pop("plant module") == "plant" + SUFFIX and pure.pop("plant module") == "plant.py"
+    assert compiled == pure
+    assert compiled["default"][0] == compiled["realistic"][0] == compiled["direct default"][0] == 30001
+
+
+def _rewritten(fmu: Path, out: Path, change) -> Path:
+    """A copy of `fmu` whose compiled entries are passed through change(name, data) -> (name, data) or None."""
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename.endswith(SUFFIX):
+                changed = change(info.filename, data)
+                if changed is None:
+                    continue
+                info.filename, data = changed[0], changed[1]
+            dst.writestr(info, data)
+    return out
+
+
+FALLBACK = """
+import json, sys
+from orchestrator.engine.fmu import FmuModel, FmuInstance
+from fmpy import simulate_fmu
+messages = []
+r = simulate_fmu(sys.argv[1], stop_time=0.5, output_interval=1e-3, step_size=2.5e-4,
+                 logger=lambda *a: messages.append(a[-1].decode()), debug_logging=False)
+loaded = sorted(str(getattr(m, "__file__", "")).rsplit("/", 1)[-1] for k, m in sys.modules.items()
+                if k.startswith("qcfmu_") and k.endswith((".core.plant", ".fmi.slave")))
+print(json.dumps({"rows": r.tobytes().hex(), "loaded": loaded,
+                  "notices": [m for m in messages if "compiled laws" in m]}))
+"""
+
+
+@pytest.mark.parametrize("how", ["removed", "unloadable", "another Python"])
+def test_an_fmu_whose_compiled_modules_cannot_load_runs_the_py_with_the_same_numbers(fmu_paths, tmp_path, how):
+    changes = {"removed": lambda name, data: None,
+               "unloadable": lambda name, data: (name, b"\x7fELF not a library"),
+               "another Python": lambda name, data: (name.replace(SUFFIX, ".cpython-399-x86_64-linux-gnu.so"), data)}
+    plant = _rewritten(fmu_paths["QuadrotorPlant"], tmp_path / "QuadrotorPlant.fmu", changes[how])
+    code = FALLBACK.replace("sys.argv[1]", repr(str(plant)))
+    original = json.loads(_python(FALLBACK.replace("sys.argv[1]", repr(str(fmu_paths["QuadrotorPlant"]))), True))
+    fallback = json.loads(_python(code, True))
+    assert original["loaded"] == ["plant" + SUFFIX, "slave" + SUFFIX] and original["notices"] == []
+    assert fallback["loaded"] == ["plant.py", "slave.py"]
+    assert fallback["rows"] == original["rows"]
+    if how == "removed":
+        assert fallback["notices"] == []  # an FMU without compiled modules is a pure-Python FMU
+    else:
+        assert len(fallback["notices"]) == 1, fallback["notices"]  # once, though every compiled module gave way
+        said = fallback["notices"][0]
+        assert "running the .py modules instead (the same numbers, slower)" in said
+        assert ("cannot load" in said) if how == "unloadable" else ("is not for this Python" in said), said
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("name", ["QuadrotorPlant", "IsmcAttitudeController", "SensorModel"])
+def test_a_state_saved_by_a_compiled_fmu_restores_into_its_pure_twin_and_back(fmu_paths, fmu3_paths, pure_fmus,
+                                                                             tmp_path, version, name):
+    from .test_fmu_state import T1_STEPS, T2_STEPS, Driven
+
+    compiled = (fmu_paths if version == 2 else fmu3_paths)[name]
+    models = {"compiled": FmuModel.load(compiled, tmp_path / "compiled"),
+              "pure": FmuModel.load(pure_fmus[version, name], tmp_path / "pure")}
+    assert models["compiled"].md.guid == models["pure"].md.guid  # the same model
+    for source_kind, target_kind in (("compiled", "pure"), ("pure", "compiled")):
+        source, reference = Driven(models[source_kind], "source"), Driven(models[target_kind], "reference")
+        for k in range(T1_STEPS):
+            assert source.step(k) == reference.step(k)
+        state = source.fmu.getFMUstate()
+        data = source.fmu.serializeFMUstate(state)
+        source.fmu.freeFMUstate(state)
+        target = Driven(models[target_kind], "target")  # a fresh instance of the other twin, at t = 0
+        restored = target.fmu.deSerializeFMUstate(data)
+        target.fmu.setFMUstate(restored)
+        target.fmu.freeFMUstate(restored)
+        again = target.fmu.getFMUstate()
+        assert target.fmu.serializeFMUstate(again) == data  # the same state, byte for byte
+        target.fmu.freeFMUstate(again)
+        for k in range(T1_STEPS, T2_STEPS):  # and it goes on as the source does, bit for bit
+            expected = np.array(source.step(k))
+            assert np.array(target.step(k)).tobytes() == expected.tobytes()
+            assert np.array(reference.step(k)).tobytes() == expected.tobytes()
+        for driven in (source, reference, target):
+            driven.inst.terminate()
+            driven.inst.free()
+
+
+SPECIAL = """
+import json, math
+from fmus.core import ismc, motor, plant, position, reference, switching
+inf, nan = math.inf, math.nan
+cases = {
+    "wrap_angle(inf)": lambda: ismc.wrap_angle(inf),
+    "wrap_angle(nan)": lambda: ismc.wrap_angle(nan),
+    "wrap_angle(7.5)": lambda: ismc.wrap_angle(7.5),
+    "wrap_angle(-pi)": lambda: ismc.wrap_angle(-math.pi),
+    "euler_rates_from_body(inf)": lambda: plant.euler_rates_from_body(inf, 0.1, 0.0, 0.0, 0.0),
+    "euler_rates_from_body(nan)": lambda: plant.euler_rates_from_body(nan, 0.1, 0.2, 0.3, 0.4),
+    "advance(inf)": lambda: plant.advance((0.0,) * 6 + (inf,) + (0.0,) * 5, 1e-3, plant.Forcing(6.0, 0, 0, 0, 0),
+                                          plant.plant_model(__import__("fmus.core.parameters").core.parameters
+                                                            .QuadrotorParameters()), 1e-4),
+    "sat(1, 0)": lambda: switching.sat(1.0, 0.0),
+    "tanh(inf)": lambda: switching.tanh(inf, 1.0),
+    "erf(nan)": lambda: switching.erf(nan, 1.0),
+    "quasi(-0.0)": lambda: switching.quasi(-0.0, 0.01),
+    "sign(nan)": lambda: switching.sign(nan),
+    "inversion(nan)": lambda: position.guarded_inversion(nan, 0.0, 0.0, 0.0, 0.65, 9.81, 0.6),
+    "inversion(inf)": lambda: position.guarded_inversion(inf, 1.0, -20.0, 0.3, 0.65, 9.81, 0.6),
+    "inversion(-0)": lambda: position.guarded_inversion(-0.0, -0.0, -9.81, -0.0, 0.65, 9.81, 0.6, False),
+    "exp square integral(overflow)": lambda: motor._exponential_square_integral(1.0, 1.0, 1e-3, -1.0),
+    "smoothstep4(0.3)": lambda: reference.smoothstep4(0.3),
+    "helix(inf)": lambda: reference.helix(inf),
+}
+out = {}
+for name, case in cases.items():
+    try:
+        value = case()
+        out[name] = ["value", repr(value), [v.hex() for v in value] if isinstance(value, tuple)
+                     and all(isinstance(v, float) for v in value) else None]
+    except Exception as error:
+        out[name] = [type(error).__name__, str(error)]
+print(json.dumps(out, sort_keys=True))
+"""
+
+
+def test_the_compiled_laws_raise_what_python_raises_on_special_values(built):
+    compiled, pure = (json.loads(_python(SPECIAL, flag)) for flag in (True, False))
+    # the one difference, in a message: Cython's ZeroDivisionError says "float division" (law_compiler.py)
+    assert compiled.pop("sat(1, 0)") == ["ZeroDivisionError", "float division"]
+    assert pure.pop("sat(1, 0)") == ["ZeroDivisionError", "float division by zero"]
+    assert compiled == pure
+    assert compiled["wrap_angle(inf)"][0] == "ValueError" and compiled["euler_rates_from_body(inf)"][0] == "ValueError"
+    assert compiled["exp square integral(overflow)"][0] == "OverflowError"
+
+
+def test_the_checkout_uses_the_compiled_modules_of_its_current_sources(built):
+    import fmus.core.ismc
+    import fmus.fmi.slave
+
+    assert fmus.core.ismc.__file__.endswith(SUFFIX) and fmus.fmi.slave.__file__.endswith(SUFFIX)
+    key = compiled_modules.source_key(Path(fmus.__file__).parent)
+    assert Path(fmus.core.ismc.__file__).is_relative_to(compiled_modules.cache_root() / key)
+    assert "compiled laws: from" in compiled_modules.describe()
