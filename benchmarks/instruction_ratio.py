@@ -1,7 +1,11 @@
 """The cost of co-simulation per communication step in executed instructions (valgrind's callgrind), which,
 unlike seconds, is the same on a quiet and on a loaded machine.
 
-    .venv/bin/python benchmarks/instruction_ratio.py            # the default loop and the realistic one, ~5 min
+    .venv/bin/python benchmarks/instruction_ratio.py            # the default loop and the realistic one, ~10 min
+
+Each measurement is made twice in the same run: with the compiled laws (the FMUs' compiled modules and, for the
+direct loop, the same modules from the user cache) and with their .py (QUADCOSIM_COMPILED=0), i.e. after and
+before fmus/fmi/law_compiler.py; `--laws compiled` or `--laws pure` makes only one of them.
 
 For each loop, three programs each run twice (a short and a long run; the difference over the extra steps
 removes start-up and imports): our master (ordered, no recording, the flight limits checked), the FMI-free
@@ -91,7 +95,7 @@ CACHE_EVENTS = {"instructions": r"I\s+refs:\s+([\d,]+)", "I1 misses": r"I1\s+mis
                 "D1 misses": r"D1\s+misses:\s+([\d,]+)", "mispredictions": r"Mispred\w*:\s+([\d,]+)"}
 
 
-def counts(code: str, work: Path, cache: bool) -> dict[str, int]:
+def counts(code: str, work: Path, cache: bool, compiled: bool = True) -> dict[str, int]:
     """Events of one run of `code`: instructions (callgrind), or with `cache` every CACHE_EVENTS count
     (cachegrind with cache and branch simulation)."""
     if cache:
@@ -100,7 +104,8 @@ def counts(code: str, work: Path, cache: bool) -> dict[str, int]:
         tool = ["--tool=callgrind", f"--callgrind-out-file={work / 'callgrind.out'}"]
     # a fixed hash seed: the same dict layouts in every run, so that the short and the long run differ by steps only
     done = subprocess.run([shutil.which("valgrind"), *tool, sys.executable, "-c", code], cwd=REPO,
-                          capture_output=True, text=True, timeout=3600, env={**os.environ, "PYTHONHASHSEED": "0"})
+                          capture_output=True, text=True, timeout=3600,
+                          env={**os.environ, "PYTHONHASHSEED": "0", "QUADCOSIM_COMPILED": "1" if compiled else "0"})
     patterns = CACHE_EVENTS if cache else {"instructions": r"Collected : (\d+)"}
     found = {name: re.search(pattern, done.stderr) for name, pattern in patterns.items()}
     if done.returncode != 0 or not all(found.values()):
@@ -108,9 +113,10 @@ def counts(code: str, work: Path, cache: bool) -> dict[str, int]:
     return {name: int(m.group(1).replace(",", "")) for name, m in found.items()}
 
 
-def per_step(template: str, short: int, long: int, work: Path, cache: bool = False, **fields) -> dict[str, float]:
-    a = counts(template.format(steps=short, **fields), work, cache)
-    b = counts(template.format(steps=long, **fields), work, cache)
+def per_step(template: str, short: int, long: int, work: Path, cache: bool = False, compiled: bool = True,
+             **fields) -> dict[str, float]:
+    a = counts(template.format(steps=short, **fields), work, cache, compiled)
+    b = counts(template.format(steps=long, **fields), work, cache, compiled)
     return {name: (b[name] - a[name]) / (long - short) for name in a}
 
 
@@ -119,6 +125,8 @@ def main() -> None:
     parser.add_argument("--loops", nargs="+", default=list(LOOPS), choices=list(LOOPS))
     parser.add_argument("--steps", type=int, nargs=2, default=(100, 600), metavar=("SHORT", "LONG"))
     parser.add_argument("--cache", action="store_true", help="also simulated cache misses and mispredictions")
+    parser.add_argument("--laws", nargs="+", default=["pure", "compiled"], choices=["pure", "compiled"],
+                        help="the laws' .py (QUADCOSIM_COMPILED=0), their compiled modules, or both (default)")
     args = parser.parse_args()
     if not shutil.which("valgrind"):
         sys.exit("valgrind is needed (Debian package valgrind)")
@@ -127,22 +135,26 @@ def main() -> None:
         for name in args.loops:
             ssd, module, config = LOOPS[name]
             ssd = str(REPO / "ssp" / ssd)
-            runs = {"master": per_step(MASTER, short, long, Path(tmp), args.cache, ssd=ssd),
-                    "direct": per_step(DIRECT, short, long, Path(tmp), args.cache, module=module, config=config),
-                    "floor": per_step(FLOOR, short, long, Path(tmp), args.cache, ssd=ssd, lean=True),
-                    "pythonfmu floor": per_step(FLOOR, short, long, Path(tmp), args.cache, ssd=ssd, lean=False)}
-            master, direct, floor = (runs[k]["instructions"] for k in ("master", "direct", "floor"))
-            pythonfmu = runs["pythonfmu floor"]["instructions"]
-            print(f"{name:9s} loop, instructions per 1 ms step: master {master / 1e3:8.1f} k, direct loop "
-                  f"{direct / 1e3:8.1f} k, FMI call floor {floor / 1e3:6.1f} k (lean path; pythonfmu's "
-                  f"{pythonfmu / 1e3:6.1f} k); master / (direct + floor) = {master / (direct + floor):.3f} "
-                  f"(bound 1.3), with pythonfmu's floor {master / (direct + pythonfmu):.3f}; master / direct = "
-                  f"{master / direct:.3f}")
-            if args.cache:
-                for event in list(CACHE_EVENTS)[1:]:
-                    m, d, f = (runs[k][event] for k in ("master", "direct", "floor"))
-                    print(f"          {event} per step: master {m / 1e3:7.2f} k, direct loop {d / 1e3:7.2f} k, "
-                          f"floor {f / 1e3:6.2f} k; master / (direct + floor) = {m / (d + f):.2f}")
+            for laws in args.laws:
+                compiled = laws == "compiled"
+                runs = {"master": per_step(MASTER, short, long, Path(tmp), args.cache, compiled, ssd=ssd),
+                        "direct": per_step(DIRECT, short, long, Path(tmp), args.cache, compiled, module=module,
+                                           config=config),
+                        "floor": per_step(FLOOR, short, long, Path(tmp), args.cache, compiled, ssd=ssd, lean=True),
+                        "pythonfmu floor": per_step(FLOOR, short, long, Path(tmp), args.cache, compiled, ssd=ssd,
+                                                    lean=False)}
+                master, direct, floor = (runs[k]["instructions"] for k in ("master", "direct", "floor"))
+                pythonfmu = runs["pythonfmu floor"]["instructions"]
+                print(f"{name:9s} loop, {laws:8s} laws, instructions per 1 ms step: master {master / 1e3:8.1f} k, "
+                      f"direct loop {direct / 1e3:8.1f} k, FMI call floor {floor / 1e3:6.1f} k (lean path; "
+                      f"pythonfmu's {pythonfmu / 1e3:6.1f} k); master / (direct + floor) = "
+                      f"{master / (direct + floor):.3f} (bound 1.3), with pythonfmu's floor "
+                      f"{master / (direct + pythonfmu):.3f}; master / direct = {master / direct:.3f}", flush=True)
+                if args.cache:
+                    for event in list(CACHE_EVENTS)[1:]:
+                        m, d, f = (runs[k][event] for k in ("master", "direct", "floor"))
+                        print(f"          {event} per step: master {m / 1e3:7.2f} k, direct loop {d / 1e3:7.2f} k, "
+                              f"floor {f / 1e3:6.2f} k; master / (direct + floor) = {m / (d + f):.2f}")
 
 
 if __name__ == "__main__":

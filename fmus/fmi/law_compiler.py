@@ -39,6 +39,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -164,13 +165,16 @@ def compile_laws(package_dir: Path = PACKAGE_ROOT, *, into: Path | None = None, 
         directives = [arg for d in DIRECTIVES for arg in ("-X", d)]
         failure = _run([sys.executable, "-m", "cython", *directives, *py_files], work, "Cython")
         include = sysconfig.get_paths()["include"]
-        for py in py_files if failure is None else ():
+
+        def compile_c(py: str) -> str | None:
             stem = py[: -len(".py")]
             command = [*compiler, *C_FLAGS, f"-ffile-prefix-map={work}=.", f"-I{include}", "-o", stem + SUFFIX,
                        stem + ".c"]
-            failure = _run(command, work, f"the C compiler on {stem}.c")
-            if failure is not None:
-                break
+            return _run(command, work, f"the C compiler on {stem}.c")
+
+        if failure is None:  # one C compiler per core, at most two: the machine is shared
+            with ThreadPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+                failure = next((f for f in pool.map(compile_c, py_files) if f is not None), None)
         if failure is not None:
             log.warning("the laws are not compiled (the FMUs carry their .py modules): %s", failure)
             return CompiledLaws(None, reason=failure.splitlines()[0])
