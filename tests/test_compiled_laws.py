@@ -232,3 +232,22 @@ def test_the_checkout_uses_the_compiled_modules_of_its_current_sources(built):
     key = compiled_modules.source_key(Path(fmus.__file__).parent)
     assert Path(fmus.core.ismc.__file__).is_relative_to(compiled_modules.cache_root() / key)
     assert "compiled laws: from" in compiled_modules.describe()
+
+
+def test_without_compiled_laws_the_checkout_runs_the_py_and_says_so_once(tmp_path):
+    """A machine where nothing was compiled (no compiler, no `quadcosim build`): the .py modules, one log line."""
+    code = ("import logging, sys\n"
+            "logging.basicConfig(level=logging.INFO, stream=sys.stdout, format='%(name)s: %(message)s')\n"
+            "from fmus.core import closed_loop, plant\n"
+            "from fmus.fmi import compiled_modules\n"
+            "rows = sum(1 for _ in closed_loop.run(closed_loop.LoopConfig(), 0.01))\n"
+            "print(plant.__file__.rsplit('/', 1)[-1], rows)\n"
+            "print(compiled_modules.describe())\n")
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "empty-cache")}
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = done.stdout.splitlines()
+    said = [line for line in lines if line.startswith("fmus.fmi.compiled_modules: compiled laws:")]
+    assert len(said) == 1 and "none for these sources" in said[0] and "`quadcosim build` compiles them" in said[0]
+    assert "plant.py 11" in lines and lines[-1] == said[0].split(": ", 1)[1]

@@ -16,12 +16,14 @@ from fmus.blocks import BLOCKS, block_class
 from fmus.core import mixer
 from fmus.core.parameters import QuadrotorParameters
 from fmus.core.reference import helix
+from fmus.fmi import compiled_modules
+from fmus.fmi.compiled_modules import SUFFIX
 from fmus.fmi.build import (PYTHONFMU_LIBRARY, RUNTIME_RECORD, _compile_launcher, build_fmu, import_closure,
                              launcher_binary, libpython_path)
 
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 
-from .conftest import FMU_NAMES
+from .conftest import FMU_NAMES, REPO
 from .helpers import fmu_alone, initialize_alone
 
 P = QuadrotorParameters()
@@ -104,8 +106,12 @@ def test_an_fmu_bundles_exactly_the_modules_it_imports(built, version):
     folder, prefix = ("fmus", "resources/qcfmu_") if version == 2 else ("fmus3", "resources/qcfmu3_")
     with zipfile.ZipFile(built / folder / "QuadrotorPlant.fmu") as zf:
         bundled = {n.split("/", 2)[2] for n in zf.namelist() if n.startswith(prefix) and not n.endswith("__init__.py")}
-    assert bundled == {"core/mixer.py", "core/parameters.py", "core/plant.py", "fmi/slave.py", "fmi/variables.py",
-                       "plant/quadrotor_plant.py", f"fmi/fmi{version}.py"}
+    sources = {"core/mixer.py", "core/parameters.py", "core/plant.py", "fmi/slave.py", "fmi/variables.py",
+               "fmi/compiled_modules.py", "plant/quadrotor_plant.py", f"fmi/fmi{version}.py"}
+    # and the compiled modules of those that have a .pxd beside them (fmus/fmi/law_compiler.py)
+    compiled = {s[: -len(".py")] + SUFFIX for s in sources if (REPO / "fmus" / s).with_suffix(".pxd").is_file()}
+    assert compiled >= {"core/plant" + SUFFIX, "fmi/slave" + SUFFIX}
+    assert bundled == sources | (compiled if compiled_modules.enabled() else set())
     assert "fmus.core.ismc" not in import_closure(BLOCKS["QuadrotorPlant"])
 
 
