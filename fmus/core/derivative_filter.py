@@ -93,12 +93,12 @@ def estimate(mode: int, state: DerivativeState, a_d: float, Tc: float, coeffs: F
     if coeffs is None:
         raise ValueError("filter coefficients are required for the filter modes")
     x1, x2 = (state.x1, state.x2) if state.started else (a_d, 0.0)
-    n1 = coeffs.a11 * x1 + coeffs.a12 * x2 + coeffs.b1 * a_d
-    n2 = coeffs.a21 * x1 + coeffs.a22 * x2 + coeffs.b2 * a_d
+    a11, a12, a21, a22, b1, b2, w, zeta = coeffs
+    n1 = a11 * x1 + a12 * x2 + b1 * a_d
+    n2 = a21 * x1 + a22 * x2 + b2 * a_d
     nxt = DerivativeState(n1, n2, True)
     if mode == FILTER:
         return DerivativeEstimate((n1 - x1) / Tc, (n2 - x2) / Tc, nxt)
     if mode == FILTER_INSTANTANEOUS:
-        w = coeffs.omega_f
-        return DerivativeEstimate(x2, w * w * (a_d - x1) - 2.0 * coeffs.zeta * w * x2, nxt)
+        return DerivativeEstimate(x2, w * w * (a_d - x1) - 2.0 * zeta * w * x2, nxt)
     raise ValueError(f"unknown derivative mode {mode!r}: use 0 zero, 1 filter, 2 diff, 3 inst")

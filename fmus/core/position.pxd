@@ -9,3 +9,7 @@ from . cimport pymath as math
                theta_d=cython.double, tilt_clamped=cython.bint)
 cpdef guarded_inversion(double vx, double vy, double vz, double psi_d, double m, double g, double tilt_max,
                         bint guards=*)
+
+@cython.locals(ex=cython.double, ey=cython.double, ez=cython.double, vx=cython.double, vy=cython.double,
+               vz=cython.double, Tc=cython.double)
+cpdef tuple position_step(x, u, p)
