@@ -54,13 +54,14 @@ def _python(code: str, compiled: bool, timeout: float = 900) -> str:
 def test_every_block_gives_the_same_numbers_compiled_and_pure(fmu_paths, pure_fmus, name):
     compiled = fmu_paths[name]
     entries = _compiled_entries(compiled)
-    assert any("/fmi/slave" in e for e in entries) and len(entries) >= 2, entries  # the bookkeeping and the laws
+    assert any("/core/" in e for e in entries), entries  # the laws the block calls
     assert _compiled_entries(pure_fmus[2, name]) == []
     kw = dict(stop_time=0.5, output_interval=1e-3, step_size=2.5e-4)  # between samples too
     a, b = simulate_fmu(str(compiled), **kw), simulate_fmu(str(pure_fmus[2, name]), **kw)
     assert a.dtype == b.dtype and len(a) == 501
     assert a.tobytes() == b.tobytes()
-    loaded = [m for k, m in sys.modules.items() if k.endswith(".fmi.slave") and k.startswith("qcfmu_")]
+    bundle = entries[0].split("/")[1]  # resources/<bundle>/core/...
+    loaded = [m for k, m in sys.modules.items() if k.startswith(bundle + ".core.")]
     assert any(str(getattr(m, "__file__", "")).endswith(SUFFIX) for m in loaded)  # the compiled twin ran
 
 
@@ -116,7 +117,7 @@ messages = []
 r = simulate_fmu(sys.argv[1], stop_time=0.5, output_interval=1e-3, step_size=2.5e-4,
                  logger=lambda *a: messages.append(a[-1].decode()), debug_logging=False)
 loaded = sorted(str(getattr(m, "__file__", "")).rsplit("/", 1)[-1] for k, m in sys.modules.items()
-                if k.startswith("qcfmu_") and k.endswith((".core.plant", ".fmi.slave")))
+                if k.startswith("qcfmu_") and k.endswith((".core.plant", ".core.mixer")))
 print(json.dumps({"rows": r.tobytes().hex(), "loaded": loaded,
                   "notices": [m for m in messages if "compiled laws" in m]}))
 """
@@ -131,8 +132,8 @@ def test_an_fmu_whose_compiled_modules_cannot_load_runs_the_py_with_the_same_num
     code = FALLBACK.replace("sys.argv[1]", repr(str(plant)))
     original = json.loads(_python(FALLBACK.replace("sys.argv[1]", repr(str(fmu_paths["QuadrotorPlant"]))), True))
     fallback = json.loads(_python(code, True))
-    assert original["loaded"] == ["plant" + SUFFIX, "slave" + SUFFIX] and original["notices"] == []
-    assert fallback["loaded"] == ["plant.py", "slave.py"]
+    assert original["loaded"] == ["mixer" + SUFFIX, "plant" + SUFFIX] and original["notices"] == []
+    assert fallback["loaded"] == ["mixer.py", "plant.py"]
     assert fallback["rows"] == original["rows"]
     if how == "removed":
         assert fallback["notices"] == []  # an FMU without compiled modules is a pure-Python FMU
@@ -226,9 +227,9 @@ def test_the_compiled_laws_raise_what_python_raises_on_special_values(built):
 
 def test_the_checkout_uses_the_compiled_modules_of_its_current_sources(built):
     import fmus.core.ismc
-    import fmus.fmi.slave
+    import fmus.core.plant
 
-    assert fmus.core.ismc.__file__.endswith(SUFFIX) and fmus.fmi.slave.__file__.endswith(SUFFIX)
+    assert fmus.core.ismc.__file__.endswith(SUFFIX) and fmus.core.plant.__file__.endswith(SUFFIX)
     key = compiled_modules.source_key(Path(fmus.__file__).parent)
     assert Path(fmus.core.ismc.__file__).is_relative_to(compiled_modules.cache_root() / key)
     assert "compiled laws: from" in compiled_modules.describe()

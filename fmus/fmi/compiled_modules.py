@@ -1,7 +1,7 @@
 """The import hook of the compiled laws: a module's compiled twin where it loads, else its .py, said once.
 
-The modules of the `fmus` package that have an augmenting `.pxd` beside their `.py` (the laws in `fmus/core`,
-the blocks' step paths) are compiled by `quadcosim build` (fmus/fmi/law_compiler.py) into extension modules;
+The modules of the `fmus` package that have an augmenting `.pxd` beside their `.py` (the laws in `fmus/core`)
+are compiled by `quadcosim build` (fmus/fmi/law_compiler.py) into extension modules;
 the `.py` stays the source and the fallback. Two places load them, through the same `CompiledFinder`:
 
 * an FMU: the compiled module sits next to its `.py` in the FMU's Python package tree

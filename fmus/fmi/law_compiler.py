@@ -3,6 +3,13 @@ pure-Python mode: the `.py` is the source, the `.pxd` types it for the compiler)
 cache, `<cache>/quadcosim/compiled/<source key>/` (fmus/fmi/compiled_modules.py loads them from there and from
 the FMUs, which carry them next to their `.py`).
 
+What is compiled, on measurement (executed instructions per 1 ms step of the default loop, benchmarks/
+instruction_ratio.py's method): the laws of `fmus/core`, 679 k -> 264 k for the whole master. The blocks'
+bookkeeping (fmus/fmi/slave.py's get/set/doStep) and the blocks' modules stay interpreted: compiled as they are
+they made it 277 k, 13 k more, because CPython 3.11 specialises their many attribute accesses (`self.x`, the
+NamedTuples' fields) and Cython's generic attribute lookup does not; they would pay only once typed (a cdef
+class with a `__dict__`), which is left to do. A module joins by getting a `.pxd` beside its `.py`.
+
 Why Cython and not mypyc (measured on the plant's ten RK4 sub-steps, `fmus.core.plant.advance`): both compile
 the unchanged source about 30 times faster once the math calls are typed, but a Cython module resolves its
 relative imports at run time, so one compiled file serves this package (`fmus.core.plant`) and every FMU's

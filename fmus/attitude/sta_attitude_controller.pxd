@@ -1,2 +1,0 @@
-# The compiler's types for sta_attitude_controller.py (Cython, pure-Python mode: fmus/fmi/law_compiler.py): the block's step path,
-# compiled as it is.
