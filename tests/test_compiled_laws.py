@@ -252,3 +252,27 @@ def test_without_compiled_laws_the_checkout_runs_the_py_and_says_so_once(tmp_pat
     said = [line for line in lines if line.startswith("fmus.fmi.compiled_modules: compiled laws:")]
     assert len(said) == 1 and "none for these sources" in said[0] and "`quadcosim build` compiles them" in said[0]
     assert "plant.py 11" in lines and lines[-1] == said[0].split(": ", 1)[1]
+
+
+def test_an_fmu_runs_its_own_compiled_modules_in_a_host_whose_fmus_package_is_pure(fmu_paths, pure_fmus, tmp_path):
+    """Nothing in an FMU's compiled modules reaches for this package's modules by name (a cimport would): in a
+    process where `fmus` runs its .py (nothing in its cache) the ISMC FMU still runs compiled, silently, and as
+    its pure twin does."""
+    code = ("import json, sys\n"
+            "from fmpy import simulate_fmu\n"
+            "import fmus.core.ismc\n"
+            "messages = []\n"
+            "rows = [simulate_fmu(p, stop_time=0.5, output_interval=1e-3, logger=lambda *a: messages.append(a[-1]))"
+            ".tobytes().hex() for p in sys.argv[1:]]\n"
+            "loaded = sorted(str(getattr(m, '__file__', '')).rsplit('/', 1)[-1] for k, m in sys.modules.items()\n"
+            "                if k.startswith('qcfmu_') and k.endswith('.core.ismc'))\n"
+            "print(json.dumps({'rows': rows, 'loaded': loaded, 'host': fmus.core.ismc.__file__.rsplit('/', 1)[-1],\n"
+            "                  'notices': [m.decode() for m in messages if b'compiled laws' in m]}))\n")
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "empty-cache")}
+    done = subprocess.run([sys.executable, "-c", code, str(fmu_paths["IsmcAttitudeController"]),
+                           str(pure_fmus[2, "IsmcAttitudeController"])], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout)
+    assert out["host"] == "ismc.py" and out["loaded"] == ["ismc" + SUFFIX, "ismc.py"] and out["notices"] == []
+    assert out["rows"][0] == out["rows"][1]

@@ -3,7 +3,9 @@
 import cython
 
 from . cimport pymath as math
-from . cimport derivative_filter as dfilt
+
+# no cimport of another compiled module: Cython would look it up by its compiled name (fmus.core....), not in
+# the FMU's own package, so derivative_filter's estimate is called as a Python function
 
 @cython.locals(r=cython.double)
 cpdef double wrap_angle(double angle) except? -1.0

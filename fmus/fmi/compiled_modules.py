@@ -143,8 +143,10 @@ class CompiledFinder:
     `<folder>/<sub>/<module><SUFFIX>` beside `<source>/<sub>/<module>.py` (folder = the source folder in an FMU,
     the cache folder in this package)."""
 
-    def __init__(self, package: str, source_dir: Path, compiled_dir: Path, record: str = _SAID_BY_FMUS) -> None:
-        self.package, self.source_dir, self.compiled_dir = package, Path(source_dir), Path(compiled_dir)
+    def __init__(self, package: str, source_dir: Path, compiled_dir: Path | None,
+                 record: str = _SAID_BY_FMUS) -> None:
+        self.package, self.source_dir = package, Path(source_dir)
+        self.compiled_dir = Path(compiled_dir) if compiled_dir is not None else None  # None: the .py only
         self._prefix, self.record = package + ".", record
 
     def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
@@ -154,6 +156,8 @@ class CompiledFinder:
         source = self.source_dir.joinpath(*rel).with_suffix(".py")
         if not source.is_file():
             return None  # a package (its __init__.py) or not ours: the usual finders
+        if self.compiled_dir is None:  # QUADCOSIM_COMPILED=0: the .py, though Python's own finder prefers the .so
+            return importlib.util.spec_from_file_location(name, str(source))
         compiled = self.compiled_dir.joinpath(*rel[:-1], rel[-1] + SUFFIX)
         if not compiled.is_file():
             others = sorted(p.name for p in compiled.parent.glob(rel[-1] + ".*.so")) if compiled.parent.is_dir() else []
@@ -168,18 +172,19 @@ class CompiledFinder:
 def install(package: str, source_dir: str | Path, compiled_dir: str | Path | None = None,
             record: str = _SAID_BY_FMUS) -> CompiledFinder | None:
     """Put a CompiledFinder for `package` (its source folder) first on sys.meta_path, once; returns it, or None when
-    QUADCOSIM_COMPILED=0 (said once) or when the folder is missing. `compiled_dir` defaults to the source folder
+    the folder is missing. With QUADCOSIM_COMPILED=0 (said once) the finder loads every module's `.py`. `compiled_dir` defaults to the source folder
     (an FMU); for this package it is the cache folder of its current sources."""
     source_dir = Path(source_dir)
-    if not enabled():
-        _say_once(f"compiled laws: {VARIABLE}=0, running the .py modules", record)
-        return None
     for finder in sys.meta_path:
         if isinstance(finder, CompiledFinder) and finder.package == package:
             return finder
-    folder = Path(compiled_dir) if compiled_dir is not None else source_dir
-    if not folder.is_dir():
-        return None
+    if not enabled():
+        _say_once(f"compiled laws: {VARIABLE}=0, running the .py modules", record)
+        folder = None  # a finder all the same: an FMU's compiled modules sit where Python's own finder looks
+    else:
+        folder = Path(compiled_dir) if compiled_dir is not None else source_dir
+        if not folder.is_dir():
+            return None
     finder = CompiledFinder(package, source_dir, folder, record)
     sys.meta_path.insert(0, finder)
     return finder
@@ -191,7 +196,8 @@ def install_for_package(package: str, package_dir: str | Path) -> CompiledFinder
     package_dir = Path(package_dir)
     record = _SAID_BY_PACKAGE
     if not enabled():
-        return install(package, package_dir, record=record)  # says why, installs nothing
+        _say_once(f"compiled laws: {VARIABLE}=0, running the .py modules", record)
+        return None  # nothing compiled beside this package's .py
     try:
         folder = cache_root() / source_key(package_dir)
     except (ImportError, OSError) as error:  # no platformdirs, an unreadable source: the .py modules
@@ -210,6 +216,6 @@ def describe() -> str:
     if said:
         return said[0]
     for finder in sys.meta_path:
-        if isinstance(finder, CompiledFinder) and finder.record == _SAID_BY_PACKAGE:
+        if isinstance(finder, CompiledFinder) and finder.record == _SAID_BY_PACKAGE and finder.compiled_dir:
             return f"compiled laws: from {finder.compiled_dir}"
     return "compiled laws: not installed; running the .py modules"
