@@ -384,7 +384,7 @@ def lean_calls(lean: bool):
 
 
 def cost_of_cosimulation(name: str, ssd: Path, direct_fn, stop: float, rounds: int) -> dict:
-    """Issue 15's measure for one loop: per communication step, our co-simulation against 1.3 x (the FMI-free direct
+    """The cost of co-simulation for one loop: per communication step, our co-simulation against 1.3 x (the FMI-free direct
     loop + the floor of the calls the step makes). Each variant is one Simulation, instantiated once and run `rounds`
     times (each run resets it), interleaved with the direct loop; the best of each counts (a slow moment of the
     machine hits every variant alike, and the best is the least disturbed)."""
