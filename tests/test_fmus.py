@@ -21,7 +21,7 @@ from fmus.fmi.build import (PYTHONFMU_LIBRARY, RUNTIME_RECORD, _compile_launcher
 
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 
-from .conftest import FMU_NAMES
+from .conftest import FMU_NAMES, REPO
 from .helpers import fmu_alone, initialize_alone
 
 P = QuadrotorParameters()
@@ -96,6 +96,57 @@ def test_a_build_without_a_c_compiler_says_what_is_missing(tmp_path, how):
                           capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 2 and expected in done.stderr, done.stderr
     assert "Traceback" not in done.stderr and not list((tmp_path / "b").rglob("*.fmu"))
+
+
+def _installed_licence(distribution: str) -> bytes:
+    """The licence file a distribution installed in its dist-info (License-File, in licenses/ or beside METADATA)."""
+    from importlib.metadata import distribution as find
+
+    dist = find(distribution)
+    for name in dist.metadata.get_all("License-File") or []:
+        for candidate in (f"licenses/{name}", name):
+            text = dist.read_text(candidate)
+            if text is not None:
+                return text.encode()
+    raise AssertionError(f"{distribution} installed no licence file")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_fmu_carries_our_licence_and_its_runtimes_and_a_binary_for_linux_only(built, version):
+    """documentation/licenses/: license.txt (FMI's entry point) ends with LICENSE, and the runtime's MIT texts are
+    the ones its installed distribution carries (pythonfmu3, a fork of pythonfmu, comes with pythonfmu's too)."""
+    folder, platform, notices = (("fmus", "linux64", ("pythonfmu",)) if version == 2
+                                 else ("fmus3", "x86_64-linux", ("pythonfmu3", "pythonfmu")))
+    ours = (REPO / "LICENSE").read_bytes()
+    assert b"Copyright (c) 2026 the quadcosim contributors" in ours
+    assert (REPO / "fmus" / "fmi" / "licenses" / "quadcosim.txt").read_bytes() == ours
+    for name in FMU_NAMES:
+        with zipfile.ZipFile(built / folder / f"{name}.fmu") as zf:
+            listed = sorted(n for n in zf.namelist() if n.startswith("documentation/licenses/"))
+            assert listed == sorted(["documentation/licenses/license.txt",
+                                     *(f"documentation/licenses/{n}.txt" for n in notices)]), name
+            entry = zf.read("documentation/licenses/license.txt")
+            assert entry.endswith(ours) and all(f"{n}.txt".encode() in entry for n in notices)
+            for notice in notices:
+                assert zf.read(f"documentation/licenses/{notice}.txt") == _installed_licence(notice)
+            binaries = {n for n in zf.namelist() if n.startswith("binaries/")}
+            assert binaries == {f"binaries/{platform}/{name}.so", f"binaries/{platform}/{PYTHONFMU_LIBRARY}"}
+
+
+@pytest.mark.parametrize("machine", [("Darwin", "arm64"), ("Windows", "AMD64"), ("Linux", "aarch64")])
+def test_a_build_elsewhere_than_linux_x86_64_says_so_in_one_sentence(monkeypatch, tmp_path, capsys, machine):
+    import platform
+
+    from orchestrator.cli import main
+
+    monkeypatch.setattr(platform, "system", lambda: machine[0])
+    monkeypatch.setattr(platform, "machine", lambda: machine[1])
+    assert main(["build", "--out-dir", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert err == ("quadcosim: error: quadcosim build makes FMUs on Linux x86_64 only (their binaries are pythonfmu's "
+                   "Linux x86_64 library and the launcher compiled on the machine), and this is "
+                   f"{machine[0]} {machine[1]}\n"), err
+    assert not (tmp_path / "b").exists() or not list((tmp_path / "b").rglob("*.fmu"))
 
 
 @pytest.mark.parametrize("version", [2, 3])

@@ -12,6 +12,9 @@ own builder does) and writes:
 * as the linux64 binary, the launcher (fmus/fmi/launcher/launcher.c, compiled here with the C
   compiler): it brings the Python runtime up in any host and forwards FMI to pythonfmu's library,
   which sits beside it; resources/python_runtime.txt records the libpython it loads;
+* documentation/licenses/ (the folder FMI 2.0 and 3.0 reserve for them): license.txt, the entry point, with
+  quadcosim's MIT licence and what else the FMU contains, and the MIT licences of the pythonfmu runtime it
+  ships (copies kept as package data in fmus/fmi/licenses/, so an installed wheel builds the same FMUs);
 * a zip with sorted entries and fixed time stamps: the same sources give the same bytes.
 
 The FMI 3.0 FMU is built the same way from pythonfmu3 (`fmi_version=3`): a modelDescription.xml of FMI 3.0
@@ -30,6 +33,7 @@ import html
 import importlib
 import logging
 import os
+import platform
 import shlex
 import shutil
 import stat
@@ -57,6 +61,8 @@ log = logging.getLogger(__name__)
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the `fmus` package directory
 PACKAGE_NAME = "fmus"
 LAUNCHER_DIR = Path(__file__).resolve().parent / "launcher"
+#: the licence texts every FMU carries: quadcosim.txt (= LICENSE), pythonfmu.txt, pythonfmu3.txt
+LICENSE_DIR = Path(__file__).resolve().parent / "licenses"
 LAUNCHER_SOURCE = LAUNCHER_DIR / "launcher.c"
 #: the FMI 3.0 launcher, and the FMI 3.0 standard headers it includes (shipped with pythonfmu3)
 LAUNCHER3_SOURCE = LAUNCHER_DIR / "launcher3.c"
@@ -350,6 +356,7 @@ def documentation_html(cls: type) -> bytes:
             "<p>Runtime: pythonfmu, started by the FMU's own binary: the machine needs the CPython shared library "
             f"recorded in resources/{RUNTIME_RECORD}, or <code>QUADCOSIM_LIBPYTHON</code> naming another "
             "(a Python host's own interpreter is used as it is).</p>\n"
+            "<p>Licences: <a href=\"licenses/license.txt\">licenses/license.txt</a> (MIT).</p>\n"
             "</body></html>\n").encode("utf-8")
 
 
@@ -453,28 +460,50 @@ class FmiRuntime:
     native_platform: str  # pythonfmu's own folder for the same binary
     binding: str  # fmus.fmi.fmi2 or fmus.fmi.fmi3
     bundle_prefix: str  # of the content-addressed package name
+    #: the licence files (fmus/fmi/licenses/<name>.txt) of the runtime: its own, then those it derives from
+    notices: tuple[str, ...]
 
 
 RUNTIMES = {
-    2: FmiRuntime(2, pythonfmu, "linux64", "linux64", "fmus.fmi.fmi2", "qcfmu_"),
-    3: FmiRuntime(3, pythonfmu3, "x86_64-linux", "x86_64-linux", "fmus.fmi.fmi3", "qcfmu3_"),
+    2: FmiRuntime(2, pythonfmu, "linux64", "linux64", "fmus.fmi.fmi2", "qcfmu_", ("pythonfmu",)),
+    # pythonfmu3 is a fork of pythonfmu: pythonfmu's notice applies to it as well
+    3: FmiRuntime(3, pythonfmu3, "x86_64-linux", "x86_64-linux", "fmus.fmi.fmi3", "qcfmu3_",
+                  ("pythonfmu3", "pythonfmu")),
 }
 
 
-def _pythonfmu_runtime(runtime: FmiRuntime) -> dict[str, bytes]:
-    """pythonfmu's Python package (bundled as pythonfmu's own builder does), its binaries and the launcher.
+def licence_files(runtime: FmiRuntime) -> dict[str, bytes]:
+    """documentation/licenses/ of an FMU of `runtime`: license.txt (FMI's entry point: quadcosim's MIT licence
+    and what else the FMU contains) and the runtime's licence texts, from fmus/fmi/licenses/."""
+    package = runtime.package.__name__
+    version = runtime.package.__version__
+    lines = [f"Licences of this FMU, built by quadcosim {__version__}.", "",
+             "Its model code (resources/qcfmu*/, the entry module), modelDescription.xml, documentation/ and its "
+             f"binary binaries/{runtime.platform}/<model>.so (the quadcosim launcher) are quadcosim's, under the MIT "
+             "licence below.", "",
+             f"It also contains the runtime of {package} {version} (resources/{package}/ and "
+             f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}), under the MIT licence in {package}.txt."]
+    for derived_from in runtime.notices[1:]:
+        lines.append(f"{package} derives from {derived_from}, whose MIT licence is in {derived_from}.txt.")
+    entry = "\n".join(lines).encode() + b"\n\n" + b"-" * 78 + b"\n" + (LICENSE_DIR / "quadcosim.txt").read_bytes()
+    files = {"documentation/licenses/license.txt": entry}
+    for name in runtime.notices:
+        files[f"documentation/licenses/{name}.txt"] = (LICENSE_DIR / f"{name}.txt").read_bytes()
+    return files
 
-    linux64 / x86_64-linux: the launcher is the FMU's binary and pythonfmu's library sits beside it. win64 /
-    x86_64-windows: pythonfmu's DLL as it is (the host must provide python3x.dll; untested here).
+
+def _pythonfmu_runtime(runtime: FmiRuntime) -> dict[str, bytes]:
+    """pythonfmu's Python package (bundled as pythonfmu's own builder does), its library and the launcher.
+
+    Only the Linux x86_64 binary is shipped: the launcher is the FMU's binary and pythonfmu's library sits
+    beside it. pythonfmu's win64 / x86_64-windows DLL is left out: it has none of the launcher's fixes (the
+    FMU-state checks, the exit-time fault, a host without Python), was never tested here, and the model
+    description's capabilities (canGetAndSetFMUstate, ...) must be true of every binary an FMU ships.
     """
     here = Path(runtime.package.__file__).parent
     files = {f"resources/{here.name}/{f.name}": f.read_bytes() for f in sorted(here.glob("*.py"))}
-    binaries = here / "resources" / "binaries"
-    for lib in sorted(binaries.rglob("*")):
-        if lib.parent.name == runtime.native_platform and lib.suffix == ".so":
-            files[f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}"] = lib.read_bytes()
-        elif lib.suffix in (".so", ".dll", ".dylib"):
-            files[f"binaries/{lib.parent.name}/{{model}}{lib.suffix}"] = lib.read_bytes()
+    library = here / "resources" / "binaries" / runtime.native_platform / PYTHONFMU_LIBRARY
+    files[f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}"] = library.read_bytes()
     files[f"binaries/{runtime.platform}/{{model}}.so"] = launcher_binary(runtime.version)
     files[f"resources/{RUNTIME_RECORD}"] = runtime_record()
     return files
@@ -505,8 +534,26 @@ def _entry_module(runtime: FmiRuntime, name: str, bundle: str) -> bytes:
             f"    \"\"\"{doc}\"\"\"\n").encode()
 
 
+#: the machines `quadcosim build` makes FMUs on: their binaries are for the machine's platform (the launcher
+#: compiled here) and pythonfmu ships its library for Linux x86_64 only (besides the untested Windows DLL)
+BUILD_PLATFORMS = {("Linux", "x86_64")}
+
+
+def check_build_platform() -> None:
+    """Raise BuildError, in one sentence, on a machine where `quadcosim build` cannot make working FMUs."""
+    system, machine = platform.system(), platform.machine()
+    if (system, "x86_64" if machine.lower() in ("x86_64", "amd64") else machine) not in BUILD_PLATFORMS:
+        raise BuildError(f"quadcosim build makes FMUs on Linux x86_64 only (their binaries are pythonfmu's Linux "
+                         f"x86_64 library and the launcher compiled on the machine), and this is {system} "
+                         f"{machine}")
+
+
 def fmu_contents(name: str, fmi_version: int = 2) -> dict[str, bytes]:
-    """Archive name -> bytes of the FMU of block `name` for FMI 2.0 or 3.0."""
+    """Archive name -> bytes of the FMU of block `name` for FMI 2.0 or 3.0.
+
+    Raises: BuildError on a machine other than Linux x86_64 or without a C compiler; ValueError for
+    inconsistent declarations; KeyError for an unknown block."""
+    check_build_platform()
     runtime = RUNTIMES[fmi_version]
     cls = block_class(name)
     check_declarations(cls, fmi_version)
@@ -538,6 +585,7 @@ def fmu_contents(name: str, fmi_version: int = 2) -> dict[str, bytes]:
     for arc, data in _pythonfmu_runtime(runtime).items():
         files[arc.replace("{model}", name)] = data
     files["documentation/index.html"] = documentation_html(cls)
+    files.update(licence_files(runtime))
 
     content_hash = hashlib.sha256()
     for arc in sorted(files):
@@ -573,6 +621,9 @@ def build_fmu(name: str, out_dir: Path, fmi_version: int = 2) -> Path:
 
 
 def build_all(out_dir: Path, names: list[str] | None = None, fmi_version: int = 2) -> list[Path]:
-    """Build every registered block (or `names`) into out_dir for one FMI version."""
+    """Build every registered block (or `names`) into out_dir for one FMI version; returns the FMUs' paths.
+
+    Raises: BuildError on a machine other than Linux x86_64 or without a C compiler (the CLI prints it)."""
+    check_build_platform()
     importlib.invalidate_caches()
     return [build_fmu(name, out_dir, fmi_version) for name in (names or list(BLOCKS))]
