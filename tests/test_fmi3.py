@@ -24,7 +24,7 @@ from lxml import etree
 
 import orchestrator
 from fmus.blocks import block_class
-from fmus.fmi.build import FMI3_HEADERS, _compile_launcher, build_fmu
+from fmus.fmi.build import FMI_HEADERS, _compile_launcher, build_fmu
 from orchestrator import simulate
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 from orchestrator.errors import SspError
@@ -250,7 +250,7 @@ def fmi3_host(tmp_path_factory) -> Path:
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc, "a C compiler (cc) is needed for these tests: apt-get install gcc"
     out = tmp_path_factory.mktemp("fmi3-host") / "fmi3_host"
-    subprocess.run([cc, "-std=c11", "-O1", "-I", str(FMI3_HEADERS), "-o", str(out), str(REPO / "tests" / "fmi3_host.c"),
+    subprocess.run([cc, "-std=c11", "-O1", "-I", str(FMI_HEADERS), "-o", str(out), str(REPO / "tests" / "fmi3_host.c"),
                     "-ldl"], check=True, capture_output=True, text=True)
     return out
 

@@ -150,6 +150,50 @@ def test_a_build_elsewhere_than_linux_x86_64_says_so_in_one_sentence(monkeypatch
 
 
 @pytest.mark.parametrize("version", [2, 3])
+def test_a_warning_in_a_launcher_fails_the_build(version):
+    """The launchers compile with -Wall -Wextra -Werror: they are clean, and a new warning stops the build."""
+    from fmus.fmi.build import BuildError, c_compiler, launcher_sources
+
+    sources = list(launcher_sources(version))
+    name, text = sources[0]
+    assert name == ("launcher.c" if version == 2 else "launcher3.c")
+    sources[0] = (name, text + b"\nint quadcosim_warning_probe(int unused_argument) { return 0; }\n")
+    with pytest.raises(BuildError, match=r"unused parameter .unused_argument. \[-Werror=unused-parameter\]"):
+        _compile_launcher(tuple(c_compiler()), tuple(sources))
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("missing", ["value references", "values"])
+def test_null_arrays_are_a_logged_error_not_a_crash(fmu_paths, fmu3_paths, tmp_path, version, missing, monkeypatch):
+    """fmi2GetReal/SetReal/GetInteger/... (fmi3GetFloat64/...) with n > 0 and a NULL array: Error and a message,
+    on the lean path and on pythonfmu's; the instance goes on (pythonfmu would read through the pointer)."""
+    import ctypes
+
+    for lean in ("1", "0"):
+        monkeypatch.setenv("QUADCOSIM_LEAN_CALLS", lean)
+        path = (fmu_paths if version == 2 else fmu3_paths)["IsmcAttitudeController"]
+        model = FmuModel.load(path, tmp_path / f"v{version}-{missing[:5]}-{lean}")
+        inst = FmuInstance(model, "nulls")
+        try:
+            initialize_alone(inst)
+            vr = (ctypes.c_uint * 1)(model.variables["u2"].vr)
+            buffer = (ctypes.c_double * 1)()  # large enough for every type
+            names = {2: ("Real", "Integer", "Boolean", "String"), 3: ("Float64", "Int32", "Int64", "Boolean", "String")}
+            for call in (f"fmi{version}{kind}{name}" for kind in ("Get", "Set") for name in names[version]):
+                vp = ctypes.c_void_p
+                shape = (vp, vp, ctypes.c_size_t, vp) + ((ctypes.c_size_t,) if version == 3 else ())
+                fn = ctypes.PYFUNCTYPE(ctypes.c_int, *shape)(inst.function_address(call))
+                args = [inst.c, None, 1, buffer] if missing == "value references" else [inst.c, vr, 1, None]
+                assert fn(*args, *([1] if version == 3 else [])) == 3, call
+                what = "the value-reference array" if missing == "value references" else "the value array"
+                assert f"{call}: {what} is NULL for 1 value reference" in inst.messages[-1][1], inst.messages
+                assert fn(inst.c, None, 0, None, *([0] if version == 3 else [])) == 0  # nothing to read or write
+            assert inst.get_value(model.variables["k1_phi"]) == 5.0  # the instance goes on
+        finally:
+            inst.free()
+
+
+@pytest.mark.parametrize("version", [2, 3])
 def test_an_fmu_bundles_exactly_the_modules_it_imports(built, version):
     """The block's modules and its FMI version's binding (fmus/fmi/fmi2.py or fmi3.py), nothing else."""
     folder, prefix = ("fmus", "resources/qcfmu_") if version == 2 else ("fmus3", "resources/qcfmu3_")

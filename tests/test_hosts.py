@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from fmus.core.parameters import QuadrotorParameters
+from fmus.fmi.build import FMI_HEADERS
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 
 from .conftest import FMU_NAMES, REPO
@@ -68,13 +69,12 @@ def host_environment(**extra: str) -> dict[str, str]:
 @pytest.fixture(scope="session")
 def c_hosts(tmp_path_factory) -> dict[str, Path]:
     """tests/fmi2_host.c and tests/cosim_host.c, compiled once per test session."""
-    import fmu_manipulation_toolbox
     import libcosimpy
 
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc, "a C compiler (cc) is needed for these tests: apt-get install gcc"
     out = tmp_path_factory.mktemp("c-hosts")
-    headers = Path(fmu_manipulation_toolbox.__file__).parent / "resources" / "fmi"  # FMI 2.0 headers
+    headers = FMI_HEADERS  # the standard's FMI 2.0 headers, the ones the launcher includes
     libcosimc = Path(libcosimpy.__file__).parent / "libcosimc"
     assert (libcosimc / "libcosimc.so").is_file(), f"{libcosimc}: libcosimpy ships no libcosimc.so"
     subprocess.run([cc, "-std=c11", "-O1", "-I", str(headers), "-o", str(out / "fmi2_host"),

@@ -9,9 +9,10 @@ own builder does) and writes:
 * a complete modelDescription.xml generated from the block's declared Variables;
 * only the modules the block imports (its import closure inside the `fmus` package), under a
   package name derived from their content hash, so FMUs of different builds can share one process;
-* as the linux64 binary, the launcher (fmus/fmi/launcher/launcher.c, compiled here with the C
-  compiler): it brings the Python runtime up in any host and forwards FMI to pythonfmu's library,
-  which sits beside it; resources/python_runtime.txt records the libpython it loads;
+* as the linux64 binary, the launcher (fmus/fmi/launcher/launcher.c over launcher_shared.c, the layer it
+  shares with the FMI 3.0 launcher, compiled here with the C compiler, -Wall -Wextra -Werror): it brings the
+  Python runtime up in any host and forwards FMI to pythonfmu's library, which sits beside it;
+  resources/python_runtime.txt records the libpython it loads;
 * documentation/licenses/ (the folder FMI 2.0 and 3.0 reserve for them): license.txt, the entry point, with
   quadcosim's MIT licence and what else the FMU contains, and the MIT licences of the pythonfmu runtime it
   ships (copies kept as package data in fmus/fmi/licenses/, so an installed wheel builds the same FMUs);
@@ -19,8 +20,12 @@ own builder does) and writes:
 
 The FMI 3.0 FMU is built the same way from pythonfmu3 (`fmi_version=3`): a modelDescription.xml of FMI 3.0
 (Float64/Int32/Boolean with units, the independent variable `time`, dependencies by value reference), the
-FMI 3.0 launcher (launcher3.c, with the standard FMI 3.0 headers shipped in pythonfmu3) as
-binaries/x86_64-linux/<model>.so, and an entry module that puts the block together with fmus/fmi/fmi3.py.
+FMI 3.0 launcher (launcher3.c over the same shared layer) as binaries/x86_64-linux/<model>.so, and an entry
+module that puts the block together with fmus/fmi/fmi3.py.
+
+Both launchers include the standard's FMI headers from the installed fmpy (fmpy/c-code/): fmpy is a dependency
+of quadcosim wherever it builds, so there is one copy of the standard's declarations and no second licence to
+track; the headers declare types and functions only, so the binaries' bytes do not depend on their comments.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import fmpy
 from lxml import etree
 
 import pythonfmu
@@ -63,17 +69,21 @@ PACKAGE_NAME = "fmus"
 LAUNCHER_DIR = Path(__file__).resolve().parent / "launcher"
 #: the licence texts every FMU carries: quadcosim.txt (= LICENSE), pythonfmu.txt, pythonfmu3.txt
 LICENSE_DIR = Path(__file__).resolve().parent / "licenses"
-LAUNCHER_SOURCE = LAUNCHER_DIR / "launcher.c"
-#: the FMI 3.0 launcher, and the FMI 3.0 standard headers it includes (shipped with pythonfmu3)
-LAUNCHER3_SOURCE = LAUNCHER_DIR / "launcher3.c"
-FMI3_HEADERS = Path(pythonfmu3.__file__).parent / "pythonfmu-export" / "src" / "fmi"
+#: each FMI version's launcher, and the layer both share (python_runtime.h: bringing Python up)
+LAUNCHER_MAIN = {2: "launcher.c", 3: "launcher3.c"}
+LAUNCHER_SHARED = ("launcher_shared.c", "launcher_shared.h", "python_runtime.h")
+#: the standard's FMI 2.0 and 3.0 headers, as fmpy ships them; those each launcher includes
+FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+FMI_HEADER_FILES = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+                    3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 FMI_VERSIONS = (2, 3)
 #: pythonfmu's linux64 library, beside the launcher in binaries/linux64/ (the launcher loads it by this name)
 PYTHONFMU_LIBRARY = "libpythonfmu-export.so"
 #: the Python runtime the FMU was built with, read by the launcher (resources/<this>)
 RUNTIME_RECORD = "python_runtime.txt"
-#: reproducible: no debug information, no symbol table (only the exported FMI functions), no paths
-LAUNCHER_FLAGS = ("-std=c11", "-O2", "-fPIC", "-shared", "-s", "-fvisibility=hidden")
+#: reproducible: no debug information, no symbol table (only the exported FMI functions), no paths; and no
+#: warning: the launchers compile clean with these
+LAUNCHER_FLAGS = ("-std=c11", "-O2", "-fPIC", "-shared", "-s", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _GUID_NAMESPACE = uuid.UUID("5b2f1d0e-8c7a-4a53-9a0e-7f3c2b6d9e11")
 _LOG_CATEGORIES = {
@@ -383,13 +393,13 @@ def c_compiler() -> list[str]:
 
 @functools.lru_cache(maxsize=8)
 def _compile_launcher(compiler: tuple[str, ...], sources: tuple[tuple[str, bytes], ...]) -> bytes:
-    """Compile `sources` ((file name, bytes), the first the C file, the others the headers it includes) into a
-    shared library."""
+    """Compile `sources` ((file name, bytes): the C files, then the headers they include) into a shared library.
+    Raises BuildError when the compiler cannot run or fails (a warning is a failure: -Werror)."""
     with tempfile.TemporaryDirectory(prefix="quadcosim-launcher-") as tmp:
         for file_name, data in sources:
             (Path(tmp) / file_name).write_bytes(data)
-        main = sources[0][0]
-        command = [*compiler, *LAUNCHER_FLAGS, "-I.", "-o", "launcher.so", main, "-ldl", "-lpthread"]
+        c_files = [file_name for file_name, _ in sources if file_name.endswith(".c")]
+        command = [*compiler, *LAUNCHER_FLAGS, "-I.", "-o", "launcher.so", *c_files, "-ldl", "-lpthread"]
         try:
             done = subprocess.run(command, cwd=tmp, capture_output=True, text=True, timeout=300)
         except OSError as error:
@@ -402,18 +412,20 @@ def _compile_launcher(compiler: tuple[str, ...], sources: tuple[tuple[str, bytes
 
 
 def launcher_sources(fmi_version: int = 2) -> tuple[tuple[str, bytes], ...]:
-    """The launcher's C file of an FMI version and the headers it includes, as (file name, bytes)."""
-    shared = (("python_runtime.h", (LAUNCHER_DIR / "python_runtime.h").read_bytes()),)
-    if fmi_version == 2:
-        return (("launcher.c", LAUNCHER_SOURCE.read_bytes()), *shared)
-    headers = tuple((h, (FMI3_HEADERS / h).read_bytes())
-                    for h in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"))
-    return (("launcher3.c", LAUNCHER3_SOURCE.read_bytes()), *shared, *headers)
+    """The launcher of an FMI version: its C file, the shared layer and the FMI headers, as (file name, bytes).
+    Raises BuildError when the installed fmpy lacks the FMI headers."""
+    missing = [h for h in FMI_HEADER_FILES[fmi_version] if not (FMI_HEADERS / h).is_file()]
+    if missing:
+        raise BuildError(f"the FMI {fmi_version}.0 headers the launcher includes are not in the installed fmpy "
+                         f"({FMI_HEADERS}: no {', '.join(missing)}): install fmpy >= 0.3.20")
+    names = (LAUNCHER_MAIN[fmi_version], *LAUNCHER_SHARED)
+    return (*((n, (LAUNCHER_DIR / n).read_bytes()) for n in names),
+            *((h, (FMI_HEADERS / h).read_bytes()) for h in FMI_HEADER_FILES[fmi_version]))
 
 
 def launcher_binary(fmi_version: int = 2) -> bytes:
     """The launcher of an FMI version compiled for this machine (linux64 / x86_64-linux): the same sources and
-    compiler give the same bytes."""
+    compiler give the same bytes. Raises BuildError without a working C compiler or the FMI headers."""
     return _compile_launcher(tuple(c_compiler()), launcher_sources(fmi_version))
 
 

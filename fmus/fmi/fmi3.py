@@ -50,7 +50,9 @@ class Fmi3Block:
     set_int32 = Block.set_integer
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
-        """Only the launcher's setup call: the blocks have no String variables."""
+        """Only the launcher's setup call: the blocks have no String variables (none to set is fine)."""
+        if not vrs:
+            return
         if list(vrs) == [SETUP_REFERENCE] and len(values) == 1:
             start, stop = (float.fromhex(v) if v != "nan" else math.nan for v in values[0].split())
             self.setup_experiment(start, None if math.isnan(stop) else stop)

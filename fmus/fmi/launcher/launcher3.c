@@ -9,7 +9,9 @@
  * (finalizePythonInterpreter) right after every instantiation, when Python already runs and the PyState does
  * nothing. Its calls take the GIL with PyGILState_Ensure, as 0.7's do: a Python host may call them holding it.
  *
- * What the launcher adds to pythonfmu3 for FMI 3.0:
+ * Bringing Python up (python_runtime.h), the instance record, logging and FMU states (launcher_shared.c) are the
+ * layer this launcher shares with launcher.c; here are the FMI 3.0 functions, from the standard's headers
+ * (fmi3Functions.h, shipped by fmpy). What the launcher adds to pythonfmu3 for FMI 3.0:
  *   - the start time: pythonfmu3's fmi3EnterInitializationMode drops startTime and stopTime (Python never
  *     hears of them), so the launcher first sets them as a String of the reserved value reference
  *     SETUP_REFERENCE ("start stop" in C99 hexadecimal floats, stop "nan" if undefined; fmus/fmi/fmi3.py);
@@ -21,24 +23,23 @@
  *   - FMU states carry the instance's instantiation token, and a state of another FMU is refused, as in
  *     launcher.c; an error the block logs while setting a state makes fmi3SetFMUState return fmi3Error;
  *   - messages: warnings and errors always reach the host's logger, the rest when debug logging is on (for
- *     the categories fmi3SetDebugLogging named).
+ *     the categories fmi3SetDebugLogging named);
+ *   - a NULL array of value references or values (with nvr > 0) is a logged fmi3Error.
  */
-#include "python_runtime.h" /* bringing Python up: shared with the FMI 2.0 launcher (launcher.c) */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 
-#include <pthread.h>
-#include <stdarg.h>
-#include <stdint.h>
-
-#include "fmi3Functions.h" /* the standard FMI 3.0 headers, shipped with pythonfmu3 */
+#include "fmi3Functions.h" /* the standard's FMI 3.0 headers (shipped by fmpy) */
+#include "launcher_shared.h"
 
 #define EXPORT FMI3_Export
 #define STATE_MAGIC 0x71637374617433ULL /* "qcstat3" */
-#define STATE_HEADER "quadcosim-fmu-state 1 "
 /* keep equal to fmus/fmi/fmi3.py: SETUP_REFERENCE */
 #define SETUP_REFERENCE 0x7FFFFFF0u
 
 /* ---- pythonfmu3's FMI functions ------------------------------------------------------------------ */
-typedef struct {
+static struct {
     fmi3InstantiateCoSimulationTYPE *InstantiateCoSimulation;
     fmi3FreeInstanceTYPE *FreeInstance;
     fmi3EnterInitializationModeTYPE *EnterInitializationMode;
@@ -64,153 +65,40 @@ typedef struct {
     fmi3SerializeFMUStateTYPE *SerializeFMUState;
     fmi3DeserializeFMUStateTYPE *DeserializeFMUState;
     fmi3DoStepTYPE *DoStep;
-    void (*finalizePythonInterpreter)(void);
-} PythonFmu3;
+} fmu;
 
-static pthread_mutex_t runtime_lock = PTHREAD_MUTEX_INITIALIZER; /* as in launcher.c */
-static int runtime_ready;
-static int instantiating; /* pythonfmu3 instantiations in progress: its PyState may not be reset then */
-static PythonFmu3 fmu;
+#define PYTHONFMU3(name) {"fmi3" #name, (void **)&fmu.name}
+static const RuntimeFunction PYTHONFMU3_FUNCTIONS[] = {
+    PYTHONFMU3(InstantiateCoSimulation), PYTHONFMU3(FreeInstance), PYTHONFMU3(EnterInitializationMode),
+    PYTHONFMU3(ExitInitializationMode), PYTHONFMU3(Terminate), PYTHONFMU3(Reset), PYTHONFMU3(GetFloat64),
+    PYTHONFMU3(GetInt32), PYTHONFMU3(GetInt64), PYTHONFMU3(GetUInt64), PYTHONFMU3(GetBoolean), PYTHONFMU3(GetString),
+    PYTHONFMU3(SetFloat64), PYTHONFMU3(SetInt32), PYTHONFMU3(SetInt64), PYTHONFMU3(SetUInt64), PYTHONFMU3(SetBoolean),
+    PYTHONFMU3(SetString), PYTHONFMU3(GetFMUState), PYTHONFMU3(SetFMUState), PYTHONFMU3(FreeFMUState),
+    PYTHONFMU3(SerializedFMUStateSize), PYTHONFMU3(SerializeFMUState), PYTHONFMU3(DeserializeFMUState),
+    PYTHONFMU3(DoStep),
+};
 
 typedef struct {
-    fmi3Instance inner; /* pythonfmu3's instance */
+    Common common; /* first: the shared layer's part (pythonfmu3's instance, name, token, logging) */
     fmi3InstanceEnvironment host_environment;
     fmi3LogMessageCallback host_log;
-    char *guid; /* the instantiation token */
-    int logging_on;
-    size_t n_categories;
-    char **categories;
-    fmi3Status logged; /* worst status pythonfmu3 logged during the current call */
 } Instance;
 
-typedef struct {
-    uint64_t magic;
-    char *guid; /* of the FMU whose instance made it */
-    fmi3FMUState inner; /* pythonfmu3's state */
-} State;
-
 /* ---- logging ------------------------------------------------------------------------------------- */
-static void log_to(fmi3LogMessageCallback log, fmi3InstanceEnvironment environment, fmi3Status status,
-                   const char *format, ...) {
-    char text[MESSAGE_SIZE];
-    va_list args;
-    static const char *category[] = {"logAll", "logStatusWarning", "logStatusDiscard", "logStatusError",
-                                     "logStatusFatal"};
-    if (log == NULL) return;
-    va_start(args, format);
-    vsnprintf(text, sizeof text, format, args);
-    va_end(args);
-    log(environment, status, category[status], text);
-}
-
-#define LOG_ERROR(inst, ...) log_to((inst)->host_log, (inst)->host_environment, fmi3Error, __VA_ARGS__)
-
-static int category_enabled(const Instance *inst, fmi3String category) {
-    size_t i;
-    if (inst->n_categories == 0) return 1;
-    for (i = 0; i < inst->n_categories; i++)
-        if (category != NULL && strcmp(inst->categories[i], category) == 0) return 1;
-    return 0;
+static void host_logger(Common *common, int status, const char *category, const char *text) {
+    Instance *inst = (Instance *)common;
+    inst->host_log(inst->host_environment, (fmi3Status)status, category, text);
 }
 
 /* pythonfmu3 logs through this (its environment is our instance) */
 static void proxy_log(fmi3InstanceEnvironment environment, fmi3Status status, fmi3String category,
                       fmi3String message) {
-    Instance *inst = (Instance *)environment;
-    if (status > inst->logged) inst->logged = status;
-    if (status >= fmi3Warning || (inst->logging_on && category_enabled(inst, category)))
-        inst->host_log(inst->host_environment, status, category ? category : "", message ? message : "");
-}
-
-/* ---- bringing the runtime up ----------------------------------------------------------------------- */
-typedef struct {
-    fmi3LogMessageCallback log;
-    fmi3InstanceEnvironment environment;
-} Warner;
-
-static void warn_host(void *context, const char *text) {
-    Warner *w = (Warner *)context;
-    log_to(w->log, w->environment, fmi3Warning, "%s", text);
-}
-
-#define RESOLVE(name)                                                                                    \
-    do {                                                                                                 \
-        *(void **)(&fmu.name) = dlsym(lib, "fmi3" #name);                                                \
-        if (fmu.name == NULL) {                                                                          \
-            snprintf(why, why_size, "%s/%s has no fmi3" #name, dir, PYTHONFMU_FILE);                     \
-            return 0;                                                                                    \
-        }                                                                                                \
-    } while (0)
-
-static int load_pythonfmu3(char *why, size_t why_size) {
-    char dir[PATH_SIZE];
-    void *lib = open_pythonfmu(dir, sizeof dir, why, why_size);
-    if (lib == NULL) return 0;
-    RESOLVE(InstantiateCoSimulation);
-    RESOLVE(FreeInstance);
-    RESOLVE(EnterInitializationMode);
-    RESOLVE(ExitInitializationMode);
-    RESOLVE(Terminate);
-    RESOLVE(Reset);
-    RESOLVE(GetFloat64);
-    RESOLVE(GetInt32);
-    RESOLVE(GetInt64);
-    RESOLVE(GetUInt64);
-    RESOLVE(GetBoolean);
-    RESOLVE(GetString);
-    RESOLVE(SetFloat64);
-    RESOLVE(SetInt32);
-    RESOLVE(SetInt64);
-    RESOLVE(SetUInt64);
-    RESOLVE(SetBoolean);
-    RESOLVE(SetString);
-    RESOLVE(GetFMUState);
-    RESOLVE(SetFMUState);
-    RESOLVE(FreeFMUState);
-    RESOLVE(SerializedFMUStateSize);
-    RESOLVE(SerializeFMUState);
-    RESOLVE(DeserializeFMUState);
-    RESOLVE(DoStep);
-    *(void **)(&fmu.finalizePythonInterpreter) = dlsym(lib, "finalizePythonInterpreter");
-    if (fmu.finalizePythonInterpreter == NULL) {
-        snprintf(why, why_size, "%s/%s has no finalizePythonInterpreter (not pythonfmu3's library)", dir,
-                 PYTHONFMU_FILE);
-        return 0;
-    }
-    return 1;
-}
-
-/* Called with runtime_lock held. Returns 0 with the reason in `why`. */
-static int bring_up_runtime(fmi3LogMessageCallback log, fmi3InstanceEnvironment environment,
-                            fmi3String resource_path, char *why, size_t why_size) {
-    char resources[PATH_SIZE];
-    Warner warner = {log, environment};
-    if (runtime_ready) return 1;
-    if (!resource_directory(resource_path, resources, sizeof resources)) {
-        snprintf(why, why_size, "the resource path %s is not an absolute path of a directory",
-                 resource_path ? resource_path : "(null)");
-        return 0;
-    }
-    if (!bring_up_python(resources, warn_host, &warner, why, why_size)) return 0;
-    if (!load_pythonfmu3(why, why_size)) return 0;
-    runtime_ready = 1;
-    return 1;
+    from_runtime(&((Instance *)environment)->common, (int)status, category, message);
 }
 
 /* ---- instances ----------------------------------------------------------------------------------------- */
-static char *copy_string(const char *s) { return strdup(s ? s : ""); }
-
-static void free_categories(Instance *inst) {
-    size_t i;
-    for (i = 0; i < inst->n_categories; i++) free(inst->categories[i]);
-    free(inst->categories);
-    inst->categories = NULL;
-    inst->n_categories = 0;
-}
-
 static void free_instance_record(Instance *inst) {
-    free_categories(inst);
-    free(inst->guid);
+    common_release(&inst->common);
     free(inst);
 }
 
@@ -226,50 +114,49 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3Str
                                                 fmi3IntermediateUpdateCallback intermediateUpdate) {
     char why[MESSAGE_SIZE];
     Instance *inst;
-    int ready;
+    const char *name = instanceName ? instanceName : "";
     (void)earlyReturnAllowed; /* it never returns early (mightReturnEarlyFromDoStep="false") */
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate; /* providesIntermediateUpdate="false" */
     if (logMessage == NULL) return NULL; /* a logger is where the reasons go */
-    if (eventModeUsed) {
-        log_to(logMessage, instanceEnvironment, fmi3Error,
-               "%s: this FMU has no event mode (hasEventMode=\"false\"): instantiate it with eventModeUsed = false",
-               instanceName ? instanceName : "");
-        return NULL;
-    }
-    if (nRequiredIntermediateVariables > 0) {
-        log_to(logMessage, instanceEnvironment, fmi3Error,
-               "%s: this FMU provides no intermediate update (providesIntermediateUpdate=\"false\")",
-               instanceName ? instanceName : "");
-        return NULL;
-    }
     inst = (Instance *)calloc(1, sizeof *inst);
     if (inst == NULL) return NULL;
     inst->host_environment = instanceEnvironment;
     inst->host_log = logMessage;
-    inst->guid = copy_string(instantiationToken);
-    inst->logging_on = loggingOn;
+    if (!common_init(&inst->common, instanceName, instantiationToken, loggingOn, host_logger)) {
+        free(inst);
+        return NULL;
+    }
+    if (eventModeUsed) {
+        log_status(&inst->common, STATUS_ERROR, "%s: this FMU has no event mode (hasEventMode=\"false\"): instantiate "
+                   "it with eventModeUsed = false", name);
+    } else if (nRequiredIntermediateVariables > 0) {
+        log_status(&inst->common, STATUS_ERROR, "%s: this FMU provides no intermediate update "
+                   "(providesIntermediateUpdate=\"false\")", name);
+    } else if (!runtime_enter(&inst->common, resourcePath, PYTHONFMU3_FUNCTIONS,
+                              sizeof PYTHONFMU3_FUNCTIONS / sizeof PYTHONFMU3_FUNCTIONS[0], why, sizeof why)) {
+        log_status(&inst->common, STATUS_ERROR, "%s", why);
+    } else {
+        /* pythonfmu3 logs through the proxy with debug logging on; the proxy filters for the host */
+        inst->common.inner = fmu.InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible,
+                                                         fmi3True, fmi3False, fmi3False, NULL, 0, inst, proxy_log,
+                                                         NULL);
+        runtime_leave();
+        if (inst->common.inner != NULL) return inst;
+        /* pythonfmu3 logged why */
+    }
+    free_instance_record(inst);
+    return NULL;
+}
 
-    pthread_mutex_lock(&runtime_lock);
-    ready = bring_up_runtime(logMessage, instanceEnvironment, resourcePath, why, sizeof why);
-    if (ready) instantiating++;
-    pthread_mutex_unlock(&runtime_lock);
-    if (!ready) {
-        log_to(logMessage, instanceEnvironment, fmi3Error, "%s", why);
-        free_instance_record(inst);
-        return NULL;
-    }
-    /* pythonfmu3 logs through the proxy with debug logging on; the proxy filters for the host */
-    inst->inner = fmu.InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible, fmi3True,
-                                              fmi3False, fmi3False, NULL, 0, inst, proxy_log, NULL);
-    pthread_mutex_lock(&runtime_lock);
-    if (--instantiating == 0) fmu.finalizePythonInterpreter(); /* pythonfmu3's idle PyState: see the top */
-    pthread_mutex_unlock(&runtime_lock);
-    if (inst->inner == NULL) { /* pythonfmu3 logged why */
-        free_instance_record(inst);
-        return NULL;
-    }
-    return inst;
+/* Another interface type: refused with a message (there is no instance to log through). */
+static void co_simulation_only(fmi3LogMessageCallback logMessage, fmi3InstanceEnvironment environment,
+                               fmi3String instanceName, const char *call) {
+    char text[MESSAGE_SIZE];
+    if (logMessage == NULL) return;
+    snprintf(text, sizeof text, "%s: this FMU supports co-simulation only (%s was called)",
+             instanceName ? instanceName : "", call);
+    logMessage(environment, fmi3Error, "logStatusError", text);
 }
 
 EXPORT fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
@@ -277,8 +164,7 @@ EXPORT fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3St
                                                  fmi3InstanceEnvironment instanceEnvironment,
                                                  fmi3LogMessageCallback logMessage) {
     (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    log_to(logMessage, instanceEnvironment, fmi3Error, "%s: this FMU supports co-simulation only (fmi3Instantiate"
-           "ModelExchange was called)", instanceName ? instanceName : "");
+    co_simulation_only(logMessage, instanceEnvironment, instanceName, "fmi3InstantiateModelExchange");
     return NULL;
 }
 
@@ -291,15 +177,17 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, f
                                                       fmi3UnlockPreemptionCallback unlockPreemption) {
     (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
     (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
-    log_to(logMessage, instanceEnvironment, fmi3Error, "%s: this FMU supports co-simulation only (fmi3Instantiate"
-           "ScheduledExecution was called)", instanceName ? instanceName : "");
+    co_simulation_only(logMessage, instanceEnvironment, instanceName, "fmi3InstantiateScheduledExecution");
     return NULL;
 }
 
 #define INST(c) ((Instance *)(c))
-#define INNER(c) (((Instance *)(c))->inner)
+#define COMMON(c) (&((Instance *)(c))->common)
+#define INNER(c) (((Instance *)(c))->common.inner)
 #define CHECK(c)                                                                                         \
     if ((c) == NULL) return fmi3Error
+#define CHECK_ARRAYS(c, call, n, vr, values)                                                             \
+    if (arrays_missing(COMMON(c), call, n, vr, values)) return fmi3Error
 
 EXPORT void fmi3FreeInstance(fmi3Instance c) {
     if (c == NULL) return;
@@ -309,18 +197,8 @@ EXPORT void fmi3FreeInstance(fmi3Instance c) {
 
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                       const fmi3String categories[]) {
-    Instance *inst = INST(c);
-    size_t i;
     CHECK(c);
-    free_categories(inst);
-    inst->logging_on = loggingOn;
-    if (nCategories > 0 && categories != NULL) {
-        inst->categories = (char **)calloc(nCategories, sizeof(char *));
-        if (inst->categories == NULL) return fmi3Error;
-        for (i = 0; i < nCategories; i++) inst->categories[i] = copy_string(categories[i]);
-        inst->n_categories = nCategories;
-    }
-    return fmi3OK;
+    return (fmi3Status)set_debug_logging(COMMON(c), loggingOn, nCategories, categories);
 }
 
 EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
@@ -353,16 +231,18 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance c) {
     return fmu.Reset(INNER(c));
 }
 
-/* the step loop's calls: one load and a tail call into pythonfmu3 */
+/* the step loop's calls: the arrays checked, then a tail call into pythonfmu3 */
 EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                                  size_t nValues) {
     CHECK(c);
+    CHECK_ARRAYS(c, "fmi3GetFloat64", nvr, vr, values);
     return fmu.GetFloat64(INNER(c), vr, nvr, values, nValues);
 }
 
 EXPORT fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                  const fmi3Float64 values[], size_t nValues) {
     CHECK(c);
+    CHECK_ARRAYS(c, "fmi3SetFloat64", nvr, vr, values);
     return fmu.SetFloat64(INNER(c), vr, nvr, values, nValues);
 }
 
@@ -373,7 +253,7 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoi
     CHECK(c);
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL ||
         lastSuccessfulTime == NULL) {
-        LOG_ERROR(INST(c), "fmi3DoStep: an output argument is NULL");
+        log_status(COMMON(c), STATUS_ERROR, "fmi3DoStep: an output argument is NULL");
         return fmi3Error;
     }
     *eventHandlingNeeded = fmi3False; /* pythonfmu3 writes neither */
@@ -383,57 +263,30 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoi
                       eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime);
 }
 
-EXPORT fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
-                               size_t nValues) {
-    CHECK(c);
-    return fmu.GetInt32(INNER(c), vr, nvr, values, nValues);
-}
+/* the other types pythonfmu3 carries: Int32 (Integer), Int64 (Enumeration), UInt64, Boolean, String */
+#define FORWARDED(type)                                                                                         \
+    EXPORT fmi3Status fmi3Get##type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3##type values[], \
+                                    size_t nValues) {                                                           \
+        CHECK(c);                                                                                               \
+        CHECK_ARRAYS(c, "fmi3Get" #type, nvr, vr, values);                                                      \
+        return fmu.Get##type(INNER(c), vr, nvr, values, nValues);                                               \
+    }                                                                                                           \
+    EXPORT fmi3Status fmi3Set##type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,                  \
+                                    const fmi3##type values[], size_t nValues) {                                \
+        CHECK(c);                                                                                               \
+        CHECK_ARRAYS(c, "fmi3Set" #type, nvr, vr, values);                                                      \
+        return fmu.Set##type(INNER(c), vr, nvr, values, nValues);                                               \
+    }
 
-EXPORT fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
-                               size_t nValues) {
-    CHECK(c);
-    return fmu.SetInt32(INNER(c), vr, nvr, values, nValues);
-}
-
-EXPORT fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int64 values[],
-                               size_t nValues) {
-    CHECK(c);
-    return fmu.GetInt64(INNER(c), vr, nvr, values, nValues);
-}
-
-EXPORT fmi3Status fmi3SetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int64 values[],
-                               size_t nValues) {
-    CHECK(c);
-    return fmu.SetInt64(INNER(c), vr, nvr, values, nValues);
-}
-
-EXPORT fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 values[],
-                                size_t nValues) {
-    CHECK(c);
-    return fmu.GetUInt64(INNER(c), vr, nvr, values, nValues);
-}
-
-EXPORT fmi3Status fmi3SetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 values[],
-                                size_t nValues) {
-    CHECK(c);
-    return fmu.SetUInt64(INNER(c), vr, nvr, values, nValues);
-}
-
-EXPORT fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
-                                 size_t nValues) {
-    CHECK(c);
-    return fmu.GetBoolean(INNER(c), vr, nvr, values, nValues);
-}
-
-EXPORT fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                 const fmi3Boolean values[], size_t nValues) {
-    CHECK(c);
-    return fmu.SetBoolean(INNER(c), vr, nvr, values, nValues);
-}
+FORWARDED(Int32)
+FORWARDED(Int64)
+FORWARDED(UInt64)
+FORWARDED(Boolean)
 
 EXPORT fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3String values[],
                                 size_t nValues) {
     CHECK(c);
+    CHECK_ARRAYS(c, "fmi3GetString", nvr, vr, values);
     return fmu.GetString(INNER(c), vr, nvr, values, nValues);
 }
 
@@ -441,9 +294,11 @@ EXPORT fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], s
                                 size_t nValues) {
     size_t i;
     CHECK(c);
+    CHECK_ARRAYS(c, "fmi3SetString", nvr, vr, values);
     for (i = 0; i < nvr; i++)
         if (vr[i] == SETUP_REFERENCE) {
-            LOG_ERROR(INST(c), "fmi3SetString: value reference %u is not a variable of this FMU", vr[i]);
+            log_status(COMMON(c), STATUS_ERROR, "fmi3SetString: value reference %u is not a variable of this FMU",
+                       vr[i]);
             return fmi3Error;
         }
     return fmu.SetString(INNER(c), vr, nvr, values, nValues);
@@ -452,7 +307,7 @@ EXPORT fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], s
 /* ---- what the FMU does not have: a logged error, never pythonfmu3's C++ exception ------------------------ */
 static fmi3Status lacks(fmi3Instance c, const char *function, const char *what) {
     CHECK(c);
-    LOG_ERROR(INST(c), "%s: this FMU %s", function, what);
+    log_status(COMMON(c), STATUS_ERROR, "%s: this FMU %s", function, what);
     return fmi3Error;
 }
 
@@ -669,165 +524,58 @@ EXPORT fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nConti
     CO_SIMULATION_ONLY("fmi3GetNumberOfContinuousStates");
 }
 
-/* ---- FMU state (as launcher.c's) ------------------------------------------------------------------- */
-static fmi3Status worse(fmi3Status a, fmi3Status b) { return a > b ? a : b; }
+/* ---- FMU state: launcher_shared.c's, over pythonfmu3's ---------------------------------------------------- */
+static int get_state(void *inner, void **state) { return fmu.GetFMUState(inner, state); }
+static int set_state(void *inner, void *state) { return fmu.SetFMUState(inner, state); }
+static int free_state(void *inner, void **state) { return fmu.FreeFMUState(inner, state); }
+static int state_bytes(void *inner, void *state, size_t *size) { return fmu.SerializedFMUStateSize(inner, state, size); }
 
-static State *own_state(Instance *inst, fmi3FMUState state, const char *what) {
-    State *s = (State *)state;
-    if (s == NULL || s->magic != STATE_MAGIC) {
-        LOG_ERROR(inst, "%s: not an FMU state made by fmi3GetFMUState or fmi3DeserializeFMUState of this FMU", what);
-        return NULL;
-    }
-    if (strcmp(s->guid, inst->guid) != 0) {
-        LOG_ERROR(inst, "%s: the state belongs to another FMU (instantiation token %s; this FMU's is %s): refused",
-                  what, s->guid, inst->guid);
-        return NULL;
-    }
-    return s;
+static int serialize_state(void *inner, void *state, unsigned char *bytes, size_t size) {
+    return fmu.SerializeFMUState(inner, state, (fmi3Byte *)bytes, size);
 }
 
-static fmi3Status wrap_state(Instance *inst, fmi3FMUState inner, fmi3FMUState *state) {
-    State *s = (State *)*state;
-    if (s != NULL) {
-        fmu.FreeFMUState(inst->inner, &s->inner);
-    } else {
-        s = (State *)calloc(1, sizeof *s);
-        if (s == NULL || (s->guid = copy_string(inst->guid)) == NULL) {
-            free(s);
-            fmu.FreeFMUState(inst->inner, &inner);
-            LOG_ERROR(inst, "out of memory for an FMU state");
-            return fmi3Error;
-        }
-        s->magic = STATE_MAGIC;
-    }
-    s->inner = inner;
-    *state = s;
-    return fmi3OK;
+static int deserialize_state(void *inner, const unsigned char *bytes, size_t size, void **state) {
+    return fmu.DeserializeFMUState(inner, (const fmi3Byte *)bytes, size, state);
 }
+
+static const StateCalls STATES = {
+    STATE_MAGIC, "instantiation token", "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState",
+    "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState", get_state, set_state,
+    free_state, state_bytes, serialize_state, deserialize_state,
+};
 
 EXPORT fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
-    Instance *inst = INST(c);
-    fmi3FMUState inner = NULL;
-    fmi3Status status;
     CHECK(c);
-    if (state == NULL) return fmi3Error;
-    if (*state != NULL && own_state(inst, *state, "fmi3GetFMUState") == NULL) return fmi3Error;
-    inst->logged = fmi3OK;
-    status = fmu.GetFMUState(inst->inner, &inner);
-    if (status > fmi3Warning) return status;
-    if (inst->logged >= fmi3Error) {
-        fmu.FreeFMUState(inst->inner, &inner);
-        return fmi3Error;
-    }
-    return worse(status, wrap_state(inst, inner, state));
+    return (fmi3Status)state_get(COMMON(c), &STATES, state);
 }
 
 EXPORT fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
-    Instance *inst = INST(c);
-    State *s;
-    fmi3Status status;
     CHECK(c);
-    s = own_state(inst, state, "fmi3SetFMUState");
-    if (s == NULL) return fmi3Error;
-    inst->logged = fmi3OK;
-    status = fmu.SetFMUState(inst->inner, s->inner);
-    if (status < fmi3Error && inst->logged >= fmi3Error) status = fmi3Error; /* the block refused the state */
-    return status;
+    return (fmi3Status)state_set(COMMON(c), &STATES, state);
 }
 
 EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
-    Instance *inst = INST(c);
-    State *s;
-    fmi3Status status;
     CHECK(c);
-    if (state == NULL || *state == NULL) return fmi3OK;
-    s = (State *)*state;
-    if (s->magic != STATE_MAGIC) {
-        LOG_ERROR(inst, "fmi3FreeFMUState: not an FMU state of this FMU");
-        return fmi3Error;
-    }
-    status = fmu.FreeFMUState(inst->inner, &s->inner);
-    s->magic = 0;
-    free(s->guid);
-    free(s);
-    *state = NULL;
-    return status;
+    return (fmi3Status)state_free(COMMON(c), &STATES, state);
 }
-
-static size_t header_size(const Instance *inst) { return strlen(STATE_HEADER) + strlen(inst->guid) + 1; }
 
 EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
-    Instance *inst = INST(c);
-    State *s;
-    size_t inner_size = 0;
-    fmi3Status status;
     CHECK(c);
-    s = own_state(inst, state, "fmi3SerializedFMUStateSize");
-    if (s == NULL || size == NULL) return fmi3Error;
-    status = fmu.SerializedFMUStateSize(inst->inner, s->inner, &inner_size);
-    if (status > fmi3Warning) return status;
-    *size = header_size(inst) + inner_size;
-    return status;
+    return (fmi3Status)state_size(COMMON(c), &STATES, state, size);
 }
 
-/* "quadcosim-fmu-state 1 {token}\n" then pythonfmu3's bytes. */
 EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte serializedState[], size_t size) {
-    Instance *inst = INST(c);
-    State *s;
-    size_t head = 0, inner_size = 0;
-    fmi3Status status;
     CHECK(c);
-    s = own_state(inst, state, "fmi3SerializeFMUState");
-    if (s == NULL || serializedState == NULL) return fmi3Error;
-    status = fmu.SerializedFMUStateSize(inst->inner, s->inner, &inner_size); /* pythonfmu3 copies exactly this */
-    if (status > fmi3Warning) return status;
-    head = header_size(inst);
-    if (size < head + inner_size) {
-        LOG_ERROR(inst, "fmi3SerializeFMUState: %zu bytes given, the state needs %zu (fmi3SerializedFMUStateSize)",
-                  size, head + inner_size);
-        return fmi3Error;
-    }
-    memcpy(serializedState, STATE_HEADER, strlen(STATE_HEADER));
-    memcpy(serializedState + strlen(STATE_HEADER), inst->guid, strlen(inst->guid));
-    serializedState[head - 1] = '\n';
-    return worse(status, fmu.SerializeFMUState(inst->inner, s->inner, serializedState + head, inner_size));
+    return (fmi3Status)state_serialize(COMMON(c), &STATES, state, serializedState, size);
 }
 
 EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                           fmi3FMUState *state) {
-    Instance *inst = INST(c);
-    size_t prefix = strlen(STATE_HEADER), head;
-    const char *bytes = (const char *)serializedState, *guid, *end;
-    fmi3FMUState inner = NULL;
-    fmi3Status status;
     CHECK(c);
-    if (serializedState == NULL || state == NULL) return fmi3Error;
-    if (*state != NULL && own_state(inst, *state, "fmi3DeserializeFMUState") == NULL) return fmi3Error;
-    if (size < prefix || memcmp(bytes, STATE_HEADER, prefix) != 0 ||
-        (end = memchr(bytes + prefix, '\n', size - prefix)) == NULL) {
-        LOG_ERROR(inst, "fmi3DeserializeFMUState: the %zu bytes are not a serialized state of a quadcosim FMU "
-                        "(they do not start with \"%s{instantiation token}\")", size, STATE_HEADER);
-        return fmi3Error;
-    }
-    guid = bytes + prefix;
-    if ((size_t)(end - guid) != strlen(inst->guid) || memcmp(guid, inst->guid, (size_t)(end - guid)) != 0) {
-        LOG_ERROR(inst, "fmi3DeserializeFMUState: the state was saved by another FMU (instantiation token %.*s; "
-                        "this FMU's is %s): refused", (int)(end - guid > 100 ? 100 : end - guid), guid, inst->guid);
-        return fmi3Error;
-    }
-    head = (size_t)(end - bytes) + 1;
-    inst->logged = fmi3OK;
-    status = fmu.DeserializeFMUState(inst->inner, serializedState + head, size - head, &inner);
-    if (status > fmi3Warning) return status;
-    return worse(status, wrap_state(inst, inner, state));
+    return (fmi3Status)state_deserialize(COMMON(c), &STATES, serializedState, size, state);
 }
 
 /* ---- for Python masters ------------------------------------------------------------------------------ */
-/* As in launcher.c: a marker (a Python master calls such a binary holding the GIL) and pythonfmu's hook. */
+/* As in launcher.c: a marker (a Python master calls such a binary holding the GIL); pythonfmu's hook is
+ * launcher_shared.c's. */
 EXPORT const char quadcosimLauncher[] = "quadcosim FMU launcher 1 (pythonfmu3 0.3, FMI 3.0)";
-
-EXPORT void finalizePythonInterpreter(void) {
-    pthread_mutex_lock(&runtime_lock);
-    if (runtime_ready && instantiating == 0) fmu.finalizePythonInterpreter();
-    pthread_mutex_unlock(&runtime_lock);
-}

@@ -1,9 +1,9 @@
-/* Bringing the Python runtime up in any host: the part the FMI 2.0 and FMI 3.0 launchers share.
+/* Bringing the Python runtime up in any host, for both launchers.
  *
- * Included by launcher.c (FMI 2.0) and launcher3.c (FMI 3.0), each compiled into one FMU binary; the
- * functions are static (each binary has its own copy, exports nothing of this). See launcher.c's header for
- * the steps. The state kept here (`py`, `python_thread_state`) is per binary: every FMU's binary checks
- * whether the process already has Python before it starts one, so there is never a second interpreter.
+ * Included by launcher_shared.c only (the layer launcher.c and launcher3.c share), which is compiled into each
+ * FMU binary; the functions are static (each binary has its own copy, exports nothing of this). See launcher.c's
+ * header for the steps. The state kept here (`py`, `python_thread_state`) is per binary: every FMU's binary
+ * checks whether the process already has Python before it starts one, so there is never a second interpreter.
  */
 #ifndef QUADCOSIM_PYTHON_RUNTIME_H
 #define QUADCOSIM_PYTHON_RUNTIME_H
@@ -17,11 +17,10 @@
 #include <sys/stat.h>
 #include <wchar.h>
 
-#define PYTHONFMU_FILE "libpythonfmu-export.so"
+#include "launcher_shared.h" /* MESSAGE_SIZE, PATH_SIZE, PYTHONFMU_FILE */
+
 #define RUNTIME_RECORD "python_runtime.txt"
 #define LIBPYTHON_VARIABLE "QUADCOSIM_LIBPYTHON"
-#define MESSAGE_SIZE 4096
-#define PATH_SIZE 4096
 
 /* ---- the CPython API the launcher calls (stable since 3.2; resolved at run time, no Python.h) ----- */
 typedef struct {
