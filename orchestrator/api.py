@@ -5,7 +5,8 @@
     r["Plant.x"], r.metrics().rmse_x_m, r.status
 
 Every function here applies this project's defaults (orchestrator.project): the default system when no
-path is given, the flight limits, the `Tc` sample-period convention, switching functions by name.
+path is given, the flight limits, the `Tc` sample-period convention. Enumerations (the ISMC's switching
+function) take their items' names.
 """
 
 from __future__ import annotations
@@ -59,18 +60,6 @@ def load_system(path: str | Path | None = None) -> System:
     return _load_system(system_path(path))
 
 
-def named_parameters(parameters: dict[str, object] | None) -> dict[str, object]:
-    """'Component.variable' -> value with the values our blocks let users give by name turned into codes
-    (e.g. 'AttitudeController.switching': 'sign' -> 0). Raises: InputError for an unknown name."""
-    out: dict[str, object] = {}
-    for name, value in (parameters or {}).items():
-        try:
-            out[name] = project.named_value(name.rpartition(".")[2], value)
-        except ValueError as error:
-            raise InputError(f"{name}: {error}") from None
-    return out
-
-
 class Simulation(EngineSimulation):
     """A system's FMU instances, kept between runs: `run(parameters)` resets them (fmi2Reset) and runs again.
 
@@ -87,11 +76,11 @@ class Simulation(EngineSimulation):
                  output_interval: float | None = None) -> None:
         super().__init__(system, project.run_settings(
             start_time=start_time, stop_time=stop_time, step=step, algorithm=algorithm,
-            overrides=named_parameters(parameters), record=record, limits=limits, output_interval=output_interval),
+            overrides=dict(parameters or {}), record=record, limits=limits, output_interval=output_interval),
             metrics=result_metrics)
 
     def run(self, parameters: dict[str, object] | None = None, **options: Any) -> SimulationResult:
-        return super().run(named_parameters(parameters) if parameters else parameters, **options)
+        return super().run(parameters, **options)
 
 
 def simulate(system_or_path: System | str | Path | None = None, *, stop_time: float | None = None,
@@ -108,7 +97,7 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
             the default system (Fig. 3).
         stop_time, step, start_time: seconds (None: the file's DefaultExperiment, else 10 s and 1 ms).
         parameters: 'Component.variable' -> value (start values and parameters, after the .ssv values;
-            switching functions may be given by name).
+            an Enumeration, e.g. the switching function, by its item's name: 'sat').
         record: patterns of the outputs to keep ('Plant.*'); None: every output.
         algorithm: 'ordered' (outputs propagated in feedthrough order, no added delay) or 'jacobi'.
         limits: 'pattern' -> (min, max) that stop a diverging run; None: the project's flight limits
@@ -255,8 +244,6 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
     path = system_path(path)
     if path.is_absolute() and path.is_relative_to(Path.cwd()):
         path = path.relative_to(Path.cwd())  # as the user would type it, in the report's command line
-    if "parameters" in options:
-        options["parameters"] = named_parameters(options["parameters"])
     plan, outcomes = run_compare(path, executor=executor, workers=workers, on_start=on_start, on_outcome=on_outcome,
                                  out=Path(out), **options)
     report_dir = Path(report_dir) if report_dir is not None else Path(out)
@@ -308,7 +295,7 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
 
     resolved = system_path(path)
     out = Path(out)
-    analysis = _analyze(resolved, parameters=named_parameters(parameters), widths=widths,
+    analysis = _analyze(resolved, parameters=dict(parameters or {}), widths=widths,
                         motor_time_constants=motor_time_constants, functions=functions, flights=flights,
                         stop_time=stop_time, executor="processes" if (workers or 1) > 1 else "serial",
                         workers=workers, on_flight=on_flight, inject=inject)

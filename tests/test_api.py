@@ -51,7 +51,7 @@ def test_switching_functions_by_name_and_runs_on_kept_instances_are_bit_identica
         assert sim.instances == instances  # the same FMU instances, reset between runs
     assert np.array_equal(first.values, again.values)
     assert not np.array_equal(first["AttitudeController.u2"], other["AttitudeController.u2"])
-    fresh = simulate(DEFAULT, stop_time=0.5, parameters={"AttitudeController.switching": 0})  # sign's code
+    fresh = simulate(DEFAULT, stop_time=0.5, parameters={"AttitudeController.switching": 0})  # sign's item value
     assert np.array_equal(fresh.values, first.values)
 
 
@@ -59,7 +59,8 @@ def test_validate_and_bad_input(built, tmp_path):
     assert orchestrator.validate() == [] == orchestrator.validate(DEFAULT)
     problems = orchestrator.validate(tmp_path / "missing.ssd")
     assert len(problems) == 1 and "file not found" in problems[0]
-    with pytest.raises(orchestrator.InputError, match="unknown switching function 'sine'"):
+    with pytest.raises(orchestrator.InputError, match=r"'sine' is not an item of SwitchingFunction \(sign = 0, sat = 1, "
+                       r"quasi = 2, tanh = 3, erf = 4\) \(did you mean \"sign\"\?\)"):
         simulate(DEFAULT, stop_time=0.1, parameters={"AttitudeController.switching": "sine"})
     with pytest.raises(orchestrator.InputError, match="did you mean"):
         simulate(DEFAULT, stop_time=0.1, parameters={"Plant.Ixx": 1.0})

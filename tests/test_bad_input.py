@@ -74,12 +74,12 @@ def input_to_input(root):
 
 
 def real_to_integer(root):
-    add_connector(root, "AttitudeController", "switching", "parameter", "Integer")
-    add_connection(root, "Plant.z", "AttitudeController.switching")
+    add_connector(root, "AttitudeController", "derivative_mode", "parameter", "Integer")
+    add_connection(root, "Plant.z", "AttitudeController.derivative_mode")
 
 
 def declared_type_disagrees(root):
-    add_connector(root, "AttitudeController", "switching", "parameter", "Real")
+    add_connector(root, "AttitudeController", "derivative_mode", "parameter", "Real")
 
 
 def unit_mismatch(root):
@@ -135,11 +135,11 @@ CASES = {
     "input to input": (input_to_input, lambda r: connection(r, "PositionController.x", "PositionController.y"),
                        ["connection PositionController.x -> PositionController.y: starts at PositionController.x, "
                         "which is an input, not an output"]),
-    "Real to Integer": (real_to_integer, lambda r: connection(r, "Plant.z", "AttitudeController.switching"),
-                        ["connection Plant.z -> AttitudeController.switching: type mismatch, Real to Integer"]),
+    "Real to Integer": (real_to_integer, lambda r: connection(r, "Plant.z", "AttitudeController.derivative_mode"),
+                        ["connection Plant.z -> AttitudeController.derivative_mode: type mismatch, Real to Integer"]),
     "connector type disagrees with the FMU": (
-        declared_type_disagrees, lambda r: connector(r, "AttitudeController", "switching"),
-        ["component 'AttitudeController', connector 'switching': type Real but the FMU variable is Integer"]),
+        declared_type_disagrees, lambda r: connector(r, "AttitudeController", "derivative_mode"),
+        ["component 'AttitudeController', connector 'derivative_mode': type Real but the FMU variable is Integer"]),
     "unit mismatch": (unit_mismatch, lambda r: connection(r, "Plant.x", "AttitudeController.phi"),
                       ["connection Plant.x -> AttitudeController.phi: unit mismatch, 'm' to 'rad' "
                        "(different dimensions)"]),
@@ -248,12 +248,18 @@ def _with_ssv(tmp_path: Path, comp: str, ssv: Path) -> Path:
 
 SSV_CASES = {
     "not an integer": ('<ssv:Integer value="1"/>', '<ssv:Integer value="1.5"/>',
-                       "parameter 'switching' must be an integer (got '1.5')"),
+                       "parameter 'derivative_mode' must be an integer (got '1.5')"),
     "not a number": ('<ssv:Real value="0.01" unit="rad/s"/>', '<ssv:Real value="wide" unit="rad/s"/>',
                      "parameter 'width' must be a number (got 'wide')"),
     "Real for an Integer": ('<ssv:Integer value="1"/>', '<ssv:Real value="1.0"/>',
-                            "component 'AttitudeController', parameter 'switching': is Real in the parameter set "
-                            "but Integer in the FMU"),
+                            "component 'AttitudeController', parameter 'derivative_mode': is Real in the parameter "
+                            "set but Integer in the FMU"),
+    "not an item": ('<ssv:Enumeration value="sat"/>', '<ssv:Enumeration value="sine"/>',
+                    "component 'AttitudeController', parameter 'switching': 'sine' is not an item of "
+                    "SwitchingFunction (sign = 0, sat = 1, quasi = 2, tanh = 3, erf = 4) (did you mean \"sign\"?)"),
+    "Real for an Enumeration": ('<ssv:Enumeration value="sat"/>', '<ssv:Real value="1.0"/>',
+                                "component 'AttitudeController', parameter 'switching': is Real in the parameter "
+                                "set but Enumeration in the FMU"),
     "not a Boolean": ('<ssv:Boolean value="true"/>', '<ssv:Boolean value="yes"/>',
                       "parameter 'yaw_ff' must be true or false (got 'yes')"),
     "unknown name": ('name="Tc"', 'name="Tcc"', "component 'AttitudeController', parameter 'Tcc': "
@@ -300,7 +306,7 @@ def test_validate_lists_every_problem_of_a_file_at_once(built, tmp_path, capsys,
                       monkeypatch=monkeypatch)
     listed.refused(2, f"{path}: 6 problems", "no component named 'Plnt'", "which is an output, not an input",
                    "unit mismatch, 'm' to 'rad'", "duplicate component name 'Plant'", "attribute 'colour'",
-                   "parameter 'switching' must be an integer (got 'x')",
+                   "parameter 'derivative_mode' must be an integer (got 'x')",
                    f"{REPO / 'ssp' / 'PidAttitude.ssd'}: no problems found")
     assert len(re.findall(r"^  - ", listed.out, flags=re.M)) == 6
     ran = box.run("run", str(path), "--out", "out", "--quiet").refused(2, "quadcosim: error: ")

@@ -32,13 +32,16 @@ CASES = {
     "no value": (["--set", "Plant.m"], "--set 'Plant.m': expected NAME=VALUE"),
     "not a number": (["--set", "Plant.m=heavy"], "--set Plant.m: 'heavy' is not a number (m is Real)"),
     "not finite": (["--set", "Plant.m=nan"], "--set Plant.m: 'nan' is not a finite number"),
-    "not an integer": (["--set", "AttitudeController.switching=1.5"],
-                       "--set AttitudeController.switching: '1.5' is not an integer (switching is Integer)"),
+    "not an integer": (["--set", "AttitudeController.derivative_mode=1.5"],
+                       "--set AttitudeController.derivative_mode: '1.5' is not an integer (derivative_mode is Integer)"),
+    "not an item": (["--set", "AttitudeController.switching=1.5"],
+                    "--set AttitudeController.switching: '1.5' is not an item of SwitchingFunction (sign = 0, sat = 1, "
+                    "quasi = 2, tanh = 3, erf = 4)"),
     "not a Boolean": (["--set", "AttitudeController.yaw_ff=maybe"],
                       "--set AttitudeController.yaw_ff: 'maybe' is not a Boolean (use true or false)"),
     "an output": (["--set", "Plant.x=1"], "--set: Plant.x is an output; only parameters and inputs take values"),
-    "unknown switching function": (["--switching", "sine"], "--switching: unknown switching function 'sine': "
-                                   'choose one of sign, sat, quasi, tanh, erf (did you mean "sign"?)'),
+    "unknown switching function": (["--switching", "sine"], "--switching: 'sine' is not an item of SwitchingFunction "
+                                   "(sign = 0, sat = 1, quasi = 2, tanh = 3, erf = 4) (did you mean \"sign\"?)"),
     "unknown limit": (["--limit", "Plant.xx=-1:1"], "--limit: no output matches 'Plant.xx' (did you mean \"Plant.x\""),
     "limit without numbers": (["--limit", "Plant.x=a:b"], "--limit 'Plant.x=a:b': expected NAME=MIN:MAX with numbers"),
     "limit upside down": (["--limit", "Plant.x=1:-1"], "--limit 'Plant.x=1:-1': MIN must not be above MAX"),

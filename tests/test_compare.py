@@ -196,7 +196,7 @@ def test_the_paper_literal_preset_drops_the_feed_forward_and_widens_tanh(built, 
 
 
 @pytest.mark.parametrize("args, says", [
-    (["--functions", "sine"], "unknown switching function 'sine'"),
+    (["--functions", "sine"], "--functions: 'sine' is not an item of SwitchingFunction"),
     (["--set", "AttitudeController.width=0.1"], "use --width/--widths"),
     (["--widths", "0"], "--widths: 0 is not a positive number"),
     (["--set", "Plant.Ixx=1"], "has no variable 'Ixx' (did you mean"),

@@ -79,6 +79,30 @@ def test_ecos_flies_the_archive_as_our_jacobi_run(built, tmp_path, kind):
         assert 'Function "fmi3GetVersion" is not provided by this FMU.' in stdout
 
 
+def test_ecos_refuses_an_enumeration_it_would_not_apply(built, tmp_path):
+    """ecos leaves FMI Enumeration variables out of its model (and refuses an ssv:Enumeration): the adapter runs a
+    copy without the ones that are the FMU's start value, and refuses another value before ecos is loaded."""
+    from orchestrator.adapters.ecos import run_ssp
+    from orchestrator.ssp.writer import pack
+
+    from .helpers import edited_copy
+
+    ssv = tmp_path / "AttitudeController.ssv"
+    ssv.write_text((REPO / "ssp" / "parameters" / "AttitudeController.ssv").read_text().replace(
+        '<ssv:Enumeration value="sat"/>', '<ssv:Enumeration value="tanh"/>'))
+
+    def tanh(root):
+        for binding in root.iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}ParameterBinding"):
+            if binding.get("source", "").endswith("AttitudeController.ssv"):
+                binding.set("source", str(ssv))
+
+    ssd = edited_copy(tmp_path, tanh)
+    with pytest.raises(orchestrator.InputError, match=r"ecos does not see FMI Enumeration variables \(it leaves them "
+                       r"out of the model\), so AttitudeController.switching = tanh from its parameter set would "
+                       r"not be applied \(it would run with the FMU's sat\)"):
+        run_ssp(pack(ssd, tmp_path / "tanh.ssp"), stop_time=0.01, step=H)
+
+
 def test_ecos_without_libtbb_says_what_is_missing(tmp_path):
     # neither the system's libtbb.so.12 nor the `tbb` wheel's: the adapter's message, before ecospy is imported
     script = """

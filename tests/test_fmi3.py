@@ -48,13 +48,17 @@ def test_each_fmi3_fmu_validates_and_declares_what_the_fmi2_one_does(fmu_paths, 
     assert not md3.coSimulation.needsExecutionTool and md3.modelExchange is None
     (time,) = [v for v in md3.modelVariables if v.causality == "independent"]
     assert time.name == "time" and time.unit == "s"
-    fmi3_name = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    fmi3_name = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}
     v3 = {v.name: v for v in md3.modelVariables if v.causality != "independent"}
     assert list(v3) == [v.name for v in md2.modelVariables]  # the same declarations, the same value references
     for v in md2.modelVariables:
         w = v3[v.name]
         assert (w.valueReference, w.type, w.causality, w.variability, w.unit, w.start, w.description) == \
                (v.valueReference, fmi3_name[v.type], v.causality, v.variability, v.unit, v.start, v.description)
+        if v.type == "Enumeration":  # the same type: its name and items
+            items = [(i.name, i.value, i.description) for i in v.declaredType.items]
+            assert w.declaredType.name == v.declaredType.name and items == [
+                (i.name, i.value, i.description) for i in w.declaredType.items]
     deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md3.outputs}
     declared = {v.name: sorted(v.depends_on) for v in block_class(name).VARIABLES if v.causality == "output"}
     assert deps == declared
@@ -143,7 +147,7 @@ def test_an_fmi3_state_of_another_fmu_is_refused_and_a_restored_one_replays(fmu3
 # ---- third-party FMI 3.0 FMUs ------------------------------------------------------------------------
 ALONE = {"BouncingBall": (3.0, 1e-2), "Dahlquist": (10.0, 0.1), "VanDerPol": (5.0, 1e-2), "Stair": (10.0, 0.2),
          "Resource": (1.0, 0.1), "Feedthrough": (2.0, 0.1)}
-CARRIED = ("Float64", "Int32", "Boolean", "String")
+CARRIED = ("Float64", "Int32", "Enumeration", "Boolean", "String")
 
 
 @pytest.mark.parametrize("name", ALONE)
@@ -156,11 +160,13 @@ def test_each_fmi3_reference_fmu_alone_equals_fmpy(reference_fmus3, tmp_path, na
     assert np.array_equal(ours["time"], theirs["time"])
     md = read_model_description(str(fmu))
     carried = {v.name for v in md.modelVariables if v.causality == "output" and v.type in CARRIED}
+    md_types = {v.name: v.type for v in md.modelVariables}
     for column in theirs.dtype.names[1:]:  # every output fmpy records that our master carries, bit for bit
-        if column in carried:
-            assert ours[f"{name}.{column}"].dtype == theirs[column].dtype, column
+        if column in carried:  # an Enumeration in the master's int32 (fmpy: int64, as fmi3GetInt64 returns it)
+            expected = np.dtype(np.int32) if md_types[column] == "Enumeration" else theirs[column].dtype
+            assert ours[f"{name}.{column}"].dtype == expected, column
             assert np.array_equal(ours[f"{name}.{column}"], theirs[column]), column
-        else:  # an FMI 3.0 type our master does not carry (Float32, Int8, ..., Enumeration): not recorded
+        else:  # an FMI 3.0 type our master does not carry (Float32, Int8, ..., UInt64): not recorded
             assert f"{name}.{column}" not in ours.values.dtype.names
     if name == "Stair":  # it asks to end the simulation (terminateSimulation) at 9 s, as fmpy stops it too
         assert ours.settings["terminated_by"] == {"component": "Stair", "time": 9.0}
@@ -241,7 +247,7 @@ def test_an_fmi3_type_our_master_does_not_carry_is_refused_where_it_is_used(refe
     etree.ElementTree(root).write(str(edited))
     problems = orchestrator.validate(edited)
     assert any("UInt64_output is an FMI 3.0 UInt64, which our master does not carry (it carries Float64, Int32, "
-               "Boolean and String)" in p for p in problems), problems
+               "Enumeration, Boolean and String)" in p for p in problems), problems
 
 
 # ---- a plain C FMI 3.0 host, and the exit -----------------------------------------------------------

@@ -194,6 +194,41 @@ def test_null_arrays_are_a_logged_error_not_a_crash(fmu_paths, fmu3_paths, tmp_p
 
 
 @pytest.mark.parametrize("version", [2, 3])
+def test_switching_is_an_enumeration_whose_values_the_law_computes_with(fmu_paths, fmu3_paths, tmp_path, version):
+    """The ISMC's `switching` is an Enumeration of the five functions, values their codes (saved files and states
+    keep their meaning), set through fmi2SetInteger (FMI 2.0) or fmi3SetInt64 (FMI 3.0); each item's torque is
+    sign's plus -Ix lambda1 (sw(s) - sgn(s)) at the first sample, the only term of eq. (16) that sw enters."""
+    from fmus.core.switching import FUNCTIONS, NAMES
+
+    path = (fmu_paths if version == 2 else fmu3_paths)["IsmcAttitudeController"]
+    (variable,) = [v for v in read_model_description(path).modelVariables if v.name == "switching"]
+    assert variable.type == "Enumeration" and variable.declaredType.name == "SwitchingFunction"
+    assert [(i.name, int(i.value)) for i in variable.declaredType.items] == [(n, c) for c, n in NAMES.items()]
+    assert variable.start == "1" and variable.causality == "parameter"
+    model = FmuModel.load(path, tmp_path / "x")
+    switching, width = model.variables["switching"], model.variables["width"]
+    assert switching.type == "Enumeration" and switching.items == tuple((n, c) for c, n in NAMES.items())
+    torque, surface = {}, {}
+    for code, name in NAMES.items():
+        inst = FmuInstance(model, name)
+        try:
+            inst.set_value(switching, switching.enumeration_value(name))
+            inst.set_value(width, 2.0)  # wide: the smooth functions differ from sign at s(0) = k1 e(0) = -0.5
+            initialize_alone(inst)
+            assert inst.get_value(switching) == code
+            torque[code], surface[code] = (inst.get_value(model.variables[n]) for n in ("u2", "s_phi"))
+        finally:
+            inst.free()
+    s = surface[0]
+    assert s == pytest.approx(-0.5) and all(surface[c] == s for c in NAMES)
+    Ix, lambda1 = P.Ix, 1.0  # the block's defaults (Table 2)
+    for code in NAMES:
+        expected = torque[0] - Ix * lambda1 * (FUNCTIONS[code](s, 2.0) - FUNCTIONS[0](s, 2.0))
+        assert torque[code] == pytest.approx(expected, rel=1e-14, abs=1e-17), NAMES[code]
+    assert len({round(t, 12) for t in torque.values()}) == 5  # five different laws
+
+
+@pytest.mark.parametrize("version", [2, 3])
 def test_an_fmu_bundles_exactly_the_modules_it_imports(built, version):
     """The block's modules and its FMI version's binding (fmus/fmi/fmi2.py or fmi3.py), nothing else."""
     folder, prefix = ("fmus", "resources/qcfmu_") if version == 2 else ("fmus3", "resources/qcfmu3_")

@@ -28,6 +28,7 @@ import pytest
 
 from fmus.core.parameters import QuadrotorParameters
 from fmus.fmi.build import FMI_HEADERS
+from orchestrator.adapters.common import without_enumeration_parameters
 from orchestrator.engine.fmu import FmuInstance, FmuModel
 
 from .conftest import FMU_NAMES, REPO
@@ -174,10 +175,17 @@ def test_a_c_host_where_the_recorded_runtime_is_gone_is_told_what_was_tried(c_ho
 
 
 # ---- libcosim's C API ------------------------------------------------------------------------------
-def test_libcosim_c_api_runs_the_ssp_as_our_jacobi_run(built, c_hosts):
+@pytest.fixture(scope="session")
+def libcosim_ssd(built, tmp_path_factory) -> Path:
+    """build/quadrotor.ssp as libcosim reads it: without its ssv:Enumeration (libcosim 0.11 aborts on one, and
+    leaves FMI 2.0 Enumeration variables out of the model: the switching function is the FMU's start, sat)."""
+    return without_enumeration_parameters(SSP, tmp_path_factory.mktemp("libcosim-ssp"))
+
+
+def test_libcosim_c_api_runs_the_ssp_as_our_jacobi_run(built, c_hosts, libcosim_ssd):
     steps = 2000  # 2 s of 1 ms
-    done = subprocess.run([str(c_hosts["cosim"]), str(SSP), "1000000", str(steps)], capture_output=True, text=True,
-                          env=host_environment(), timeout=600)
+    done = subprocess.run([str(c_hosts["cosim"]), str(libcosim_ssd), "1000000", str(steps)], capture_output=True,
+                          text=True, env=host_environment(), timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     header, *rows = done.stdout.splitlines()
     names = header.split(",")
@@ -268,20 +276,20 @@ print("stepped", execution.status().current_time)
 """
 
 
-def test_libcosimpy_on_the_ssp_is_valgrind_clean_at_exit(built, tmp_path):
+def test_libcosimpy_on_the_ssp_is_valgrind_clean_at_exit(built, tmp_path, libcosim_ssd):
     script = tmp_path / "libcosimpy_run.py"
     script.write_text(_LIBCOSIMPY)
-    report, out = memcheck([sys.executable, str(script), str(SSP)], tmp_path / "memcheck.log")
+    report, out = memcheck([sys.executable, str(script), str(libcosim_ssd)], tmp_path / "memcheck.log")
     assert_clean(report)
     assert "stepped 20000000" in out  # 20 steps of 1 ms, in ns
 
 
-def test_the_c_hosts_are_valgrind_clean_at_exit(built, c_hosts, unzipped, tmp_path):
+def test_the_c_hosts_are_valgrind_clean_at_exit(built, c_hosts, unzipped, tmp_path, libcosim_ssd):
     directory, md = unzipped(CONTAINER)  # a C host with four of our FMUs inside the container's binary
     report, out = memcheck(fmi2_host_argv(c_hosts["fmi2"], directory, md, "Plant.x", 20, {}), tmp_path / "fmi2.log")
     assert_clean(report)
     assert float(out) != 0.0
-    report, out = memcheck([str(c_hosts["cosim"]), str(SSP), "1000000", "20"], tmp_path / "cosim.log")
+    report, out = memcheck([str(c_hosts["cosim"]), str(libcosim_ssd), "1000000", "20"], tmp_path / "cosim.log")
     assert_clean(report)
     assert len(out.splitlines()) == 21
 

@@ -246,6 +246,14 @@ def test_an_fmu_that_refuses_a_step_ends_the_run_with_one_message(built, tmp_pat
 def test_other_engines_refuse_what_they_cannot_run_as_written(built, tmp_path):
     done = run_cli("run", str(SSP), "--engine", "libcosim", "--stop-time", "1.0005", "--out", str(tmp_path))
     assert done.returncode == 2 and "whole number of 0.001 s steps" in done.stderr, done.stderr
+    # libcosim leaves FMI 2.0 Enumerations out of its model: a switching function other than the FMU's start is
+    # refused before it runs, not silently flown with sat
+    done = run_cli("run", str(SSP), "--engine", "libcosim", "--switching", "tanh", "--stop-time", "0.1", "--out",
+                   str(tmp_path / "tanh"))
+    assert done.returncode == 2 and ("libcosim does not see FMI Enumeration variables (it leaves them out of the "
+                                     "model), so AttitudeController.switching = tanh from the run's values (--set) "
+                                     "would not be applied (it would run with the FMU's sat)") in done.stderr, done.stderr
+    assert not (tmp_path / "tanh" / "results.csv").exists()
 
     def offset(root):  # a LinearTransformation that fmpy's runner would silently drop
         for c in root.iter(f"{SSD}Connection"):
@@ -293,11 +301,16 @@ def test_container_fmu_exposes_parameters_disturbances_and_units(built):
     # no output feeds through from a container input (the plant integrates its disturbances)
     assert all(u.dependencies == [] for u in md.outputs)
 
-    values = {"Plant.m": 0.70, "Plant.Fx": 0.2, "AttitudeController.width": 0.05}
+    switching = by_name["AttitudeController.switching"]  # exposed as the inner FMU's Enumeration, items and all
+    assert switching.type == "Enumeration" and switching.declaredType.name == "SwitchingFunction"
+    assert [i.name for i in switching.declaredType.items] == ["sign", "sat", "quasi", "tanh", "erf"]
+    values = {"Plant.m": 0.70, "Plant.Fx": 0.2, "AttitudeController.width": 0.05, "AttitudeController.switching": 0}
     result = simulate_fmu(str(CONTAINER), stop_time=1.0, output_interval=H, start_values=values)
     ours = simulate(SSP, stop_time=1.0, algorithm="jacobi", parameters=values)
     assert _max_diff({n: result[n] for n in result.dtype.names}, ours, list(POSITION) + ["Plant.phi"])[0] <= 1e-12
     assert ours["Plant.x"][-1] - simulate(SSP, stop_time=1.0, algorithm="jacobi")["Plant.x"][-1] > 1e-3
+    sat = simulate(SSP, stop_time=1.0, algorithm="jacobi", parameters={**values, "AttitudeController.switching": 1})
+    assert np.max(np.abs(ours["AttitudeController.u2"] - sat["AttitudeController.u2"])) > 1e-3  # sign chatters
 
 
 def test_container_build_is_byte_reproducible(built, tmp_path):

@@ -12,7 +12,6 @@ from matplotlib.figure import Figure
 from scipy import optimize, signal
 
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
-from fmus.core.switching import CODES
 from orchestrator.studies.metrics import sign_changes_per_second
 from orchestrator.outputs import analysis_report
 from orchestrator.studies import linear as la
@@ -315,7 +314,7 @@ SSD = REPO / "ssp" / "SystemStructure.ssd"
 
 def _fly(built, switching: str, width: float, period: float, algorithm: str = "ordered", stop: float = 1.5,
          **extra) -> dict[str, np.ndarray]:
-    overrides = {"AttitudeController.switching": CODES[switching], "AttitudeController.width": width,
+    overrides = {"AttitudeController.switching": switching, "AttitudeController.width": width,
                  "AttitudeController.Tc": period, "PositionController.Tc": period, **extra}
     return simulate(SSD, stop_time=stop, step=period, algorithm=algorithm, parameters=overrides)
 

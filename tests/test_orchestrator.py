@@ -119,6 +119,8 @@ def test_set_with_a_typo_is_rejected_with_a_suggestion(built, capsys, tmp_path):
 def test_set_changes_a_parameter_and_checks_its_type(built):
     with load(DEFAULT) as bound:
         with pytest.raises(InputError, match="is not an integer"):
+            Simulation(bound, RunSettings(overrides={"AttitudeController.derivative_mode": "1.5"}))
+        with pytest.raises(InputError, match="'1.5' is not an item of SwitchingFunction"):
             Simulation(bound, RunSettings(overrides={"AttitudeController.switching": "1.5"}))
     heavy = simulate(DEFAULT, stop_time=0.5, parameters={"Plant.m": 0.78})  # the controllers still think 0.65 kg
     assert heavy["Plant.z"][-1] < -1e-3  # too little thrust: it sinks

@@ -53,7 +53,8 @@ def test_default_system_has_the_wiring_of_fig_3():
     assert system.stop_time == 30.0 and system.step_size == 1e-3
     plant = system.components["Plant"]
     assert {p.name: p.value for p in plant.parameters}["m"] == 0.65  # Table 1 through the .ssv
-    assert {p.name: p.value for p in system.components["AttitudeController"].parameters}["switching"] == 1
+    switching = {p.name: p for p in system.components["AttitudeController"].parameters}["switching"]
+    assert (switching.type, switching.value) == ("Enumeration", "sat")  # an item's name, the FMU's items give 1
 
 
 def test_packed_ssp_is_self_contained_and_round_trips(built, tmp_path):

@@ -12,6 +12,7 @@ import pytest
 
 from fmus.core.parameters import AxisPdGains, QuadrotorParameters
 from orchestrator.cli import main
+from orchestrator.engine.overrides import resolve_overrides
 from orchestrator.api import run_sweep
 from orchestrator.studies.cases import cases_of, resolve_assignments
 from orchestrator.studies.metrics import metric_names
@@ -235,7 +236,9 @@ def test_patterns_set_every_matching_parameter(built):
         resolved = resolve_assignments(session.system, {"PositionController.kI_*": 0.5,
                                                        "AttitudeController.switching": "erf"})
         assert resolved == {"PositionController.kI_x": 0.5, "PositionController.kI_y": 0.5,
-                            "PositionController.kI_z": 0.5, "AttitudeController.switching": 4}
+                            "PositionController.kI_z": 0.5, "AttitudeController.switching": "erf"}
+        typed = resolve_overrides(session.system, resolved)  # the FMU's Enumeration names erf's value
+        assert [(var.name, value) for var, value in typed["AttitudeController"]] == [("switching", 4)]
     finally:
         session.close()
     close_sessions()

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 from ..core.ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
 from ..core.parameters import AxisIsmcGains, QuadrotorParameters
+from ..core.switching import DESCRIPTIONS, NAMES, SAT
 from ..fmi.slave import DefaultExperiment, SampledBlock
-from ..fmi.variables import boolean_parameter, integer_parameter, parameter
+from ..fmi.variables import Item, boolean_parameter, enumeration_parameter, parameter
 from .interface import (ATTITUDE_INPUTS, DERIVATIVE_PARAMETERS, GYRO_PARAMETER, NOMINAL_INERTIAS, OMEGA_D_INPUT,
                         SAMPLE_PERIOD, SLIDING_OUTPUT_NAMES, SLIDING_OUTPUTS)
 
 _P = QuadrotorParameters()
 _G = AxisIsmcGains()
-
+#: the Enumeration's items: the functions' names, with their codes as values (fmus/core/switching.py)
+SWITCHING_FUNCTIONS = tuple(Item(name, code, DESCRIPTIONS[code]) for code, name in NAMES.items())
 
 
 def _axis_gains(axis: str, label: str):
@@ -37,7 +39,8 @@ class IsmcAttitudeController(SampledBlock):
         *_axis_gains("theta", "pitch"),
         *_axis_gains("psi", "yaw"),
         *NOMINAL_INERTIAS,
-        integer_parameter("switching", 1, "switching function: 0 sign, 1 sat, 2 quasi s/(|s|+w), 3 tanh(s/w), 4 erf(s/w)", 0, 4),
+        enumeration_parameter("switching", SAT, "switching function sw(s) of the reaching law: sign, sat, quasi "
+                              "s/(|s|+w), tanh(s/w) or erf(s/w)", "SwitchingFunction", SWITCHING_FUNCTIONS),
         parameter("width", 0.01, "rad/s", "boundary-layer width w of sat, quasi, tanh and erf (ignored by sign)"),
         *DERIVATIVE_PARAMETERS,
         GYRO_PARAMETER,

@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 from . import derivative_filter as dfilt
 from .parameters import AxisIsmcGains, QuadrotorParameters
-from .switching import FUNCTIONS
+from .switching import FUNCTIONS, code_of
 
 TWO_PI = 2.0 * math.pi
 
@@ -57,7 +57,7 @@ def ismc_parameters(
     phi: AxisIsmcGains = AxisIsmcGains(),
     theta: AxisIsmcGains = AxisIsmcGains(),
     psi: AxisIsmcGains = AxisIsmcGains(),
-    switching: int = 1,
+    switching: int | str = 1,
     width: float = 0.01,
     derivative_mode: int = dfilt.FILTER,
     omega_f: float = 100.0,
@@ -67,11 +67,14 @@ def ismc_parameters(
     gyro: int = 0,
     ism_init: bool = False,
 ) -> IsmcParameters:
-    """Derive the law's constants; gyro = 1 reproduces the printed (+a4) sign in u3.
+    """Derive the law's constants; gyro = 1 reproduces the printed (+a4) sign in u3. `switching` is a code
+    (switching.SIGN ... ERF) or its name ('sat').
 
     Raises ValueError for an unknown switching function or derivative mode, a width or Tc <= 0, or
     ism_init with a zero k2 (the integral could not cancel s(0)).
     """
+    if isinstance(switching, str):
+        switching = code_of(switching)
     if switching not in FUNCTIONS:
         raise ValueError(f"unknown switching function code {switching!r}: use 0 sign, 1 sat, 2 quasi, 3 tanh, 4 erf")
     if switching != 0 and not width > 0.0:

@@ -25,11 +25,14 @@ class AxisPidGains(NamedTuple):
     kI: float = 0.0  # 1/s^3
 
 
-def linear_layer_slope(switching: int, width: float) -> float:
-    """c/w: the slope at s = 0 of a smooth switching function (c = 1 for sat, quasi, tanh; 2/sqrt(pi) for erf).
+def linear_layer_slope(switching: int | str, width: float) -> float:
+    """c/w: the slope at s = 0 of a smooth switching function (c = 1 for sat, quasi, tanh; 2/sqrt(pi) for erf),
+    given by its code or its name.
 
-    Raises ValueError for sign (no linear layer) or a width <= 0.
+    Raises ValueError for sign (no linear layer), an unknown function or a width <= 0.
     """
+    if isinstance(switching, str):
+        switching = sw.code_of(switching)
     if switching == sw.SIGN:
         raise ValueError("sign has no boundary layer: there is no linear law to match")
     if switching not in sw.FUNCTIONS:

@@ -7,6 +7,7 @@ FIX 6: the linear branch of sat is |s/w| <= 1. FIX 7: tanh and erf are scaled by
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 SIGN = 0
 SAT = 1
@@ -14,8 +15,12 @@ QUASI = 2
 TANH = 3
 ERF = 4
 
+#: the functions' names: the items of the ISMC FMU's Enumeration parameter `switching`, whose values are the codes
 NAMES: dict[int, str] = {SIGN: "sign", SAT: "sat", QUASI: "quasi", TANH: "tanh", ERF: "erf"}
 CODES: dict[str, int] = {name: code for code, name in NAMES.items()}
+#: what each function is (the descriptions of those items)
+DESCRIPTIONS: dict[int, str] = {SIGN: "sgn(s)", SAT: "eq. (21): s/w inside |s| <= w, sgn(s) outside",
+                                QUASI: "eq. (22): s/(|s| + w)", TANH: "eq. (23): tanh(s/w)", ERF: "eq. (24): erf(s/w)"}
 
 
 def sign(s: float, width: float = 0.0) -> float:
@@ -49,6 +54,16 @@ FUNCTIONS = {SIGN: sign, SAT: sat, QUASI: quasi, TANH: tanh, ERF: erf}
 def switching_function(kind: int, s: float, width: float) -> float:
     """Evaluate the switching function with code `kind` (0 sign, 1 sat, 2 quasi, 3 tanh, 4 erf)."""
     return FUNCTIONS[kind](s, width)
+
+
+def name_of(name_or_code: str | int) -> str:
+    """'sat' for 'sat', ' SAT ' or 1; raises ValueError naming the valid choices."""
+    return NAMES[code_of(name_or_code)]
+
+
+def function_of(name_or_code: str | int) -> Callable[[float, float], float]:
+    """The switching function sw(s, width) of a name or code; raises ValueError naming the valid choices."""
+    return FUNCTIONS[code_of(name_or_code)]
 
 
 def code_of(name_or_code: str | int) -> int:

@@ -146,9 +146,38 @@ def import_closure(module: str) -> list[str]:
 def _fmt(value: float | int | bool, kind: str) -> str:
     if kind == "Boolean":
         return "true" if value else "false"
-    if kind == "Integer":
+    if kind in ("Integer", "Enumeration"):
         return str(int(value))
     return repr(float(value))
+
+
+def _enumeration_types(variables: tuple[Variable, ...]) -> dict[str, Variable]:
+    """Declared type name -> the first Enumeration variable of that type (the items of the others must agree)."""
+    types: dict[str, Variable] = {}
+    for v in variables:
+        if v.type == "Enumeration":
+            first = types.setdefault(v.declared_type, v)
+            if first.items != v.items:
+                raise ValueError(f"variables {first.name} and {v.name} declare type {v.declared_type} with other items")
+    return types
+
+
+def _type_definitions(root: etree._Element, variables: tuple[Variable, ...], fmi_version: int) -> None:
+    """TypeDefinitions of the Enumerations: FMI 2.0 SimpleType/Enumeration/Item, FMI 3.0 EnumerationType/Item."""
+    types = _enumeration_types(variables)
+    if not types:
+        return
+    definitions = etree.SubElement(root, "TypeDefinitions")
+    for name, v in sorted(types.items()):
+        if fmi_version == 2:
+            parent = etree.SubElement(etree.SubElement(definitions, "SimpleType", {"name": name}), "Enumeration")
+        else:
+            parent = etree.SubElement(definitions, "EnumerationType", {"name": name})
+        for item in v.items:
+            attrs = {"name": item.name, "value": str(item.value)}
+            if item.description:
+                attrs["description"] = item.description
+            etree.SubElement(parent, "Item", attrs)
 
 
 def model_description(cls: type, guid: str) -> bytes:
@@ -185,6 +214,7 @@ def model_description(cls: type, guid: str) -> bytes:
     for name in sorted({v.unit for v in variables if v.type == "Real"}):
         unit = etree.SubElement(units, "Unit", {"name": name})
         etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    _type_definitions(root, variables, 2)
     categories = etree.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES.items():
         etree.SubElement(categories, "Category", {"name": name, "description": text})
@@ -199,6 +229,8 @@ def model_description(cls: type, guid: str) -> bytes:
         type_attrs = {}
         if v.type == "Real":
             type_attrs["unit"] = v.unit
+        if v.type == "Enumeration":
+            type_attrs["declaredType"] = v.declared_type
         if v.causality != "output":
             type_attrs["start"] = _fmt(v.start, v.type)
         if v.min is not None:
@@ -234,7 +266,7 @@ def _variable_attributes(vr: int, v: Variable) -> dict[str, str]:
 
 
 #: FMI 3.0's names of the declared types
-FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}
 
 
 def _description(cls: type, runtime: str) -> str:
@@ -282,6 +314,7 @@ def model_description3(cls: type, token: str) -> bytes:
     for name in sorted({v.unit for v in variables if v.type == "Real"} | {"s"}):
         unit = etree.SubElement(units, "Unit", {"name": name})
         etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    _type_definitions(root, variables, 3)
     categories = etree.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES.items():
         etree.SubElement(categories, "Category", {"name": name, "description": text.replace("fmi2", "fmi3")})
@@ -297,6 +330,8 @@ def model_description3(cls: type, token: str) -> bytes:
         attrs = _variable_attributes(vr, v)
         if v.type == "Real":
             attrs["unit"] = v.unit
+        if v.type == "Enumeration":
+            attrs["declaredType"] = v.declared_type
         if v.min is not None:
             attrs["min"] = _fmt(v.min, v.type)
         if v.max is not None:
@@ -329,7 +364,7 @@ def check_declarations(cls: type, fmi_version: int = 2) -> None:
 
         if TIME in names:
             raise ValueError(f"{cls.__name__}: a variable may not be named {TIME!r} (FMI 3.0's independent variable)")
-        for alias in ("get_float64", "set_float64", "get_int32", "set_int32"):
+        for alias in ("get_float64", "set_float64", "get_int32", "set_int32", "get_int64", "set_int64"):
             original = getattr(Fmi3Block, alias)
             if getattr(cls, original.__name__) is not original:
                 raise ValueError(f"{cls.__name__} overrides {original.__name__}, which its FMI 3.0 FMU would not "
@@ -337,6 +372,7 @@ def check_declarations(cls: type, fmi_version: int = 2) -> None:
     duplicates = {n for n in names if names.count(n) > 1}
     if duplicates:
         raise ValueError(f"{cls.__name__}: duplicate variable names {sorted(duplicates)}")
+    _enumeration_types(cls.VARIABLES)  # one set of items per declared type
     inputs = {v.name for v in cls.VARIABLES if v.causality == "input"}
     for v in cls.VARIABLES:
         unknown = set(v.depends_on) - inputs
@@ -350,6 +386,8 @@ def interface_rows(cls: type) -> list[tuple[str, str, str, str, str, str]]:
     rows = []
     for v in cls.VARIABLES:
         start = "" if v.causality == "output" else _fmt(v.start, v.type)
+        if v.type == "Enumeration":  # the item's name, as tools show it
+            start = v.item_name(int(v.start))
         unit = v.unit if v.type == "Real" else "-"
         rows.append((v.name, v.causality, v.type, unit, start, v.description))
     return rows

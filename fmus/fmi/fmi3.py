@@ -3,7 +3,8 @@
 An FMI 3.0 FMU's entry module defines `class <Block>(Fmi3Block, <the block class>, Fmi3Slave)`
 (fmus/fmi/build.py): pythonfmu3's binary finds the class by that line and calls get_float64, set_int32,
 ... which are `Block`'s own get_real, set_integer, ... (aliases, not wrappers: the step loop's calls cost
-what they cost in FMI 2.0). What FMI 3.0 adds:
+what they cost in FMI 2.0); an Enumeration is an fmi3Int64 (get_int64 is Block's get_enumeration). What FMI 3.0
+adds:
 
 * `time`, the independent variable every FMI 3.0 FMU declares (value reference `len(VARIABLES)`, after the
   declared ones, which keep their FMI 2.0 value references): the last communication point.
@@ -42,12 +43,16 @@ class Fmi3Block:
         super().__init__(**kwargs)
         self.time = 0.0
         self._real_names[time_reference(type(self))] = TIME  # read like any Float64 output
+        # FMI 3.0 carries Enumerations as Int64 (get_int64), not as Int32 as FMI 2.0's Integer calls do
+        self._integer_names = {vr: n for vr, n in self._integer_names.items() if vr not in self._enumeration_names}
 
     # pythonfmu3's names of Block's methods (fmi3GetFloat64 -> get_float64, ...)
     get_float64 = Block.get_real
     set_float64 = Block.set_real
     get_int32 = Block.get_integer
     set_int32 = Block.set_integer
+    get_int64 = Block.get_enumeration
+    set_int64 = Block.set_enumeration
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         """Only the launcher's setup call: the blocks have no String variables (none to set is fine)."""

@@ -32,7 +32,7 @@ from enum import IntEnum
 
 from .variables import Variable
 
-_CAST = {"Real": float, "Integer": int, "Boolean": bool}
+_CAST = {"Real": float, "Integer": int, "Boolean": bool, "Enumeration": int}
 
 
 class Status(IntEnum):
@@ -84,7 +84,7 @@ class StateError(ValueError):
 
 #: version of the state layout written by Block._get_fmu_state
 STATE_FORMAT = 1
-_SCALARS = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,)}
+_SCALARS = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,), "Enumeration": (int,)}
 
 
 def plain(value: Any) -> Any:
@@ -167,7 +167,7 @@ class Block:
         super().__init__(**kwargs)
         self.modelName = type(self).__name__
         self.description = (type(self).__doc__ or "").strip().splitlines()[0]
-        by_type: dict[str, dict[int, str]] = {"Real": {}, "Integer": {}, "Boolean": {}}
+        by_type: dict[str, dict[int, str]] = {"Real": {}, "Integer": {}, "Boolean": {}, "Enumeration": {}}
         parameter_vrs = set()
         for vr, v in enumerate(self.VARIABLES):  # value reference = declaration index, as the builder writes
             setattr(self, v.name, _CAST[v.type](v.start))
@@ -176,7 +176,9 @@ class Block:
                 parameter_vrs.add(vr)
         self._real_names = by_type["Real"]
         self._real_input_names = {vr: n for vr, n in self._real_names.items() if vr not in parameter_vrs}
-        self._integer_names = by_type["Integer"]
+        # FMI 2.0 carries Enumerations as fmi2Integer; FMI 3.0 as fmi3Int64 (fmi3.py takes them out of Int32)
+        self._integer_names = {**by_type["Integer"], **by_type["Enumeration"]}
+        self._enumeration_names = by_type["Enumeration"]
         self._boolean_names = by_type["Boolean"]
         self._parameter_vrs = frozenset(parameter_vrs)
         self._initialized = False  # True after exitInitializationMode: parameters are then frozen
@@ -309,6 +311,9 @@ class Block:
     def get_boolean(self, vrs: list[int]) -> list[bool]:
         return self._get(self._boolean_names, vrs, "Boolean")
 
+    def get_enumeration(self, vrs: list[int]) -> list[int]:
+        return self._get(self._enumeration_names, vrs, "Enumeration")
+
     def set_real(self, vrs: list[int], values: list[float]) -> None:  # the hot path: Real inputs, already floats
         key = tuple(vrs)
         names = self._real_setters.get(key)
@@ -327,6 +332,9 @@ class Block:
 
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
         self._set(self._boolean_names, vrs, values, bool, "Boolean")
+
+    def set_enumeration(self, vrs: list[int], values: list[int]) -> None:
+        self._set(self._enumeration_names, vrs, values, int, "Enumeration")
 
     def write(self, names: tuple[str, ...], values: tuple) -> None:
         """Copy a tuple of output values to the output attributes `names` (same order)."""

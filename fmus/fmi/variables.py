@@ -8,7 +8,7 @@ and the docs tables.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Union
+from typing import Literal, NamedTuple, Union
 
 Causality = Literal["parameter", "input", "output"]
 Value = Union[float, int, bool]
@@ -38,6 +38,15 @@ UNITS: dict[str, dict[str, int]] = {
 }
 
 
+class Item(NamedTuple):
+    """One item of an Enumeration: its name (what tools show and users type), its value (the code the block
+    computes with: fixed, so that saved files and states keep their meaning) and a description."""
+
+    name: str
+    value: int
+    description: str = ""
+
+
 @dataclass(frozen=True)
 class Variable:
     """One FMI scalar variable of a block."""
@@ -47,19 +56,34 @@ class Variable:
     start: Value
     unit: str
     description: str
-    type: Literal["Real", "Integer", "Boolean"] = "Real"
+    type: Literal["Real", "Integer", "Boolean", "Enumeration"] = "Real"
     #: outputs only: the inputs this output feeds through to (direct feedthrough); () = none
     depends_on: tuple[str, ...] = ()
     #: outputs only: 'continuous' or 'discrete' (piecewise constant between samples)
     variability: str = ""
     min: float | None = None
     max: float | None = None
+    #: Enumerations only: the name of the type (the modelDescription's TypeDefinitions) and its items
+    declared_type: str = ""
+    items: tuple[Item, ...] = ()
 
     def __post_init__(self) -> None:
         if self.unit not in UNITS:
             raise ValueError(f"variable {self.name}: unit {self.unit!r} is not in fmus.fmi.variables.UNITS")
         if self.depends_on and self.causality != "output":
             raise ValueError(f"variable {self.name}: only outputs declare dependencies")
+        if (self.type == "Enumeration") != bool(self.items) or (self.type == "Enumeration") != bool(self.declared_type):
+            raise ValueError(f"variable {self.name}: an Enumeration, and only one, has a declared type and items")
+        if self.items:
+            names, values = [i.name for i in self.items], [i.value for i in self.items]
+            if len(set(names)) != len(names) or len(set(values)) != len(values):
+                raise ValueError(f"variable {self.name}: the items' names and values must be unique")
+            if self.start not in values or isinstance(self.start, bool):
+                raise ValueError(f"variable {self.name}: the start value {self.start!r} is not an item's value")
+
+    def item_name(self, value: int) -> str:
+        """The name of the item of an Enumeration with `value`. Raises KeyError for no such item."""
+        return {i.value: i.name for i in self.items}[value]
 
     @property
     def fmi_variability(self) -> str:
@@ -76,6 +100,14 @@ def parameter(name: str, start: Value, unit: str, description: str, **kw) -> Var
 
 def integer_parameter(name: str, start: int, description: str, min: int, max: int) -> Variable:
     return Variable(name, "parameter", start, "1", description, type="Integer", min=min, max=max)
+
+
+def enumeration_parameter(name: str, start: int, description: str, declared_type: str,
+                          items: tuple[Item, ...]) -> Variable:
+    """A parameter whose values are the named `items` of the type `declared_type` (FMI's Enumeration: tools show
+    the names; FMI 2.0 carries it as fmi2Integer, FMI 3.0 as fmi3Int64)."""
+    return Variable(name, "parameter", start, "1", description, type="Enumeration", declared_type=declared_type,
+                    items=tuple(items))
 
 
 def boolean_parameter(name: str, start: bool, description: str) -> Variable:

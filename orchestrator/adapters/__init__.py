@@ -50,6 +50,8 @@ def run_engine(engine: str, path: Path, settings: RunSettings, *, output: Path |
         raise InputError(f"--engine {engine} needs {_PACKAGES[engine]} ({error.name} is missing): "
                          "pip install 'quadcosim[interop]'") from None
     plan = plan_run(Path(path), settings)
+    if hasattr(runner, "refuse"):  # what the engine cannot run as written, before results.csv is started
+        runner.refuse(plan)
     wall0 = time.perf_counter()
     rows = Rows(plan, None if output is None else Path(output), keep, progress)
     error: SimulationError | None = None

@@ -11,7 +11,9 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
+from lxml import etree
 
+from ..engine.fmu import FmuVariable
 from ..engine.limits import LimitChecker
 from ..engine.observers import MemoryObserver, Observer, observer_for
 from ..engine.result import SimulationResult, status_of
@@ -19,6 +21,9 @@ from ..engine.settings import RunSettings
 from ..engine.simulation import Simulation
 from ..engine.system import load_system
 from ..errors import InputError, SimulationError
+from ..ssp.model import NS
+from ..ssp.safety import parse_xml, safe_extract
+from ..ssp.writer import pack
 
 
 @dataclass
@@ -45,6 +50,8 @@ class EnginePlan:
     component_names: list[str]
     every: int = 1  # record every n-th communication point
     connector_types: set[str] = field(default_factory=set)  # the types the .ssd's connectors declare
+    #: component -> its FMU's Enumeration variables by name (what libcosim and ecos do not see)
+    enumerations: dict[str, dict[str, FmuVariable]] = field(default_factory=dict)
 
 
 def plan_run(path: Path, settings: RunSettings) -> EnginePlan:
@@ -78,7 +85,49 @@ def plan_run(path: Path, settings: RunSettings) -> EnginePlan:
                           settings.step is None and system.structure.step_size is not None, columns,
                           types[:len(columns)], observed, types,
                           list(sim.limits), units, parameters, resolved, scaled, unit_scaled, list(system.components),
-                          sim.output_every, {c.type for comp in system.components.values() for c in comp.connectors.values() if c.type})
+                          sim.output_every, {c.type for comp in system.components.values() for c in comp.connectors.values() if c.type},
+                          {c: {n: v for n, v in system.models[c].variables.items() if v.type == "Enumeration"}
+                           for c in system.components})
+
+
+def refuse_set_enumerations(plan: EnginePlan, engine: str) -> None:
+    """For an engine that does not see FMI Enumeration variables (libcosim 0.11 and ecos leave them out of the
+    model, so they run with the FMU's start value): raise InputError when the run's parameter sets or --set give
+    one another value than that start."""
+    given = [(c, name, value, "its parameter set") for c, items in plan.parameters.items() for name, _, value in items]
+    given += [(c, name, value, "the run's values (--set)") for c, items in plan.overrides.items() for name, _, _, value in items]
+    for component, name, value, where in given:
+        var = plan.enumerations.get(component, {}).get(name)
+        if var is None or not var.items or var.start is None:
+            continue
+        start = var.enumeration_value(var.start)
+        if var.enumeration_value(value) != start:
+            raise InputError(f"{plan.path}: {engine} does not see FMI Enumeration variables (it leaves them out of "
+                             f"the model), so {component}.{name} = {var.enumeration_name(value)} from {where} would "
+                             f"not be applied (it would run with the FMU's {var.enumeration_name(start)}): use "
+                             "--engine quadcosim or fmpy-ssp")
+
+
+def without_enumeration_parameters(path: Path, out_dir: Path) -> Path:
+    """A self-contained copy of the system at `path` (.ssd or .ssp) in the new folder `out_dir`, without the
+    parameters its parameter sets give as ssv:Enumeration, for libcosim and ecos: neither parses one (libcosim 0.11
+    aborts the process, ecos refuses the file), and neither would apply it (they leave FMI Enumeration variables
+    out of the model; refuse_set_enumerations checks that each is the FMU's start value). Returns the copy's
+    SystemStructure.ssd; its .ssv files and FMUs are beside it, as in an .ssp."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    archive = Path(path) if Path(path).suffix.lower() == ".ssp" else pack(Path(path), out_dir / "system.ssp")
+    folder = safe_extract(archive, out_dir / "system")
+    ssv = f"{{{NS['ssv']}}}"
+    for file in [folder / "SystemStructure.ssd", *sorted(folder.rglob("*.ssv"))]:
+        tree = parse_xml(file)
+        parameters = [e.getparent() for e in tree.getroot().iter(f"{ssv}Enumeration")
+                      if e.getparent() is not None and e.getparent().tag == f"{ssv}Parameter"]
+        for parameter in parameters:
+            parameter.getparent().remove(parameter)
+        if parameters:
+            file.write_bytes(etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8"))
+    return folder / "SystemStructure.ssd"
 
 
 @dataclass

@@ -125,22 +125,40 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
     index = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
     vr_of = {sv.get("name"): sv.get("valueReference") for sv in variables}
     units: set[str] = set()
+    enumerations: dict[str, tuple[tuple[str, int], ...]] = {}  # declared type -> items
     for sv in variables:
         comp, sep, var = sv.get("name").partition(".")
         model = bound.models.get(comp)
         if not sep or model is None or var not in model.variables:
             continue  # the container's own variables (time, links)
-        unit = model.variables[var].unit
+        inner = model.variables[var]
+        unit = inner.unit
         real = sv if fmi3 and sv.tag == "Float64" else sv.find("Real")
         if real is not None and unit in UNITS:
             real.set("unit", unit)
             units.add(unit)
+        # the toolbox exposes an Enumeration as the type it travels as (fmi2Integer, fmi3Int64): named again here
+        typed = sv if fmi3 and sv.tag == "Int64" else sv.find("Integer")
+        if inner.type == "Enumeration" and inner.items and inner.declared_type and typed is not None:
+            typed.tag = "Enumeration"
+            typed.set("declaredType", inner.declared_type)
+            enumerations.setdefault(inner.declared_type, inner.items)
+    after = root.find("CoSimulation")
     if units:  # UnitDefinitions come right after CoSimulation (fmi2ModelDescription.xsd, fmi3ModelDescription.xsd)
         definitions = etree.Element("UnitDefinitions")
         for name in sorted(units):
             u = etree.SubElement(definitions, "Unit", name=name)
             etree.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-        root.find("CoSimulation").addnext(definitions)
+        after.addnext(definitions)
+        after = definitions
+    if enumerations:  # then TypeDefinitions
+        types = etree.Element("TypeDefinitions")
+        for type_name, items in sorted(enumerations.items()):
+            parent = (etree.SubElement(types, "EnumerationType", name=type_name) if fmi3 else
+                      etree.SubElement(etree.SubElement(types, "SimpleType", name=type_name), "Enumeration"))
+            for item_name, value in items:
+                etree.SubElement(parent, "Item", name=item_name, value=str(value))
+        after.addnext(types)
     # an output depends directly on a container input only through its own FMU's declared feedthrough
     if fmi3:
         by_vr = {sv.get("valueReference"): sv.get("name") for sv in variables}

@@ -31,7 +31,7 @@ from ..engine.settings import RunSettings
 from ..errors import InputError, SimulationError, SspError
 from ..ssp.writer import pack
 from ..workfolder import WorkFolder
-from .common import plan_run
+from .common import plan_run, refuse_set_enumerations, without_enumeration_parameters
 
 TBB_SONAME = "libtbb.so.12"
 _INSTALL = "pip install 'quadcosim[interop]' (it brings ecospy and tbb), or install Debian's libtbb12"
@@ -87,8 +87,10 @@ def run_ssp(path: str | Path, *, stop_time: float | None = None, step: float | N
     The run is checked and resolved by our reader first (times from the file's DefaultExperiment unless given, the
     outputs our master would record, `record` patterns as for our master); one row at the start time, after ecos's
     initialization, then one after every step.
+    ecos leaves FMI Enumeration variables out of the model and refuses an ssv:Enumeration: a system whose parameter
+    sets have one runs from a copy without them, when each is the FMU's start value.
     Raises: InputError for a missing package or what ecos is not checked to do here (LinearTransformations, unit
-    conversions, String outputs); SspError when ecos cannot load the file; SimulationError when it does not step.
+    conversions, String outputs, an Enumeration set to another value than its start); SspError when ecos cannot load the file; SimulationError when it does not step.
     """
     path = Path(path)
     plan = plan_run(path, RunSettings(start_time=start_time, stop_time=stop_time, step=step, record=record,
@@ -100,9 +102,14 @@ def run_ssp(path: str | Path, *, stop_time: float | None = None, step: float | N
     for name, type_ in zip(plan.columns, plan.types):
         if type_ not in getters:
             raise InputError(f"{path}: {name} is {type_}; this adapter reads Real, Integer and Boolean outputs only")
+    refuse_set_enumerations(plan, "ecos")
     ecospy = load_ecospy()
     with WorkFolder("ecos") as work, work.as_temporary_directory():
-        ssp = path if path.suffix.lower() == ".ssp" else pack(path, work.path / f"{path.stem}.ssp")
+        if any(type_ == "Enumeration" for items in plan.parameters.values() for _, type_, _ in items):
+            # ecos refuses an ssv:Enumeration, and would not apply it: a copy without them (each is the start)
+            ssp = pack(without_enumeration_parameters(path, work.path / "system"), work.path / f"{path.stem}.ssp")
+        else:
+            ssp = path if path.suffix.lower() == ".ssp" else pack(path, work.path / f"{path.stem}.ssp")
         try:
             sim = ecospy.EcosSimulation(ssp_path=str(ssp.resolve()), step_size=plan.step)
         except Exception as error:  # ecospy raises a plain Exception with ecos's last error

@@ -9,6 +9,7 @@ in initialization mode), as ours does. Time is counted in whole nanoseconds.
 from __future__ import annotations
 
 import ctypes
+from pathlib import Path
 
 import numpy as np
 from libcosimpy.CosimEnums import CosimVariableType
@@ -18,7 +19,8 @@ from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy._internal import get_last_error_message, libcosimc
 
 from ..errors import InputError, SimulationError, SspError
-from .common import EnginePlan, Rows
+from ..workfolder import WorkFolder
+from .common import EnginePlan, Rows, refuse_set_enumerations, without_enumeration_parameters
 
 _LIBCOSIM_CHUNK = 500  # steps per libcosim call; rows are read and written after each chunk
 #: what libcosim's time-series observer records: the C function and the sample type, per FMI type
@@ -32,7 +34,22 @@ class _ObserverGap(Exception):
 
 
 def run(plan: EnginePlan, rows: Rows) -> list[str]:
-    """Run the plan on libcosim, handing its rows to `rows`; returns the notes on how libcosim differs."""
+    """Run the plan on libcosim, handing its rows to `rows`; returns the notes on how libcosim differs.
+
+    libcosim 0.11 leaves FMI 2.0 Enumeration variables out of the model ("not supported, ... will be ignored")
+    and aborts the process on an ssv:Enumeration: a system whose parameter sets have one runs from a copy
+    without them, when each is the FMU's start value (else InputError: libcosim would not apply it)."""
+    refuse(plan)
+    if not any(type_ == "Enumeration" for items in plan.parameters.values() for _, type_, _ in items):
+        return _run(plan, rows, plan.path)
+    with WorkFolder("libcosim") as work:
+        return _run(plan, rows, without_enumeration_parameters(plan.path, work.path))
+
+
+def refuse(plan: EnginePlan) -> None:
+    """Raise InputError for what libcosim cannot run as written (before any row is written): ssc:Enumeration
+    connectors, unit conversions, a step that is not whole nanoseconds, an Enumeration set to another value
+    than the FMU's start."""
     if "Enumeration" in plan.connector_types:  # libcosim 0.11's SSP parser aborts the process on them
         raise InputError(f"{plan.path}: libcosim cannot read ssc:Enumeration connectors (its SSP parser stops the "
                          "process); use --engine quadcosim, or declare them as ssc:Integer for libcosim")
@@ -42,9 +59,14 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
     step_ns = round(plan.step * 1e9)
     if step_ns <= 0 or abs(step_ns * 1e-9 - plan.step) > 1e-12 * plan.step:
         raise InputError(f"libcosim counts time in whole nanoseconds: a step of {plan.step!r} s is not one")
+    refuse_set_enumerations(plan, "libcosim")
+
+
+def _run(plan: EnginePlan, rows: Rows, source: Path) -> list[str]:
+    step_ns = round(plan.step * 1e9)
     log_output_level(CosimLogLevel.WARNING)  # libcosim logs every FMU load at INFO level on stdout
     try:  # without --step, libcosim takes the step from the file's osp:FixedStepAlgorithm annotation
-        execution = CosimExecution.from_ssp_file(str(plan.path.resolve()),
+        execution = CosimExecution.from_ssp_file(str(source.resolve()),
                                                  step_size=None if plan.step_from_file else step_ns)
     except AssertionError:  # libcosimpy asserts on a NULL execution
         raise SspError(f"libcosim cannot load it: {get_last_error_message()}", file=plan.path) from None
@@ -60,10 +82,11 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
 
     for comp, items in plan.overrides.items():
         for name, _vr, type_, value in items:
+            if name in plan.enumerations.get(comp, {}):
+                continue  # libcosim has no such variable; refuse_set_enumerations saw that it is the start value
             index = slaves[comp]
             vr = references[(index, name)]
             setter = {"Real": execution.real_initial_value, "Integer": execution.integer_initial_value,
-                      "Enumeration": execution.integer_initial_value,
                       "Boolean": execution.boolean_initial_value}.get(type_)
             if setter is None or not setter(index, vr, value):
                 raise InputError(f"--set {comp}.{name}: libcosim refused the value {value!r} "

@@ -9,10 +9,8 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Sequence
 
-from fmus.core.switching import CODES, code_of
-
 from .. import project
-from ..engine.overrides import expand_shortcuts
+from ..engine.overrides import expand_shortcuts, parse_value, split_name
 from ..engine.system import System
 from ..errors import InputError, SimulationError, did_you_mean
 
@@ -55,16 +53,14 @@ def parse_parameters(items: Sequence[str] | None) -> dict[str, object]:
 
 
 def run_parameters(args: argparse.Namespace, system: System) -> dict[str, object]:
-    """--switching and --width (for every component with that parameter), then --set."""
-    shortcuts: dict[str, object] = {}
-    if args.switching is not None:
-        try:
-            shortcuts["switching"] = code_of(args.switching)
-        except ValueError as error:
-            raise InputError(f"--switching: {error}{did_you_mean(args.switching, CODES)}") from None
-    if args.width is not None:
-        shortcuts["width"] = args.width
-    return {**expand_shortcuts(system, shortcuts), **parse_parameters(args.set)}
+    """--switching and --width (for every component with that parameter, each value checked against its FMU: the
+    switching functions are the items of its Enumeration), then --set."""
+    values: dict[str, object] = {}
+    for variable, option, value in (("switching", "--switching", args.switching), ("width", "--width", args.width)):
+        if value is not None:
+            for name in expand_shortcuts(system, {variable: value}):
+                values[name] = parse_value(split_name(system, name, option)[1], value, option)
+    return {**values, **parse_parameters(args.set)}
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:

@@ -34,7 +34,7 @@ from fmpy.fmi2 import (
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.model_description import ModelDescription, read_model_description
 
-from ..errors import FmuError, SspError
+from ..errors import FmuError, SspError, did_you_mean
 from ..ssp.model import BASE_UNITS
 from ..ssp.reader import exists
 from ..ssp.safety import parse_xml, safe_extract
@@ -49,9 +49,11 @@ _LEVEL = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.E
 #: how each FMI 2.0 type travels: Real as fmi2Real (double), Integer and Enumeration as fmi2Integer (int),
 #: Boolean as fmi2Boolean (int), String as fmi2String
 BINARY_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
-#: the FMI 3.0 types the master carries, and the FMI 2.0 name the rest of the master knows them by
-FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
-SUPPORTED_FMI3 = "Float64, Int32, Boolean and String"
+#: the FMI 3.0 types the master carries, and the FMI 2.0 name the rest of the master knows them by (an FMI 3.0
+#: Enumeration travels as fmi3Int64, converted from and to the master's int buffers: `FmuInstance._bind_fmi3`)
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Enumeration": "Enumeration", "Boolean": "Boolean",
+              "String": "String"}
+SUPPORTED_FMI3 = "Float64, Int32, Enumeration, Boolean and String"
 #: the FMI 3.0 function behind each FMI 2.0 name the master uses (in messages about an FMI 3.0 FMU)
 FMI3_CALLS = {"fmi2GetReal": "fmi3GetFloat64", "fmi2SetReal": "fmi3SetFloat64", "fmi2GetInteger": "fmi3GetInt32",
               "fmi2SetInteger": "fmi3SetInt32", "fmi2GetBoolean": "fmi3GetBoolean", "fmi2SetBoolean": "fmi3SetBoolean",
@@ -82,19 +84,31 @@ class FmuVariable:
                 f"(it carries {SUPPORTED_FMI3})")
 
     def enumeration_value(self, value: object) -> int:
-        """An Enumeration's value from an item name or number; raises ValueError naming the items."""
+        """An Enumeration's value from an item name (also in another case, if only one item has it) or number.
+
+        Raises: ValueError naming the items (and the nearest name)."""
         assert self.items is not None
         names = dict(self.items)
-        if isinstance(value, str) and value in names:
-            return names[value]
+        if isinstance(value, str):
+            text = value.strip()
+            folded = [v for n, v in self.items if n.lower() == text.lower()]
+            if text in names or len(folded) == 1:
+                return names[text] if text in names else folded[0]
         try:
             number = int(value)  # type: ignore[call-overload]
         except (TypeError, ValueError):
             number = None
         if number is None or number not in names.values() or isinstance(value, float) and value != number:
             listed = ", ".join(f"{n} = {v}" for n, v in self.items)
-            raise ValueError(f"{value!r} is not an item of {self.declared_type or 'the enumeration'} ({listed})")
+            hint = did_you_mean(value.strip(), list(names)) if isinstance(value, str) else ""
+            raise ValueError(f"{value!r} is not an item of {self.declared_type or 'the enumeration'} ({listed}){hint}")
         return number
+
+    def enumeration_name(self, value: object) -> str:
+        """The name of the Enumeration's item given by its name or number. Raises: ValueError as
+        enumeration_value."""
+        number = self.enumeration_value(value)
+        return next(n for n, v in self.items or () if v == number)
 
 
 class FmuModel:
@@ -116,13 +130,15 @@ class FmuModel:
                 continue
             unit = v.unit if v.unit is not None else (v.declaredType.unit if v.declaredType is not None else None)
             items = None
-            if v.type == "Enumeration" and v.declaredType is not None and self.fmi_version == 2:
+            if v.type == "Enumeration" and v.declaredType is not None:  # FMI 2.0 SimpleType, FMI 3.0 EnumerationType
                 items = tuple((i.name, int(i.value)) for i in v.declaredType.items)
             kind = FMI3_TYPES.get(v.type, v.type) if self.fmi_version == 3 else v.type
+            # the master's Integer values are 32-bit: an FMI 3.0 (Int64) Enumeration must fit
+            fits = v.type != "Enumeration" or all(-2**31 <= value < 2**31 for _, value in items or ())
             self.variables[v.name] = FmuVariable(v.name, v.valueReference, kind, v.causality, v.variability,
                                                  unit, v.start, v.description or "", items,
                                                  v.declaredType.name if v.declaredType is not None else None,
-                                                 v.type, self.fmi_version == 2 or v.type in FMI3_TYPES)
+                                                 v.type, self.fmi_version == 2 or (v.type in FMI3_TYPES and fits))
         for u in md.unitDefinitions:
             b = u.baseUnit
             if b is not None:
@@ -202,6 +218,27 @@ def _refuse_fmi3_features(md: ModelDescription, path: Path) -> None:
                        file=path)
 
 
+def _by_type(integer_call, enumeration_call, enumerations: frozenset[int]):
+    """An FMI 3.0 FMU's get/set call for the master's Integer values: fmi3Get/SetInt32 for Int32 variables,
+    fmi3Get/SetInt64 for the value references in `enumerations` (one at a time when a list mixes both)."""
+    def call(c, vrs, n, buf):
+        refs = (ctypes.c_uint * n).from_address(vrs if isinstance(vrs, int) else ctypes.addressof(vrs))
+        kinds = {vr in enumerations for vr in refs}
+        if not kinds or kinds == {False}:
+            return integer_call(c, vrs, n, buf)
+        if kinds == {True}:
+            return enumeration_call(c, vrs, n, buf)
+        values = (ctypes.c_int * n).from_address(buf if isinstance(buf, int) else ctypes.addressof(buf))
+        status = 0
+        for i, vr in enumerate(refs):
+            one, value = (ctypes.c_uint * 1)(vr), (ctypes.c_int * 1)(values[i])
+            status = max(status, (enumeration_call if vr in enumerations else integer_call)(c, one, 1, value))
+            values[i] = value[0]
+        return status
+
+    return call
+
+
 class FmuInstance:
     """One instance of an FMU, driven through fmpy with the raw FMI functions for the hot path."""
 
@@ -276,6 +313,7 @@ class FmuInstance:
         self.get_boolean_fn = fn("fmi2GetBoolean", vp, vp, size, vp)
         self.set_boolean_fn = fn("fmi2SetBoolean", vp, vp, size, vp)
         self.do_step_fn = fn("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+        self.get_enumeration_fn, self.set_enumeration_fn = self.get_integer_fn, self.set_integer_fn  # fmi2Integer
 
     def _bind_fmi3(self) -> None:
         """The step loop's functions with FMI 2.0's shapes (instance, value references, count, values) over the
@@ -285,6 +323,7 @@ class FmuInstance:
         vp, size, fn = ctypes.c_void_p, ctypes.c_size_t, self._void_pointers
         get64, set64 = fn("fmi3GetFloat64", vp, vp, size, vp, size), fn("fmi3SetFloat64", vp, vp, size, vp, size)
         get32, set32 = fn("fmi3GetInt32", vp, vp, size, vp, size), fn("fmi3SetInt32", vp, vp, size, vp, size)
+        geti64, seti64 = fn("fmi3GetInt64", vp, vp, size, vp, size), fn("fmi3SetInt64", vp, vp, size, vp, size)
         getb, setb = fn("fmi3GetBoolean", vp, vp, size, vp, size), fn("fmi3SetBoolean", vp, vp, size, vp, size)
         step = fn("fmi3DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_bool, vp, vp, vp, vp)
         self._step_flags = (ctypes.c_bool * 3)()  # eventHandlingNeeded, terminateSimulation, earlyReturn
@@ -308,11 +347,25 @@ class FmuInstance:
             status = step(c, t, h, no_set_prior, flags, flags + 1, flags + 2, last)
             return 2 if status <= 1 and terminated[1] else status
 
+        def get_enumeration(c, vrs, n, buf):
+            values = (ctypes.c_int64 * n)()
+            status = geti64(c, vrs, n, values, n)
+            ints(buf, n)[:] = list(values)
+            return status
+
+        def set_enumeration(c, vrs, n, buf):
+            return seti64(c, vrs, n, (ctypes.c_int64 * n)(*ints(buf, n)), n)
+
         self.get_real_fn = lambda c, vrs, n, buf: get64(c, vrs, n, buf, n)
         self.set_real_fn = lambda c, vrs, n, buf: set64(c, vrs, n, buf, n)
-        self.get_integer_fn = lambda c, vrs, n, buf: get32(c, vrs, n, buf, n)
-        self.set_integer_fn = lambda c, vrs, n, buf: set32(c, vrs, n, buf, n)
+        get_integer = lambda c, vrs, n, buf: get32(c, vrs, n, buf, n)  # noqa: E731
+        set_integer = lambda c, vrs, n, buf: set32(c, vrs, n, buf, n)  # noqa: E731
         self.get_boolean_fn, self.set_boolean_fn, self.do_step_fn = get_boolean, set_boolean, do_step
+        self.get_enumeration_fn, self.set_enumeration_fn = get_enumeration, set_enumeration
+        # the master's Integer calls (fmi2Get/SetInteger in FMI 2.0) carry Integers and Enumerations alike
+        enumerations = frozenset(v.vr for v in self.model.variables.values() if v.fmi_type == "Enumeration")
+        self.get_integer_fn = _by_type(get_integer, get_enumeration, enumerations) if enumerations else get_integer
+        self.set_integer_fn = _by_type(set_integer, set_enumeration, enumerations) if enumerations else set_integer
 
     @property
     def runs_python(self) -> bool:
@@ -387,7 +440,8 @@ class FmuInstance:
         if var.type == "Real":
             status = self.set_real_fn(self.c, vr, 1, (ctypes.c_double * 1)(float(value)))
         elif var.type in ("Integer", "Enumeration"):
-            status = self.set_integer_fn(self.c, vr, 1, (ctypes.c_int * 1)(int(value)))
+            fn = self.set_enumeration_fn if var.type == "Enumeration" else self.set_integer_fn
+            status = fn(self.c, vr, 1, (ctypes.c_int * 1)(int(value)))
         elif var.type == "Boolean":
             status = self.set_boolean_fn(self.c, vr, 1, (ctypes.c_int * 1)(1 if value else 0))
         else:
@@ -421,7 +475,8 @@ class FmuInstance:
             status = self.get_real_fn(self.c, vr, 1, out)
         elif var.type in ("Integer", "Enumeration", "Boolean"):
             out = (ctypes.c_int * 1)()
-            fn = self.get_boolean_fn if var.type == "Boolean" else self.get_integer_fn
+            fn = {"Boolean": self.get_boolean_fn, "Enumeration": self.get_enumeration_fn}.get(var.type,
+                                                                                          self.get_integer_fn)
             status = fn(self.c, vr, 1, out)
         else:
             return self.get_strings([var.vr], time)[0]

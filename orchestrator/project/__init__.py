@@ -29,7 +29,6 @@ import platformdirs
 from lxml import etree
 
 from fmus import __version__
-from fmus.core.switching import code_of
 
 from ..engine.settings import RunSettings
 from ..errors import InputError, did_you_mean
@@ -66,18 +65,6 @@ FMI3_ARCHIVE = "quadrotor-fmi3.ssp"
 
 #: our sampled blocks' sample period: a Real parameter `Tc` in seconds (the step must divide it)
 SAMPLE_PERIOD_PARAMETER = "Tc"
-
-
-def named_value(variable: str, value: object) -> object:
-    """The value of a variable that our blocks let users give by name: `switching` ('sat' -> its code).
-
-    Raises: ValueError for an unknown name."""
-    if variable == "switching" and isinstance(value, str):
-        try:
-            float(value)
-        except ValueError:
-            return code_of(value)  # a name (or an unknown one: the error lists the choices)
-    return value
 
 
 def packaged_files() -> Traversable:

@@ -35,7 +35,8 @@ def _units_element(parent: etree._Element, tag: str, units: Iterable[str]) -> No
 
 def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] | None = None,
                   description: str | None = None) -> bytes:
-    """An .ssv with every parameter of a block (name, type, start value, unit)."""
+    """An .ssv with every parameter of a block (name, type, start value, unit); an Enumeration's value is its
+    item's name (SSP 1.0: ssv:Enumeration value="sat"), found in the variable's `items` ((name, value) pairs)."""
     overrides = overrides or {}
     root = etree.Element(f"{SSV}ParameterSet", nsmap=NSMAP_SSV, version="1.0", name=name)
     if description:
@@ -46,7 +47,12 @@ def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] |
         if v.causality != "parameter":
             continue
         p = etree.SubElement(params, f"{SSV}Parameter", name=v.name)
-        attrs = {"value": format_literal(overrides.get(v.name, v.start), v.type)}
+        value = overrides.get(v.name, v.start)
+        if v.type == "Enumeration":
+            names = {int(item_value): item_name for item_name, item_value, *_ in v.items}
+            attrs = {"value": value if isinstance(value, str) else names[int(value)]}  # type: ignore[call-overload]
+        else:
+            attrs = {"value": format_literal(value, v.type)}
         if v.type == "Real":
             attrs["unit"] = v.unit
             units.append(v.unit)

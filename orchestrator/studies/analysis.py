@@ -119,7 +119,14 @@ def loop_setting(system: System, parameters: dict[str, object] | None = None, al
 
     gains = {axis: AxisIsmcGains(*(number(ismc, f"{k}_{AXIS_SUFFIX[axis]}", getattr(AxisIsmcGains(), k))
                                    for k in ("k1", "k2", "lambda1", "lambda2"))) for axis in AXES}
-    code = int(number(ismc, "switching", 1))
+    switching = system.models[ismc].variables["switching"]  # an Enumeration: its items name the functions
+    if not switching.items:
+        raise InputError(f"{system.origin.name}: {ismc}.switching is {switching.type}, not the Enumeration of the "
+                         "switching functions (an FMU of an older build? run `quadcosim build`)")
+    try:
+        function = switching.enumeration_name(int(number(ismc, "switching", 1)))
+    except ValueError as error:
+        raise InputError(f"{system.origin.name}: {ismc}.switching: {error}") from None
     width = number(ismc, "width", 0.01)
     period = number(ismc, "Tc", 1e-3)
     step = system.structure.step_size or period
@@ -152,7 +159,7 @@ def loop_setting(system: System, parameters: dict[str, object] | None = None, al
             notes.append(f"the {' and '.join(slow)} sampled slower than Tc is not modelled")
     if _component_with(system, "tau_c", "phi_meas") is not None:
         notes.append("the attitude estimator (complementary filter) is not modelled")
-    return LoopSetting(system.origin, ismc, switching_name(code), width, period, step, tau, motors, delay, gains,
+    return LoopSetting(system.origin, ismc, function, width, period, step, tau, motors, delay, gains,
                        nominal, plant, plant_name, tuple(notes))
 
 

@@ -14,7 +14,6 @@ import numpy as np
 
 from ..engine.system import System
 from ..errors import InputError, did_you_mean
-from ..project import named_value
 from .spec import RandomSpec, SweepSpec
 
 
@@ -76,8 +75,9 @@ def cases_of(spec: SweepSpec) -> list[dict[str, Any]]:
 def resolve_assignments(bound: System, assignments: dict[str, Any]) -> dict[str, Any]:
     """'Component.pattern' -> value expanded to every matching parameter or input ('Comp.var' -> value).
 
-    Values the project names (switching functions by name) are turned into their codes. Names without a wildcard are passed through (the
-    master checks them, with a suggestion for a typo).
+    Values are passed as they are (the master types them against the FMUs: an Enumeration's item by its name
+    or number). Names without a wildcard are passed through (the master checks them, with a suggestion for a
+    typo).
     """
     out: dict[str, Any] = {}
     for key, value in assignments.items():
@@ -93,9 +93,5 @@ def resolve_assignments(bound: System, assignments: dict[str, Any]) -> dict[str,
         else:
             names = [pattern]
         for name in names:
-            var = model.variables.get(name)
-            try:
-                out[f"{comp}.{name}"] = named_value(name, value) if var is not None and var.type == "Integer" else value
-            except ValueError as error:
-                raise InputError(f"{key}: {error}") from None
+            out[f"{comp}.{name}"] = value
     return out

@@ -16,8 +16,9 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from fmus.core.pid_attitude import linear_layer_slope
-from fmus.core.switching import NAMES, code_of
+from fmus.core.switching import NAMES
 
+from ..engine.fmu import FmuVariable
 from ..engine.overrides import expand_shortcuts, parameter_value
 from ..engine.settings import DEFAULT_STEP, DEFAULT_STOP_TIME
 from ..engine.simulation import Simulation
@@ -139,7 +140,7 @@ def ms(period: float) -> str:
 
 def slope_factor(function: str) -> float:
     """c of sw(s) ~ c s / w near 0: 1 for sat, quasi and tanh, 2/sqrt(pi) for erf (NaN for sign)."""
-    return math.nan if function == SIGN else linear_layer_slope(code_of(function), 1.0)
+    return math.nan if function == SIGN else linear_layer_slope(function, 1.0)
 
 
 def effective_gain(function: str, width: float | None, lambda1: float, lambda2: float) -> float:
@@ -208,14 +209,17 @@ class Plan:
         return " ".join(words)
 
 
-def _functions(items: Sequence[str]) -> list[str]:
+def _functions(items: Sequence[str], switching: FmuVariable) -> list[str]:
+    """The functions named (or numbered) in `items`, as the items of the ISMC FMU's Enumeration `switching`."""
     chosen: list[str] = []
     for item in items:
-        for name in filter(None, (part.strip() for part in item.split(","))):
+        for name in filter(None, (part.strip() for part in str(item).split(","))):
             try:
-                function = NAMES[code_of(name)]
+                function = switching.enumeration_name(name)
             except ValueError as error:
                 raise InputError(f"--functions: {error}") from None
+            if function not in FUNCTIONS:
+                raise InputError(f"--functions: {function!r} is not one of the functions compared ({', '.join(FUNCTIONS)})")
             if function not in chosen:
                 chosen.append(function)
     if not chosen:
@@ -266,7 +270,11 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
     Raises: InputError naming the option of a bad value.
     """
     structure = system.structure
-    chosen = _functions(functions)
+    ismc = next((c for c in system.components if system.models[c].variables.get("switching") is not None
+                 and system.models[c].variables["switching"].items), None)
+    if ismc is None:
+        raise InputError(f"{path}: no component has an Enumeration parameter 'switching' (an ISMC) to compare")
+    chosen = _functions(functions, system.models[ismc].variables["switching"])
     stop_time = stop_time if stop_time is not None else (structure.stop_time or DEFAULT_STOP_TIME)
     period = step if step is not None else (structure.step_size or DEFAULT_STEP)
     (width,) = _positive([width], "--width")
@@ -300,7 +308,7 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
     for case, folder in [(c, c.function) for c in comparison] + [(c, f"grid/{c.folder()}") for c in grid]:
         if case in cases:
             continue  # a grid point that the comparison already runs
-        shortcuts = {**the_preset.shortcuts, "switching": code_of(case.function), "Tc": case.period}
+        shortcuts = {**the_preset.shortcuts, "switching": case.function, "Tc": case.period}
         if case.width is not None:
             shortcuts["width"] = case.width
         overrides = {**expand_shortcuts(system, shortcuts), **user}
@@ -311,7 +319,6 @@ def make_plan(system: System, path: Path, *, preset: str = "default", functions:
                        "output": str(out / folder / "results.csv")}
 
     # the roll axis's reaching-law gains, for the onset estimate (u2 is the measured torque)
-    ismc = next(c for c in system.components if "switching" in system.models[c].variables)
     overrides = next(iter(cases.values()))["assignments"]
     lambda1, lambda2 = (_parameter(system, overrides, ismc, name) for name in ("lambda1_phi", "lambda2_phi"))
     return Plan(path, preset, stop_time, period, width, chosen, grid_widths, grid_periods, comparison, grid,

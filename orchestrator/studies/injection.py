@@ -40,7 +40,6 @@ from fmus.core.motor import motor_parameters
 from fmus.core.parameters import QuadrotorParameters
 from fmus.core.plant import Forcing, advance, euler_rates, plant_model
 from fmus.core.realistic_loop import actuate
-from fmus.core.switching import code_of
 
 from .linear import TABLE1, AxisLoop, frequency_response, open_loop
 
@@ -140,7 +139,7 @@ def _fly(loop: AxisLoop, omega_rad_s: float, amplitude: float, first: int, n: in
     nominal = replace(parameters, **{inertia: loop.inertia_nominal})
     true = replace(parameters, **{inertia: loop.inertia_true})
     gains = loop.gains
-    ismc = ismc_parameters(nominal, gains, gains, gains, switching=code_of(loop.switching), width=loop.width, Tc=Tc)
+    ismc = ismc_parameters(nominal, gains, gains, gains, switching=loop.switching, width=loop.width, Tc=Tc)
     plant = plant_model(true)
     motors = motor_parameters(tau_m=loop.tau_m, Omega_max=true.Omega_max, period=Tc)
 

@@ -52,7 +52,7 @@ import numpy as np
 from scipy import integrate, optimize
 
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
-from fmus.core.switching import FUNCTIONS, NAMES, code_of
+from fmus.core.switching import NAMES, function_of, name_of
 
 if TYPE_CHECKING:
     import control
@@ -103,8 +103,9 @@ TABLE2 = AxisIsmcGains()
 
 # ---- the gains ----------------------------------------------------------------------------------------
 def switching_name(switching: str | int) -> str:
-    """'sat' for 'sat', 'SAT' or 1; raises ValueError naming the valid choices."""
-    return NAMES[code_of(switching)]
+    """'sat' for 'sat', 'SAT' or 1 (the core's names of its laws: this analysis calls them, no FMU); raises
+    ValueError naming the valid choices."""
+    return name_of(switching)
 
 
 def linear_slope(switching: str | int) -> float:
@@ -586,7 +587,7 @@ def reaching_time(s0: float, gains: AxisIsmcGains, switching: str | int, width: 
     if s0 <= target:
         return 0.0
     l1, l2 = gains.lambda1, gains.lambda2
-    sw = FUNCTIONS[code_of(name)]
+    sw = function_of(name)
     if period_s > 0.0:
         step = period_s * (1.0 + gains.k1 * period_s / 2.0)
         s, k = s0, 0
