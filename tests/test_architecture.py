@@ -21,7 +21,7 @@ def _tool(name: str) -> str:
 def test_the_layers_hold_and_no_package_has_an_import_cycle():
     done = subprocess.run([_tool("lint-imports")], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
-    assert "2 kept, 0 broken" in done.stdout, done.stdout[-2000:]
+    assert "3 kept, 0 broken" in done.stdout, done.stdout[-2000:]
 
 
 def test_import_linter_sees_a_cycle_when_there_is_one(tmp_path):
@@ -37,6 +37,22 @@ def test_import_linter_sees_a_cycle_when_there_is_one(tmp_path):
                           env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
     assert done.returncode != 0 and "no import cycles among the modules of any package BROKEN" in done.stdout, \
         done.stdout[-3000:]
+
+
+def test_import_linter_sees_a_law_that_imports_the_fmi_machinery(tmp_path):
+    """The fmus layers are not vacuous: fmus.core importing fmus.fmi (a law that knows FMI) breaks them."""
+    import shutil
+
+    for package in ("orchestrator", "fmus"):
+        shutil.copytree(REPO / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    with open(tmp_path / "fmus" / "core" / "mixer.py", "a") as f:
+        f.write("\nfrom ..fmi import variables  # noqa: E402,F401\n")
+    shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
+    done = subprocess.run([_tool("lint-imports")], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
+    assert done.returncode != 0 and "fmus layers: the blocks over the FMI machinery over the laws BROKEN" in \
+        done.stdout, done.stdout[-3000:]
+    assert "fmus.core.mixer -> fmus.fmi.variables" in done.stdout, done.stdout[-3000:]
 
 
 def test_ruff_finds_nothing():
