@@ -5,7 +5,8 @@
     r["Plant.x"], r.metrics().rmse_x_m, r.status
 
 Every function here applies this project's defaults (orchestrator.project): the default system when no
-path is given, the flight limits, the `Tc` sample-period convention, switching functions by name.
+path is given, the flight limits, the `Tc` sample-period convention. Enumerations (the ISMC's switching
+function) take their items' names.
 """
 
 from __future__ import annotations
@@ -59,18 +60,6 @@ def load_system(path: str | Path | None = None) -> System:
         InputError: for an unknown name.
     """
     return _load_system(system_path(path))
-
-
-def named_parameters(parameters: Mapping[str, object] | None) -> dict[str, object]:
-    """'Component.variable' -> value with the values our blocks let users give by name turned into codes
-    (e.g. 'AttitudeController.switching': 'sign' -> 0). Raises: InputError for an unknown name."""
-    out: dict[str, object] = {}
-    for name, value in (parameters or {}).items():
-        try:
-            out[name] = project.named_value(name.rpartition(".")[2], value)
-        except ValueError as error:
-            raise InputError(f"{name}: {error}") from None
-    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,7 +131,7 @@ class RunOptions:
     def settings(self) -> RunSettings:
         """The engine's RunSettings of these options, with this project's defaults (limits, the `Tc` rule)."""
         return project.run_settings(start_time=self.start_time, stop_time=self.stop_time, step=self.step,
-                                    algorithm=self.algorithm, overrides=named_parameters(self.parameters),
+                                    algorithm=self.algorithm, overrides=dict(self.parameters or {}),
                                     record=None if self.record is None else list(self.record), limits=self.limits,
                                     output_interval=self.output_interval)
 
@@ -170,7 +159,7 @@ class Simulation(EngineSimulation):
         super().__init__(system, RunOptions.of(options, **changes).settings(), metrics=result_metrics)
 
     def run(self, parameters: dict[str, object] | None = None, **options: Any) -> SimulationResult:
-        return super().run(named_parameters(parameters) if parameters else parameters, **options)
+        return super().run(parameters, **options)
 
 
 def simulate(system_or_path: System | str | Path | None = None, options: RunOptions | None = None,
@@ -374,8 +363,6 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
     path = system_path(path)
     if path.is_absolute() and path.is_relative_to(Path.cwd()):
         path = path.relative_to(Path.cwd())  # as the user would type it, in the report's command line
-    if "parameters" in options:
-        options["parameters"] = named_parameters(options["parameters"])
     plan, outcomes = run_compare(path, executor=executor, workers=workers, on_start=on_start, on_outcome=on_outcome,
                                  out=Path(out), **options)
     report_dir = Path(report_dir) if report_dir is not None else Path(out)
@@ -441,7 +428,7 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
 
     resolved = system_path(path)
     out = Path(out)
-    analysis = _analyze(resolved, parameters=named_parameters(parameters), widths=widths,
+    analysis = _analyze(resolved, parameters=dict(parameters or {}), widths=widths,
                         motor_time_constants=motor_time_constants,
                         functions=FUNCTIONS if functions is None else tuple(functions), flights=flights,
                         stop_time=stop_time, executor="processes" if (workers or 1) > 1 else "serial",
@@ -553,7 +540,7 @@ def design_lqg(path: str | Path | None = "Realistic", *, parameters: Mapping[str
     weights = LqgWeights()._replace(**{k: float(v) for k, v in given.items() if v is not None})
     noise = LqgNoise()._replace(**{k: float(v) for k, v in (("disturbance", disturbance), ("torque", torque_error))
                                    if v is not None})
-    result = _design(system_path(path) if path is not None else None, named_parameters(parameters), weights, noise)
+    result = _design(system_path(path) if path is not None else None, dict(parameters or {}), weights, noise)
     if out is not None:
         target = Path(out)
         target.parent.mkdir(parents=True, exist_ok=True)

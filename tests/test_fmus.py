@@ -100,6 +100,136 @@ def test_a_build_without_a_c_compiler_says_what_is_missing(tmp_path, how):
     assert "Traceback" not in done.stderr and not list((tmp_path / "b").rglob("*.fmu"))
 
 
+def _installed_licence(distribution: str) -> bytes:
+    """The licence file a distribution installed in its dist-info (License-File, in licenses/ or beside METADATA)."""
+    from importlib.metadata import distribution as find
+
+    dist = find(distribution)
+    for name in dist.metadata.get_all("License-File") or []:
+        for candidate in (f"licenses/{name}", name):
+            text = dist.read_text(candidate)
+            if text is not None:
+                return text.encode()
+    raise AssertionError(f"{distribution} installed no licence file")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_fmu_carries_our_licence_and_its_runtimes_and_a_binary_for_linux_only(built, version):
+    """documentation/licenses/: license.txt (FMI's entry point) ends with LICENSE, and the runtime's MIT texts are
+    the ones its installed distribution carries (pythonfmu3, a fork of pythonfmu, comes with pythonfmu's too)."""
+    folder, platform, notices = (("fmus", "linux64", ("pythonfmu",)) if version == 2
+                                 else ("fmus3", "x86_64-linux", ("pythonfmu3", "pythonfmu")))
+    ours = (REPO / "LICENSE").read_bytes()
+    assert b"Copyright (c) 2026 the quadcosim contributors" in ours
+    assert (REPO / "fmus" / "fmi" / "licenses" / "quadcosim.txt").read_bytes() == ours
+    for name in FMU_NAMES:
+        with zipfile.ZipFile(built / folder / f"{name}.fmu") as zf:
+            listed = sorted(n for n in zf.namelist() if n.startswith("documentation/licenses/"))
+            assert listed == sorted(["documentation/licenses/license.txt",
+                                     *(f"documentation/licenses/{n}.txt" for n in notices)]), name
+            entry = zf.read("documentation/licenses/license.txt")
+            assert entry.endswith(ours) and all(f"{n}.txt".encode() in entry for n in notices)
+            for notice in notices:
+                assert zf.read(f"documentation/licenses/{notice}.txt") == _installed_licence(notice)
+            binaries = {n for n in zf.namelist() if n.startswith("binaries/")}
+            assert binaries == {f"binaries/{platform}/{name}.so", f"binaries/{platform}/{PYTHONFMU_LIBRARY}"}
+
+
+@pytest.mark.parametrize("machine", [("Darwin", "arm64"), ("Windows", "AMD64"), ("Linux", "aarch64")])
+def test_a_build_elsewhere_than_linux_x86_64_says_so_in_one_sentence(monkeypatch, tmp_path, capsys, machine):
+    import platform
+
+    from orchestrator.cli import main
+
+    monkeypatch.setattr(platform, "system", lambda: machine[0])
+    monkeypatch.setattr(platform, "machine", lambda: machine[1])
+    assert main(["build", "--out-dir", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert err == ("quadcosim: error: quadcosim build makes FMUs on Linux x86_64 only (their binaries are pythonfmu's "
+                   "Linux x86_64 library and the launcher compiled on the machine), and this is "
+                   f"{machine[0]} {machine[1]}\n"), err
+    assert not (tmp_path / "b").exists() or not list((tmp_path / "b").rglob("*.fmu"))
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_warning_in_a_launcher_fails_the_build(version):
+    """The launchers compile with -Wall -Wextra -Werror: they are clean, and a new warning stops the build."""
+    from fmus.fmi.build import BuildError, c_compiler, launcher_sources
+
+    sources = list(launcher_sources(version))
+    name, text = sources[0]
+    assert name == ("launcher.c" if version == 2 else "launcher3.c")
+    sources[0] = (name, text + b"\nint quadcosim_warning_probe(int unused_argument) { return 0; }\n")
+    with pytest.raises(BuildError, match=r"unused parameter .unused_argument. \[-Werror=unused-parameter\]"):
+        _compile_launcher(tuple(c_compiler()), tuple(sources))
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("missing", ["value references", "values"])
+def test_null_arrays_are_a_logged_error_not_a_crash(fmu_paths, fmu3_paths, tmp_path, version, missing, monkeypatch):
+    """fmi2GetReal/SetReal/GetInteger/... (fmi3GetFloat64/...) with n > 0 and a NULL array: Error and a message,
+    on the lean path and on pythonfmu's; the instance goes on (pythonfmu would read through the pointer)."""
+    import ctypes
+
+    for lean in ("1", "0"):
+        monkeypatch.setenv("QUADCOSIM_LEAN_CALLS", lean)
+        path = (fmu_paths if version == 2 else fmu3_paths)["IsmcAttitudeController"]
+        model = FmuModel.load(path, tmp_path / f"v{version}-{missing[:5]}-{lean}")
+        inst = FmuInstance(model, "nulls")
+        try:
+            initialize_alone(inst)
+            vr = (ctypes.c_uint * 1)(model.variables["u2"].vr)
+            buffer = (ctypes.c_double * 1)()  # large enough for every type
+            names = {2: ("Real", "Integer", "Boolean", "String"), 3: ("Float64", "Int32", "Int64", "Boolean", "String")}
+            for call in (f"fmi{version}{kind}{name}" for kind in ("Get", "Set") for name in names[version]):
+                vp = ctypes.c_void_p
+                shape = (vp, vp, ctypes.c_size_t, vp) + ((ctypes.c_size_t,) if version == 3 else ())
+                fn = ctypes.PYFUNCTYPE(ctypes.c_int, *shape)(inst.function_address(call))
+                args = [inst.c, None, 1, buffer] if missing == "value references" else [inst.c, vr, 1, None]
+                assert fn(*args, *([1] if version == 3 else [])) == 3, call
+                what = "the value-reference array" if missing == "value references" else "the value array"
+                assert f"{call}: {what} is NULL for 1 value reference" in inst.messages[-1][1], inst.messages
+                assert fn(inst.c, None, 0, None, *([0] if version == 3 else [])) == 0  # nothing to read or write
+            assert inst.get_value(model.variables["k1_phi"]) == 5.0  # the instance goes on
+        finally:
+            inst.free()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_switching_is_an_enumeration_whose_values_the_law_computes_with(fmu_paths, fmu3_paths, tmp_path, version):
+    """The ISMC's `switching` is an Enumeration of the five functions, values their codes (saved files and states
+    keep their meaning), set through fmi2SetInteger (FMI 2.0) or fmi3SetInt64 (FMI 3.0); each item's torque is
+    sign's plus -Ix lambda1 (sw(s) - sgn(s)) at the first sample, the only term of eq. (16) that sw enters."""
+    from fmus.core.switching import FUNCTIONS, NAMES
+
+    path = (fmu_paths if version == 2 else fmu3_paths)["IsmcAttitudeController"]
+    (variable,) = [v for v in read_model_description(path).modelVariables if v.name == "switching"]
+    assert variable.type == "Enumeration" and variable.declaredType.name == "SwitchingFunction"
+    assert [(i.name, int(i.value)) for i in variable.declaredType.items] == [(n, c) for c, n in NAMES.items()]
+    assert variable.start == "1" and variable.causality == "parameter"
+    model = FmuModel.load(path, tmp_path / "x")
+    switching, width = model.variables["switching"], model.variables["width"]
+    assert switching.type == "Enumeration" and switching.items == tuple((n, c) for c, n in NAMES.items())
+    torque, surface = {}, {}
+    for code, name in NAMES.items():
+        inst = FmuInstance(model, name)
+        try:
+            inst.set_value(switching, switching.enumeration_value(name))
+            inst.set_value(width, 2.0)  # wide: the smooth functions differ from sign at s(0) = k1 e(0) = -0.5
+            initialize_alone(inst)
+            assert inst.get_value(switching) == code
+            torque[code], surface[code] = (inst.get_value(model.variables[n]) for n in ("u2", "s_phi"))
+        finally:
+            inst.free()
+    s = surface[0]
+    assert s == pytest.approx(-0.5) and all(surface[c] == s for c in NAMES)
+    Ix, lambda1 = P.Ix, 1.0  # the block's defaults (Table 2)
+    for code in NAMES:
+        expected = torque[0] - Ix * lambda1 * (FUNCTIONS[code](s, 2.0) - FUNCTIONS[0](s, 2.0))
+        assert torque[code] == pytest.approx(expected, rel=1e-14, abs=1e-17), NAMES[code]
+    assert len({round(t, 12) for t in torque.values()}) == 5  # five different laws
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_an_fmu_bundles_exactly_the_modules_it_imports(built, version):
     """The block's modules and its FMI version's binding (fmus/fmi/fmi2.py or fmi3.py), nothing else."""

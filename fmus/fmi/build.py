@@ -9,15 +9,23 @@ own builder does) and writes:
 * a complete modelDescription.xml generated from the block's declared Variables;
 * only the modules the block imports (its import closure inside the `fmus` package), under a
   package name derived from their content hash, so FMUs of different builds can share one process;
-* as the linux64 binary, the launcher (fmus/fmi/launcher/launcher.c, compiled here with the C
-  compiler): it brings the Python runtime up in any host and forwards FMI to pythonfmu's library,
-  which sits beside it; resources/python_runtime.txt records the libpython it loads;
+* as the linux64 binary, the launcher (fmus/fmi/launcher/launcher.c over launcher_shared.c, the layer it
+  shares with the FMI 3.0 launcher, compiled here with the C compiler, -Wall -Wextra -Werror): it brings the
+  Python runtime up in any host and forwards FMI to pythonfmu's library, which sits beside it;
+  resources/python_runtime.txt records the libpython it loads;
+* documentation/licenses/ (the folder FMI 2.0 and 3.0 reserve for them): license.txt, the entry point, with
+  quadcosim's MIT licence and what else the FMU contains, and the MIT licences of the pythonfmu runtime it
+  ships (copies kept as package data in fmus/fmi/licenses/, so an installed wheel builds the same FMUs);
 * a zip with sorted entries and fixed time stamps: the same sources give the same bytes.
 
 The FMI 3.0 FMU is built the same way from pythonfmu3 (`fmi_version=3`): a modelDescription.xml of FMI 3.0
 (Float64/Int32/Boolean with units, the independent variable `time`, dependencies by value reference), the
-FMI 3.0 launcher (launcher3.c, with the standard FMI 3.0 headers shipped in pythonfmu3) as
-binaries/x86_64-linux/<model>.so, and an entry module that puts the block together with fmus/fmi/fmi3.py.
+FMI 3.0 launcher (launcher3.c over the same shared layer) as binaries/x86_64-linux/<model>.so, and an entry
+module that puts the block together with fmus/fmi/fmi3.py.
+
+Both launchers include the standard's FMI headers from the installed fmpy (fmpy/c-code/): fmpy is a dependency
+of quadcosim wherever it builds, so there is one copy of the standard's declarations and no second licence to
+track; the headers declare types and functions only, so the binaries' bytes do not depend on their comments.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ import html
 import importlib
 import logging
 import os
+import platform
 import shlex
 import shutil
 import subprocess
@@ -41,6 +50,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import fmpy
 from lxml import etree
 
 from orchestrator.archive import write_zip
@@ -58,17 +68,23 @@ log = logging.getLogger(__name__)
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the `fmus` package directory
 PACKAGE_NAME = "fmus"
 LAUNCHER_DIR = Path(__file__).resolve().parent / "launcher"
-LAUNCHER_SOURCE = LAUNCHER_DIR / "launcher.c"
-#: the FMI 3.0 launcher, and the FMI 3.0 standard headers it includes (shipped with pythonfmu3)
-LAUNCHER3_SOURCE = LAUNCHER_DIR / "launcher3.c"
-FMI3_HEADERS = Path(pythonfmu3.__file__).parent / "pythonfmu-export" / "src" / "fmi"
+#: the licence texts every FMU carries: quadcosim.txt (= LICENSE), pythonfmu.txt, pythonfmu3.txt
+LICENSE_DIR = Path(__file__).resolve().parent / "licenses"
+#: each FMI version's launcher, and the layer both share (python_runtime.h: bringing Python up)
+LAUNCHER_MAIN = {2: "launcher.c", 3: "launcher3.c"}
+LAUNCHER_SHARED = ("launcher_shared.c", "launcher_shared.h", "python_runtime.h")
+#: the standard's FMI 2.0 and 3.0 headers, as fmpy ships them; those each launcher includes
+FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+FMI_HEADER_FILES = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+                    3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 FMI_VERSIONS = (2, 3)
 #: pythonfmu's linux64 library, beside the launcher in binaries/linux64/ (the launcher loads it by this name)
 PYTHONFMU_LIBRARY = "libpythonfmu-export.so"
 #: the Python runtime the FMU was built with, read by the launcher (resources/<this>)
 RUNTIME_RECORD = "python_runtime.txt"
-#: reproducible: no debug information, no symbol table (only the exported FMI functions), no paths
-LAUNCHER_FLAGS = ("-std=c11", "-O2", "-fPIC", "-shared", "-s", "-fvisibility=hidden")
+#: reproducible: no debug information, no symbol table (only the exported FMI functions), no paths; and no
+#: warning: the launchers compile clean with these
+LAUNCHER_FLAGS = ("-std=c11", "-O2", "-fPIC", "-shared", "-s", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
 _GUID_NAMESPACE = uuid.UUID("5b2f1d0e-8c7a-4a53-9a0e-7f3c2b6d9e11")
 _LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi2Warning status.",
@@ -130,9 +146,38 @@ def import_closure(module: str) -> list[str]:
 def _fmt(value: float | int | bool, kind: str) -> str:
     if kind == "Boolean":
         return "true" if value else "false"
-    if kind == "Integer":
+    if kind in ("Integer", "Enumeration"):
         return str(int(value))
     return repr(float(value))
+
+
+def _enumeration_types(variables: tuple[Variable, ...]) -> dict[str, Variable]:
+    """Declared type name -> the first Enumeration variable of that type (the items of the others must agree)."""
+    types: dict[str, Variable] = {}
+    for v in variables:
+        if v.type == "Enumeration":
+            first = types.setdefault(v.declared_type, v)
+            if first.items != v.items:
+                raise ValueError(f"variables {first.name} and {v.name} declare type {v.declared_type} with other items")
+    return types
+
+
+def _type_definitions(root: etree._Element, variables: tuple[Variable, ...], fmi_version: int) -> None:
+    """TypeDefinitions of the Enumerations: FMI 2.0 SimpleType/Enumeration/Item, FMI 3.0 EnumerationType/Item."""
+    types = _enumeration_types(variables)
+    if not types:
+        return
+    definitions = etree.SubElement(root, "TypeDefinitions")
+    for name, v in sorted(types.items()):
+        if fmi_version == 2:
+            parent = etree.SubElement(etree.SubElement(definitions, "SimpleType", {"name": name}), "Enumeration")
+        else:
+            parent = etree.SubElement(definitions, "EnumerationType", {"name": name})
+        for item in v.items:
+            attrs = {"name": item.name, "value": str(item.value)}
+            if item.description:
+                attrs["description"] = item.description
+            etree.SubElement(parent, "Item", attrs)
 
 
 def model_description(cls: type, guid: str) -> bytes:
@@ -169,6 +214,7 @@ def model_description(cls: type, guid: str) -> bytes:
     for name in sorted({v.unit for v in variables if v.type == "Real"}):
         unit = etree.SubElement(units, "Unit", {"name": name})
         etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    _type_definitions(root, variables, 2)
     categories = etree.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES.items():
         etree.SubElement(categories, "Category", {"name": name, "description": text})
@@ -183,6 +229,8 @@ def model_description(cls: type, guid: str) -> bytes:
         type_attrs = {}
         if v.type == "Real":
             type_attrs["unit"] = v.unit
+        if v.type == "Enumeration":
+            type_attrs["declaredType"] = v.declared_type
         if v.causality != "output":
             type_attrs["start"] = _fmt(v.start, v.type)
         if v.min is not None:
@@ -218,7 +266,7 @@ def _variable_attributes(vr: int, v: Variable) -> dict[str, str]:
 
 
 #: FMI 3.0's names of the declared types
-FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}
 
 
 def _description(cls: type, runtime: str) -> str:
@@ -266,6 +314,7 @@ def model_description3(cls: type, token: str) -> bytes:
     for name in sorted({v.unit for v in variables if v.type == "Real"} | {"s"}):
         unit = etree.SubElement(units, "Unit", {"name": name})
         etree.SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    _type_definitions(root, variables, 3)
     categories = etree.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES.items():
         etree.SubElement(categories, "Category", {"name": name, "description": text.replace("fmi2", "fmi3")})
@@ -281,6 +330,8 @@ def model_description3(cls: type, token: str) -> bytes:
         attrs = _variable_attributes(vr, v)
         if v.type == "Real":
             attrs["unit"] = v.unit
+        if v.type == "Enumeration":
+            attrs["declaredType"] = v.declared_type
         if v.min is not None:
             attrs["min"] = _fmt(v.min, v.type)
         if v.max is not None:
@@ -313,7 +364,7 @@ def check_declarations(cls: type, fmi_version: int = 2) -> None:
 
         if TIME in names:
             raise ValueError(f"{cls.__name__}: a variable may not be named {TIME!r} (FMI 3.0's independent variable)")
-        for alias in ("get_float64", "set_float64", "get_int32", "set_int32"):
+        for alias in ("get_float64", "set_float64", "get_int32", "set_int32", "get_int64", "set_int64"):
             original = getattr(Fmi3Block, alias)
             if getattr(cls, original.__name__) is not original:
                 raise ValueError(f"{cls.__name__} overrides {original.__name__}, which its FMI 3.0 FMU would not "
@@ -321,6 +372,7 @@ def check_declarations(cls: type, fmi_version: int = 2) -> None:
     duplicates = {n for n in names if names.count(n) > 1}
     if duplicates:
         raise ValueError(f"{cls.__name__}: duplicate variable names {sorted(duplicates)}")
+    _enumeration_types(cls.VARIABLES)  # one set of items per declared type
     inputs = {v.name for v in cls.VARIABLES if v.causality == "input"}
     for v in cls.VARIABLES:
         unknown = set(v.depends_on) - inputs
@@ -334,6 +386,8 @@ def interface_rows(cls: type) -> list[tuple[str, str, str, str, str, str]]:
     rows = []
     for v in cls.VARIABLES:
         start = "" if v.causality == "output" else _fmt(v.start, v.type)
+        if v.type == "Enumeration":  # the item's name, as tools show it
+            start = v.item_name(int(v.start))
         unit = v.unit if v.type == "Real" else "-"
         rows.append((v.name, v.causality, v.type, unit, start, v.description))
     return rows
@@ -350,6 +404,7 @@ def documentation_html(cls: type) -> bytes:
             "<p>Runtime: pythonfmu, started by the FMU's own binary: the machine needs the CPython shared library "
             f"recorded in resources/{RUNTIME_RECORD}, or <code>QUADCOSIM_LIBPYTHON</code> naming another "
             "(a Python host's own interpreter is used as it is).</p>\n"
+            "<p>Licences: <a href=\"licenses/license.txt\">licenses/license.txt</a> (MIT).</p>\n"
             "</body></html>\n").encode("utf-8")
 
 
@@ -376,13 +431,13 @@ def c_compiler() -> list[str]:
 
 @functools.lru_cache(maxsize=8)
 def _compile_launcher(compiler: tuple[str, ...], sources: tuple[tuple[str, bytes], ...]) -> bytes:
-    """Compile `sources` ((file name, bytes), the first the C file, the others the headers it includes) into a
-    shared library."""
+    """Compile `sources` ((file name, bytes): the C files, then the headers they include) into a shared library.
+    Raises BuildError when the compiler cannot run or fails (a warning is a failure: -Werror)."""
     with tempfile.TemporaryDirectory(prefix="quadcosim-launcher-") as tmp:
         for file_name, data in sources:
             (Path(tmp) / file_name).write_bytes(data)
-        main = sources[0][0]
-        command = [*compiler, *LAUNCHER_FLAGS, "-I.", "-o", "launcher.so", main, "-ldl", "-lpthread"]
+        c_files = [file_name for file_name, _ in sources if file_name.endswith(".c")]
+        command = [*compiler, *LAUNCHER_FLAGS, "-I.", "-o", "launcher.so", *c_files, "-ldl", "-lpthread"]
         try:
             done = subprocess.run(command, cwd=tmp, capture_output=True, text=True, timeout=300)
         except OSError as error:
@@ -395,18 +450,20 @@ def _compile_launcher(compiler: tuple[str, ...], sources: tuple[tuple[str, bytes
 
 
 def launcher_sources(fmi_version: int = 2) -> tuple[tuple[str, bytes], ...]:
-    """The launcher's C file of an FMI version and the headers it includes, as (file name, bytes)."""
-    shared = (("python_runtime.h", (LAUNCHER_DIR / "python_runtime.h").read_bytes()),)
-    if fmi_version == 2:
-        return (("launcher.c", LAUNCHER_SOURCE.read_bytes()), *shared)
-    headers = tuple((h, (FMI3_HEADERS / h).read_bytes())
-                    for h in ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"))
-    return (("launcher3.c", LAUNCHER3_SOURCE.read_bytes()), *shared, *headers)
+    """The launcher of an FMI version: its C file, the shared layer and the FMI headers, as (file name, bytes).
+    Raises BuildError when the installed fmpy lacks the FMI headers."""
+    missing = [h for h in FMI_HEADER_FILES[fmi_version] if not (FMI_HEADERS / h).is_file()]
+    if missing:
+        raise BuildError(f"the FMI {fmi_version}.0 headers the launcher includes are not in the installed fmpy "
+                         f"({FMI_HEADERS}: no {', '.join(missing)}): install fmpy >= 0.3.20")
+    names = (LAUNCHER_MAIN[fmi_version], *LAUNCHER_SHARED)
+    return (*((n, (LAUNCHER_DIR / n).read_bytes()) for n in names),
+            *((h, (FMI_HEADERS / h).read_bytes()) for h in FMI_HEADER_FILES[fmi_version]))
 
 
 def launcher_binary(fmi_version: int = 2) -> bytes:
     """The launcher of an FMI version compiled for this machine (linux64 / x86_64-linux): the same sources and
-    compiler give the same bytes."""
+    compiler give the same bytes. Raises BuildError without a working C compiler or the FMI headers."""
     return _compile_launcher(tuple(c_compiler()), launcher_sources(fmi_version))
 
 
@@ -453,28 +510,50 @@ class FmiRuntime:
     native_platform: str  # pythonfmu's own folder for the same binary
     binding: str  # fmus.fmi.fmi2 or fmus.fmi.fmi3
     bundle_prefix: str  # of the content-addressed package name
+    #: the licence files (fmus/fmi/licenses/<name>.txt) of the runtime: its own, then those it derives from
+    notices: tuple[str, ...]
 
 
 RUNTIMES = {
-    2: FmiRuntime(2, pythonfmu, "linux64", "linux64", "fmus.fmi.fmi2", "qcfmu_"),
-    3: FmiRuntime(3, pythonfmu3, "x86_64-linux", "x86_64-linux", "fmus.fmi.fmi3", "qcfmu3_"),
+    2: FmiRuntime(2, pythonfmu, "linux64", "linux64", "fmus.fmi.fmi2", "qcfmu_", ("pythonfmu",)),
+    # pythonfmu3 is a fork of pythonfmu: pythonfmu's notice applies to it as well
+    3: FmiRuntime(3, pythonfmu3, "x86_64-linux", "x86_64-linux", "fmus.fmi.fmi3", "qcfmu3_",
+                  ("pythonfmu3", "pythonfmu")),
 }
 
 
-def _pythonfmu_runtime(runtime: FmiRuntime) -> dict[str, bytes]:
-    """pythonfmu's Python package (bundled as pythonfmu's own builder does), its binaries and the launcher.
+def licence_files(runtime: FmiRuntime) -> dict[str, bytes]:
+    """documentation/licenses/ of an FMU of `runtime`: license.txt (FMI's entry point: quadcosim's MIT licence
+    and what else the FMU contains) and the runtime's licence texts, from fmus/fmi/licenses/."""
+    package = runtime.package.__name__
+    version = runtime.package.__version__
+    lines = [f"Licences of this FMU, built by quadcosim {__version__}.", "",
+             "Its model code (resources/qcfmu*/, the entry module), modelDescription.xml, documentation/ and its "
+             f"binary binaries/{runtime.platform}/<model>.so (the quadcosim launcher) are quadcosim's, under the MIT "
+             "licence below.", "",
+             f"It also contains the runtime of {package} {version} (resources/{package}/ and "
+             f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}), under the MIT licence in {package}.txt."]
+    for derived_from in runtime.notices[1:]:
+        lines.append(f"{package} derives from {derived_from}, whose MIT licence is in {derived_from}.txt.")
+    entry = "\n".join(lines).encode() + b"\n\n" + b"-" * 78 + b"\n" + (LICENSE_DIR / "quadcosim.txt").read_bytes()
+    files = {"documentation/licenses/license.txt": entry}
+    for name in runtime.notices:
+        files[f"documentation/licenses/{name}.txt"] = (LICENSE_DIR / f"{name}.txt").read_bytes()
+    return files
 
-    linux64 / x86_64-linux: the launcher is the FMU's binary and pythonfmu's library sits beside it. win64 /
-    x86_64-windows: pythonfmu's DLL as it is (the host must provide python3x.dll; untested here).
+
+def _pythonfmu_runtime(runtime: FmiRuntime) -> dict[str, bytes]:
+    """pythonfmu's Python package (bundled as pythonfmu's own builder does), its library and the launcher.
+
+    Only the Linux x86_64 binary is shipped: the launcher is the FMU's binary and pythonfmu's library sits
+    beside it. pythonfmu's win64 / x86_64-windows DLL is left out: it has none of the launcher's fixes (the
+    FMU-state checks, the exit-time fault, a host without Python), was never tested here, and the model
+    description's capabilities (canGetAndSetFMUstate, ...) must be true of every binary an FMU ships.
     """
     here = Path(runtime.package.__file__).parent
     files = {f"resources/{here.name}/{f.name}": f.read_bytes() for f in sorted(here.glob("*.py"))}
-    binaries = here / "resources" / "binaries"
-    for lib in sorted(binaries.rglob("*")):
-        if lib.parent.name == runtime.native_platform and lib.suffix == ".so":
-            files[f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}"] = lib.read_bytes()
-        elif lib.suffix in (".so", ".dll", ".dylib"):
-            files[f"binaries/{lib.parent.name}/{{model}}{lib.suffix}"] = lib.read_bytes()
+    library = here / "resources" / "binaries" / runtime.native_platform / PYTHONFMU_LIBRARY
+    files[f"binaries/{runtime.platform}/{PYTHONFMU_LIBRARY}"] = library.read_bytes()
     files[f"binaries/{runtime.platform}/{{model}}.so"] = launcher_binary(runtime.version)
     files[f"resources/{RUNTIME_RECORD}"] = runtime_record()
     return files
@@ -505,9 +584,27 @@ def _entry_module(runtime: FmiRuntime, name: str, bundle: str) -> bytes:
             f"    \"\"\"{doc}\"\"\"\n").encode()
 
 
+#: the machines `quadcosim build` makes FMUs on: their binaries are for the machine's platform (the launcher
+#: compiled here) and pythonfmu ships its library for Linux x86_64 only (besides the untested Windows DLL)
+BUILD_PLATFORMS = {("Linux", "x86_64")}
+
+
+def check_build_platform() -> None:
+    """Raise BuildError, in one sentence, on a machine where `quadcosim build` cannot make working FMUs."""
+    system, machine = platform.system(), platform.machine()
+    if (system, "x86_64" if machine.lower() in ("x86_64", "amd64") else machine) not in BUILD_PLATFORMS:
+        raise BuildError(f"quadcosim build makes FMUs on Linux x86_64 only (their binaries are pythonfmu's Linux "
+                         f"x86_64 library and the launcher compiled on the machine), and this is {system} "
+                         f"{machine}")
+
+
 def fmu_contents(name: str, fmi_version: int = 2, compiled: bool | None = None) -> dict[str, bytes]:
     """Archive name -> bytes of the FMU of block `name` for FMI 2.0 or 3.0; with `compiled` (default: unless
-    QUADCOSIM_COMPILED=0) its compiled modules next to their .py (fmus/fmi/law_compiler.py)."""
+    QUADCOSIM_COMPILED=0) its compiled modules next to their .py (fmus/fmi/law_compiler.py).
+
+    Raises: BuildError on a machine other than Linux x86_64 or without a C compiler; ValueError for
+    inconsistent declarations; KeyError for an unknown block."""
+    check_build_platform()
     runtime = RUNTIMES[fmi_version]
     cls = block_class(name)
     check_declarations(cls, fmi_version)
@@ -563,6 +660,7 @@ def _contents(name: str, runtime: FmiRuntime, cls: type, sources: dict[str, byte
     for arc, data in _pythonfmu_runtime(runtime).items():
         files[arc.replace("{model}", name)] = data
     files["documentation/index.html"] = documentation_html(cls)
+    files.update(licence_files(runtime))
     return files
 
 
@@ -575,6 +673,9 @@ def build_fmu(name: str, out_dir: Path, fmi_version: int = 2, compiled: bool | N
 def build_all(out_dir: Path, names: list[str] | None = None, fmi_version: int = 2,
               compiled: bool | None = None) -> list[Path]:
     """Build every registered block (or `names`) into out_dir for one FMI version; `compiled` as for
-    `fmu_contents`."""
+    `fmu_contents`. Returns the FMUs' paths.
+
+    Raises: BuildError on a machine other than Linux x86_64 or without a C compiler (the CLI prints it)."""
+    check_build_platform()
     importlib.invalidate_caches()
     return [build_fmu(name, out_dir, fmi_version, compiled) for name in (names or list(BLOCKS))]
