@@ -107,9 +107,10 @@ def breakdown(stop: float, ssd: Path = SSD) -> dict[str, float]:
         sim = Simulation(bound, RunSettings(stop_time=stop))
         sim.instantiate()
         sim.initialize()
-        fmi = {f"{e[9].component} {'get' if e[0] == 1 else 'set'}": 0 for e in sim.plan}
+        calls = sim.plan.calls
+        fmi = {f"{c.stage.component} {'get' if c.kind & 1 else 'set'}": 0 for c in calls}
         steps = {name: 0 for name in sim.instances}
-        values = sim.values_np
+        values = sim.plan.reals_np
         block = np.empty((256, 1 + len(sim.layout)))
         n_steps = int(round(stop / 1e-3))
         record = loop_total = 0
@@ -121,10 +122,10 @@ def breakdown(stop: float, ssd: Path = SSD) -> dict[str, float]:
                 inst.do_step_fn(inst.c, t, 1e-3, 1)
                 steps[name] += clock() - c0
             t = (k + 1) * 1e-3
-            for kind, inst, fn, vrs, n, buf, buf_np, sources, _scaled, stage in sim.plan:
+            for kind, inst, fn, vrs, n, buf, view, sources, _conversion, _first, stage in calls:
                 c0 = clock()
                 if kind == 0:
-                    values.take(sources, out=buf_np)
+                    values.take(sources, out=view)
                 fn(inst.c, vrs, n, buf)
                 fmi[f"{stage.component} {'get' if kind == 1 else 'set'}"] += clock() - c0
             c0 = clock()
@@ -133,11 +134,11 @@ def breakdown(stop: float, ssd: Path = SSD) -> dict[str, float]:
             record += clock() - c0
             loop_total += clock() - start
         floor = call_floor(sim, bound)
-        gets = [e[4] for e in sim.plan if e[0] == 1]
-        sets = [e[4] for e in sim.plan if e[0] == 0]
+        gets = [c.count for c in calls if c.kind & 1]
+        sets = [c.count for c in calls if not c.kind & 1]
         floor_step = (len(sim.instances) * floor["doStep"] + sum(floor["getReal"][0] + floor["getReal"][1] * n for n in gets)
                       + sum(floor["setReal"][0] + floor["setReal"][1] * n for n in sets))
-        calls = len(sim.plan) + len(sim.instances)
+        n_calls = len(calls) + len(sim.instances)
         values = sum(gets) + sum(sets)
         sim.close()
     per = 1e3 * n_steps
@@ -146,7 +147,7 @@ def breakdown(stop: float, ssd: Path = SSD) -> dict[str, float]:
     result["recording (row into block)"] = record / per
     inside = sum(fmi.values()) + sum(steps.values()) + record
     result["orchestration (loop minus FMI calls and recording)"] = (loop_total - inside) / per
-    result["FMI calls per step"] = calls
+    result["FMI calls per step"] = n_calls
     result["values through FMI per step"] = values
     for what in ("getReal", "setReal"):
         result[f"floor: {what} (do-nothing callee), per call"] = floor[what][0]
@@ -212,11 +213,11 @@ def wrapper_bookkeeping(ssd: Path, stop: float = 5.0) -> dict[str, dict[str, flo
         slaves = {o.instance_name: o for o in gc.get_objects() if isinstance(o, Fmi2Slave)
                   and getattr(o, "instance_name", None) in names and o.__dict__.get("_initialized")}
         values = [0.0] * len(sim.layout)
-        first = ctypes.addressof(sim.value_refs)
         plan = []
-        for kind, inst, _fn, vrs, n, _buf, _buf_np, sources, _scaled, _stage in sim.plan:
-            refs = tuple((ctypes.c_uint * n).from_address(vrs))
-            plan.append((kind, slaves[inst.name], refs, (vrs - first) // 4 if kind == 1 else list(sources), n))
+        for call in sim.plan.calls:
+            refs = tuple((ctypes.c_uint * call.count).from_address(call.vrs))
+            plan.append((call.kind, slaves[call.instance.name], refs,
+                         call.first if call.kind & 1 else list(call.sources), call.count))
         entry = {name: 0 for name in slaves}
         law = {name: 0 for name in slaves}
         for name, slave in slaves.items():  # time the laws inside the entry points

@@ -251,12 +251,15 @@ class FmuInstance:
             self._bind_fmi3()
         else:
             self._bind_fmi2()
-        self._own_calls = (self.get_real_fn, self.set_real_fn, self.do_step_fn)
+        self._own_calls = (self.get_real_fn, self.set_real_fn, self.get_integer_fn, self.set_integer_fn,
+                           self.get_boolean_fn, self.set_boolean_fn, self.get_string_fn, self.set_string_fn,
+                           self.do_step_fn)
         self.freed = False
 
     def is_own_call(self, fn) -> bool:
-        """Whether `fn` is this instance's own getReal/setReal/doStep entry (over the FMU's function of that name),
-        not something a caller put in its place; a C caller may then call the FMU's function directly."""
+        """Whether `fn` is this instance's own entry of a step-loop call (get/set of a type, doStep; over the FMU's
+        function of that name), not something a caller put in its place; a C caller may then call the FMU's
+        function directly."""
         return any(fn is own for own in self._own_calls)
 
     def function_address(self, name: str) -> int:
@@ -275,6 +278,8 @@ class FmuInstance:
         self.set_integer_fn = fn("fmi2SetInteger", vp, vp, size, vp)
         self.get_boolean_fn = fn("fmi2GetBoolean", vp, vp, size, vp)
         self.set_boolean_fn = fn("fmi2SetBoolean", vp, vp, size, vp)
+        self.get_string_fn = fn("fmi2GetString", vp, vp, size, vp)  # const char *values[]
+        self.set_string_fn = fn("fmi2SetString", vp, vp, size, vp)
         self.do_step_fn = fn("fmi2DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)
 
     def _bind_fmi3(self) -> None:
@@ -286,6 +291,7 @@ class FmuInstance:
         get64, set64 = fn("fmi3GetFloat64", vp, vp, size, vp, size), fn("fmi3SetFloat64", vp, vp, size, vp, size)
         get32, set32 = fn("fmi3GetInt32", vp, vp, size, vp, size), fn("fmi3SetInt32", vp, vp, size, vp, size)
         getb, setb = fn("fmi3GetBoolean", vp, vp, size, vp, size), fn("fmi3SetBoolean", vp, vp, size, vp, size)
+        gets, sets = fn("fmi3GetString", vp, vp, size, vp, size), fn("fmi3SetString", vp, vp, size, vp, size)
         step = fn("fmi3DoStep", vp, ctypes.c_double, ctypes.c_double, ctypes.c_bool, vp, vp, vp, vp)
         self._step_flags = (ctypes.c_bool * 3)()  # eventHandlingNeeded, terminateSimulation, earlyReturn
         self._last_successful = ctypes.c_double()
@@ -312,6 +318,8 @@ class FmuInstance:
         self.set_real_fn = lambda c, vrs, n, buf: set64(c, vrs, n, buf, n)
         self.get_integer_fn = lambda c, vrs, n, buf: get32(c, vrs, n, buf, n)
         self.set_integer_fn = lambda c, vrs, n, buf: set32(c, vrs, n, buf, n)
+        self.get_string_fn = lambda c, vrs, n, buf: gets(c, vrs, n, buf, n)
+        self.set_string_fn = lambda c, vrs, n, buf: sets(c, vrs, n, buf, n)
         self.get_boolean_fn, self.set_boolean_fn, self.do_step_fn = get_boolean, set_boolean, do_step
 
     @property

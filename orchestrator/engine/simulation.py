@@ -8,57 +8,37 @@ Algorithms
 * ``jacobi``: every FMU steps on the inputs of the previous point, then all outputs are exchanged
   (the semantics of libcosim's fixed-step algorithm and of fmpy's SSP runner).
 
-The step loop is the hot path: all output values live in one ctypes buffer that getReal writes
-into directly, value references are preallocated, and a row of results is one slice of it. Rows are
-copied into blocks; each block is checked (orchestrator.engine.limits) and handed to the observers.
+This module is the lifecycle of a run: the grid and the settings, the instances (instantiate, initialize,
+reset, close), saved states, and the step loop that drives them. What is exchanged at each communication point
+is the step plan (engine/plan.py: typed slots and calls), which the Python loop executes call by call and the C
+loop (engine/native.py) runs for many steps at once, bit-identically; the rows go to the observers through
+engine/rows.py.
 """
 
 from __future__ import annotations
 
-import ctypes
 import logging
 import math
 import time
 from fnmatch import fnmatchcase
 from pathlib import Path
-from typing import Any, Callable, NamedTuple
-
-import numpy as np
+from typing import Any, Callable
 
 from ..errors import InputError, SimulationError, did_you_mean
-from ..ssp.model import Connection
-from .fmu import BINARY_TYPE, FmuInstance
+from .fmu import FmuInstance
 from .limits import LimitChecker, resolve_limits
-from .native import NativeLoop
+from .native import ALL_DONE, EXCHANGE_CALL, TEXT_CHANGED, NativeLoop
 from .observers import MemoryObserver, Observer, RowCallback, observer_for
 from .overrides import Resolved, parameter_value, resolve_overrides
+from .plan import Call, CallKind, Layout, StepPlan
 from .result import SimulationResult, status_of
-from .schedule import Stage, schedule
+from .rows import Rows
+from .schedule import schedule
 from .settings import ALGORITHMS, DEFAULT_STEP, DEFAULT_STOP_TIME, RunSettings
 from .state import ComponentState, SavedState
 from .system import System
 
 log = logging.getLogger(__name__)
-
-# kinds of calls in the step plan: Real first (the hot path), then the other types
-SET, GET, SET_INT, GET_INT, SET_STR, GET_STR = 0, 1, 2, 3, 4, 5
-GETS = (GET, GET_INT, GET_STR)
-_FMI_NAME = {SET: "fmi2SetReal", GET: "fmi2GetReal", SET_STR: "fmi2SetString", GET_STR: "fmi2GetString"}
-
-
-class Call(NamedTuple):
-    """One FMI call of the step plan (a tuple: the hot loop unpacks it)."""
-
-    kind: int  # GET/GET_INT (get into the row buffers), SET/SET_INT (set from them), GET_STR/SET_STR (strings)
-    instance: FmuInstance
-    fn: Any  # the FMI entry point (void* prototype); None for strings
-    vrs: Any  # address of the value references (strings: the list of them)
-    count: int
-    buf: int | None  # address of the values
-    buf_np: np.ndarray | None  # SET/SET_INT: numpy view of the values buffer
-    sources: Any  # SET*: slots of the source outputs in the row buffers; GET_STR: first slot
-    scaled: Any  # SET: (factor, offset) of unit conversions, else None; *_INT: the FMI function's name
-    stage: Stage
 
 
 class Simulation:
@@ -110,15 +90,12 @@ class Simulation:
             comp, var = name.split(".", 1)
             needed.setdefault(comp, []).append(var)
         self.stages = schedule(system, needed)
-        read = [(f"{st.component}.{o}", BINARY_TYPE[system.models[st.component].variables[o].type])
-                for st in self.stages for o in st.outputs]
-        #: the outputs read at each communication point, in propagation order: Real ones (the master's row of
-        #: doubles), Integer, Enumeration and Boolean ones (a row of ints) and String ones
-        self.layout = [name for name, kind in read if kind == "Real"]
-        self.int_layout = [f"{st.component}.{o}" for st in self.stages for kind in ("Integer", "Boolean")
-                           for o in st.outputs if BINARY_TYPE[system.models[st.component].variables[o].type] == kind]
-        self.str_layout = [name for name, kind in read if kind == "String"]
+        #: the slot of every output read at a communication point, by type (engine/plan.py)
+        self.slot_layout = Layout(system, self.stages)
         self.instances: dict[str, FmuInstance] = {}
+        #: the step plan over the instances (laid out by instantiate)
+        self.plan: StepPlan | None = None
+        self._native: dict[bool, NativeLoop | None] = {}  # per algorithm (jacobi or not), built at the first run
         self._plan_ready = False
         #: False: the Python step loop, even where the C one (engine/native.py) applies (the same numbers)
         self.native_loop = True
@@ -187,6 +164,21 @@ class Simulation:
         """The FMI type of each recorded output."""
         return [self._type(name) for name in self.recorded]
 
+    @property
+    def layout(self) -> list[str]:
+        """The Real outputs read at each communication point, in propagation order."""
+        return self.slot_layout.reals
+
+    @property
+    def int_layout(self) -> list[str]:
+        """The Integer, Enumeration and Boolean outputs read, stage by stage."""
+        return self.slot_layout.ints
+
+    @property
+    def str_layout(self) -> list[str]:
+        """The String outputs read."""
+        return self.slot_layout.texts
+
     # ---- lifecycle ---------------------------------------------------------------------------
     def instantiate(self) -> None:
         """Instantiate every component's FMU (once) and lay out the step plan."""
@@ -201,104 +193,19 @@ class Simulation:
             self._compile()
 
     def _compile(self) -> None:
-        """Lay every read output out in typed buffers and precompute the set/get calls of each stage."""
-        system = self.system
-        layout, int_layout = self.layout, self.int_layout
-        self.slot = {name: i for i, name in enumerate(layout)}
-        self.int_slot = {name: i for i, name in enumerate(int_layout)}
-        self.str_slot = {name: i for i, name in enumerate(self.str_layout)}
-        self.values = (ctypes.c_double * max(len(layout), 1))()
-        self.ivalues = (ctypes.c_int * max(len(int_layout), 1))()
-        self.svalues: list[str] = [""] * len(self.str_layout)
-        self.value_refs = (ctypes.c_uint * max(len(layout), 1))()
-        self.int_value_refs = (ctypes.c_uint * max(len(int_layout), 1))()
-        for refs, names in ((self.value_refs, layout), (self.int_value_refs, int_layout)):
-            for i, name in enumerate(names):
-                refs[i] = system.variable(*name.split(".", 1)).vr
-        size_d, size_u, size_i = ctypes.sizeof(ctypes.c_double), ctypes.sizeof(ctypes.c_uint), ctypes.sizeof(ctypes.c_int)
-        self.plan: list[Call] = []
-        self._keep: list = []  # the ctypes buffers whose addresses the plan passes
-        pos = ipos = 0
-
-        def end_var(c: Connection):
-            return system.variable(c.end_element, c.end_connector)
-
-        for stage in self.stages:
-            inst = self.instances[stage.component]
-            by_type: dict[str, list[Connection]] = {}
-            for c in stage.inputs:
-                by_type.setdefault(BINARY_TYPE[end_var(c).type], []).append(c)
-            real = by_type.get("Real", [])
-            if real:
-                vrs = (ctypes.c_uint * len(real))(*[end_var(c).vr for c in real])
-                buf = (ctypes.c_double * len(real))()
-                sources = np.array([self.slot[c.start] for c in real], dtype=np.intp)
-                convs = [system.conversions[c] for c in real]
-                scaled = None
-                if not all(cv.identity for cv in convs):  # unit conversion or LinearTransformation
-                    scaled = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
-                buf_np = np.frombuffer(buf, dtype=np.float64)
-                self._keep += [vrs, buf]
-                self.plan.append(Call(SET, inst, inst.set_real_fn, ctypes.addressof(vrs), len(real),
-                                      ctypes.addressof(buf), buf_np, sources, scaled, stage))
-            for kind, fn, name in (("Integer", inst.set_integer_fn, "fmi2SetInteger"),
-                                   ("Boolean", inst.set_boolean_fn, "fmi2SetBoolean")):
-                conns = by_type.get(kind, [])
-                if conns:
-                    vrs = (ctypes.c_uint * len(conns))(*[end_var(c).vr for c in conns])
-                    buf = (ctypes.c_int * len(conns))()
-                    sources = np.array([self.int_slot[c.start] for c in conns], dtype=np.intp)
-                    self._keep += [vrs, buf]
-                    self.plan.append(Call(SET_INT, inst, fn, ctypes.addressof(vrs), len(conns), ctypes.addressof(buf),
-                                          np.frombuffer(buf, dtype=np.intc), sources, name, stage))
-            strings = by_type.get("String", [])
-            if strings:
-                self.plan.append(Call(SET_STR, inst, None, [end_var(c).vr for c in strings], len(strings), None, None,
-                                      [self.str_slot[c.start] for c in strings], None, stage))
-            outputs = [(o, BINARY_TYPE[system.models[stage.component].variables[o].type]) for o in stage.outputs]
-            count = sum(1 for _, kind in outputs if kind == "Real")
-            if count:
-                # views into the shared buffers: getReal writes straight into the row of values
-                vr_view = (ctypes.c_uint * count).from_buffer(self.value_refs, pos * size_u)
-                value_view = (ctypes.c_double * count).from_buffer(self.values, pos * size_d)
-                self._keep += [vr_view, value_view]
-                self.plan.append(Call(GET, inst, inst.get_real_fn, ctypes.addressof(vr_view), count,
-                                      ctypes.addressof(value_view), None, None, None, stage))
-                pos += count
-            for kind, fn, name in (("Integer", inst.get_integer_fn, "fmi2GetInteger"),
-                                   ("Boolean", inst.get_boolean_fn, "fmi2GetBoolean")):
-                n = sum(1 for _, k in outputs if k == kind)
-                if n:  # int_layout keeps a stage's Integer and Boolean outputs in the order the stage reads them
-                    names = [f"{stage.component}.{o}" for o, k in outputs if k == kind]
-                    first = self.int_slot[names[0]]
-                    assert [self.int_slot[x] for x in names] == list(range(first, first + n))
-                    vr_view = (ctypes.c_uint * n).from_buffer(self.int_value_refs, first * size_u)
-                    value_view = (ctypes.c_int * n).from_buffer(self.ivalues, first * size_i)
-                    self._keep += [vr_view, value_view]
-                    self.plan.append(Call(GET_INT, inst, fn, ctypes.addressof(vr_view), n, ctypes.addressof(value_view),
-                                          None, None, name, stage))
-                    ipos += n
-            text = [o for o, k in outputs if k == "String"]
-            if text:
-                first = self.str_slot[f"{stage.component}.{text[0]}"]
-                self.plan.append(Call(GET_STR, inst, None, [system.variable(stage.component, o).vr for o in text],
-                                      len(text), None, None, first, None, stage))
-        self.values_np = np.frombuffer(self.values, dtype=np.float64)
-        self.ivalues_np = np.frombuffer(self.ivalues, dtype=np.intc)
-        self._gets = [p for p in self.plan if p.kind in GETS]
-        self._sets = [p for p in self.plan if p.kind not in GETS]
-        self._native: dict[bool, NativeLoop | None] = {}  # per algorithm (jacobi or not), built at the first run
+        """Lay out the step plan over the current instances (their call entries as they are now)."""
+        self.plan = StepPlan(self.slot_layout, self.instances)
+        self._native = {}
         self._plan_ready = True
 
     def _native_loop(self, jacobi: bool) -> NativeLoop | None:
-        """The C step loop over this plan (engine/native.py), or None: switched off, no compiler, or a plan with
-        calls other than Real ones."""
-        if not self.native_loop or self.int_layout or self.str_layout:
+        """The C step loop over this plan (engine/native.py), or None: switched off, no compiler, or an
+        instance whose call entries were replaced in Python."""
+        if not self.native_loop:
             return None
         if jacobi not in self._native:
-            plan = self._gets + self._sets if jacobi else self.plan
-            self._native[jacobi] = NativeLoop.build(list(self.instances.values()), plan, self.values,
-                                                    len(self.layout))
+            calls = self.plan.gets + self.plan.sets if jacobi else self.plan.calls
+            self._native[jacobi] = NativeLoop.build(list(self.instances.values()), self.plan, calls)
         return self._native[jacobi]
 
     def initialize(self) -> None:
@@ -376,11 +283,8 @@ class Simulation:
         k, t = self._position
         components = {name: ComponentState(inst.model.md.guid, inst.model.name, inst.save_state(t))
                       for name, inst in self.instances.items()}
-        outputs: dict[str, float | str] = dict(zip(self.layout, self.values_np[:len(self.layout)].tolist()))
-        outputs.update(zip(self.int_layout, map(float, self.ivalues_np[:len(self.int_layout)].tolist())))
-        outputs.update(zip(self.str_layout, self.svalues))
         return SavedState(self.system.structure.name or self.system.origin.name, t, self.start_time, self.step, k,
-                          components, outputs)
+                          components, self.plan.outputs())
 
     def restore(self, saved: SavedState) -> None:
         """Make the next run go on from `saved` (its time, every FMU's state, the outputs read there) to the
@@ -412,67 +316,26 @@ class Simulation:
             raise InputError(f"{where} has no value of {', '.join(missing[:3])} (saved with other outputs recorded)")
         self._resume = saved
 
-    # ---- hot path ----------------------------------------------------------------------------
-    def propagate(self, t: float, plan: list[Call] | None = None) -> None:
-        """Execute every stage: set inputs from the outputs read so far, then read the stage's outputs."""
-        values = self.values_np
-        take = values.take
-        for kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, _stage in (self.plan if plan is None else plan):
-            if kind == 1:
-                try:
-                    status = fn(inst.c, vrs, n, buf)
-                except Exception as error:
-                    raise inst.python_error("fmi2GetReal", error, t) from None
-                if status > 1:
-                    raise inst.fail("fmi2GetReal", status, t)
-            elif kind == 0:
-                if scaled is None:
-                    take(sources, out=buf_np)
-                else:
-                    buf_np[:] = scaled[0] * values[sources] + scaled[1]
-                try:
-                    status = fn(inst.c, vrs, n, buf)
-                except Exception as error:
-                    raise inst.python_error("fmi2SetReal", error, t) from None
-                if status > 1:
-                    raise inst.fail("fmi2SetReal", status, t)
-            else:  # Integer, Enumeration, Boolean and String values: rare, out of the Real path
-                self._other_call(kind, inst, fn, vrs, n, buf, buf_np, sources, scaled, t)
+    # ---- the exchange ----------------------------------------------------------------------------
+    def propagate(self, t: float, calls: list[Call] | None = None) -> None:
+        """Execute the plan's calls (default: every stage in order: set inputs from the outputs read so far,
+        then read the stage's outputs) at time t, in Python. Raises: FmuError for a failed call."""
+        self.plan.exchange(t, calls)
 
-    def _other_call(self, kind: int, inst: FmuInstance, fn, vrs, n: int, buf, buf_np, sources, name, t: float) -> None:
-        if kind == SET_INT:
-            self.ivalues_np.take(sources, out=buf_np)
-        if kind in (SET_INT, GET_INT):
-            try:
-                status = fn(inst.c, vrs, n, buf)
-            except Exception as error:
-                raise inst.python_error(name, error, t) from None
-            if status > 1:
-                raise inst.fail(name, status, t)
-        elif kind == GET_STR:
-            self.svalues[sources:sources + n] = inst.get_strings(vrs, t)
-        else:
-            inst.set_strings(vrs, [self.svalues[i] for i in sources], t)
+    def _exchange(self, t: float) -> None:
+        """Jacobi exchange: read every output first, then set every input from those values."""
+        self.plan.exchange(t, self.plan.gets)
+        self.plan.exchange(t, self.plan.sets)
 
     def _restore_instances(self, saved: SavedState) -> None:
         """After initialization: every FMU's saved state, and the outputs the master had read there."""
         for name, inst in self.instances.items():
             inst.restore_state(saved.components[name].data, saved.time)
-        for i, name in enumerate(self.layout):
-            self.values_np[i] = saved.outputs[name]
-        for i, name in enumerate(self.int_layout):
-            self.ivalues_np[i] = int(saved.outputs[name])
-        for i, name in enumerate(self.str_layout):
-            self.svalues[i] = str(saved.outputs[name])
-
-    def _exchange(self, t: float) -> None:
-        """Jacobi exchange: read every output first, then set every input from those values."""
-        self.propagate(t, self._gets)
-        self.propagate(t, self._sets)
+        self.plan.restore_outputs(saved.outputs)
 
     def checker(self) -> LimitChecker:
         """The check of this run's rows (every number output read, and the limits)."""
-        columns = self.layout + self.int_layout
+        columns = self.slot_layout.numbers
         units = {name: self.system.variable(*name.split(".", 1)).unit for name in columns}
         return LimitChecker(columns, self.limits, units)
 
@@ -499,14 +362,7 @@ class Simulation:
         Raises: InputError for bad parameters (before anything runs); SimulationError (check=True) when an FMU
             fails or the run diverges; KeyboardInterrupt after the rows computed so far are handed over.
         """
-        if parameters:
-            merged = {**self._base_overrides, **parameters}
-            self.overrides = resolve_overrides(self.system, merged, "parameters")
-            self._check_sample_periods(merged)
-            self._overrides_are_base = False
-        elif not self._overrides_are_base:
-            self.overrides = resolve_overrides(self.system, self._base_overrides)
-            self._overrides_are_base = True
+        self._apply_parameters(parameters)
         self.instantiate()
         if self._used:
             self.reset()
@@ -529,58 +385,11 @@ class Simulation:
             sinks.append(RowCallback(on_row))
         sinks.extend(observers)
         checker = self.checker()
-        nr, ni, ns = len(self.layout), len(self.int_layout), len(self.str_layout)
-        slot = {name: 1 + i for i, name in enumerate(self.layout + self.int_layout)}  # column 0 is time
-        numbers = [n for n in self.recorded if n in slot]
-        out_cols = np.array([0] + [slot[n] for n in numbers], dtype=np.intp)
-        text_cols = np.array([self.str_slot[n] for n in self.recorded if n not in slot], dtype=np.intp)
-        block = np.empty((block_rows, 1 + nr + ni))
-        texts = np.empty((block_rows, ns), dtype=object) if len(text_cols) else None
-        values = np.frombuffer(self.values, dtype=np.float64, count=nr)
-        ivalues = np.frombuffer(self.ivalues, dtype=np.intc, count=ni)
-        every = self.output_every
-        next_flush = [time.perf_counter() + flush_seconds]
-        state: dict[str, Any] = {"rows": 0, "last": None}
-        pending = [0]  # rows filled in the block and not yet drained
-        block_k = [0]  # the step index of the block's first row
-
-        def drain(n: int) -> None:
-            """Check and hand over the first n rows of the block; raise at the first fault."""
-            if n == 0:
-                return
-            pending[0] = 0  # these rows are handled once, even if handling them raises
-            rows = block[:n]
-            fault = checker.first_fault(rows)
-            last = n if fault is None else fault[0] + 1
-            rows, text_rows = block[:last], None if texts is None else texts[:last]
-            if every > 1:  # every n-th communication point from the start, and a faulty row
-                keep = (np.arange(block_k[0], block_k[0] + last) % every) == 0
-                if fault is not None:
-                    keep[-1] = True
-                rows = rows[keep]
-                text_rows = None if text_rows is None else text_rows[keep]
-            out = rows[:, out_cols]
-            text = None if text_rows is None else text_rows[:, text_cols]
-            if len(out):
-                for sink in sinks:
-                    sink.rows(out, text)
-                state["rows"] += len(out)
-                state["last"] = float(out[-1, 0])
-            if fault is not None:
-                raise fault[1]
-            if progress is not None:
-                progress(float(block[last - 1, 0]))
-
-        jacobi = self.settings.algorithm == "jacobi"
-        step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
-        native = self._native_loop(jacobi)
-        exchange = self._exchange if jacobi else self.propagate
+        rows = Rows(sinks, checker, self.slot_layout, self.recorded, self.recorded_types, total // self.output_every + 1,
+                    every=self.output_every, block_rows=block_rows, flush_seconds=flush_seconds, progress=progress)
         k = 0 if resume is None else resume.step_index
-        t = t0 + k * h  # the grid of the first run, so that a resumed run is bit-identical to one that went on
         error: SimulationError | None = None
-        terminated: tuple[str, float] | None = None  # (component, time) of an FMU that ended the simulation
-        for sink in sinks:
-            sink.start(self.recorded, total // every + 1, self.recorded_types)
+        ended: list[tuple[str, float]] = []  # (component, time) of an FMU that ended the simulation
         try:
             try:
                 self.initialize()
@@ -588,95 +397,24 @@ class Simulation:
                     self._restore_instances(resume)
                 if after_initialize is not None:
                     after_initialize(self)
-                recorded = False  # the row of step k is in the block already (the C loop wrote it)
-                while True:
-                    if not recorded:
-                        i = pending[0]
-                        if i == 0:
-                            block_k[0] = k
-                        block[i, 0] = t
-                        block[i, 1:nr + 1] = values
-                        if ni:
-                            block[i, nr + 1:] = ivalues
-                        if texts is not None:
-                            texts[i] = self.svalues
-                        pending[0] = i + 1
-                    recorded = False
-                    i = pending[0]
-                    if i == block_rows or ((k & 63) == 0 and time.perf_counter() >= next_flush[0]):
-                        next_flush[0] = time.perf_counter() + flush_seconds
-                        drain(i)
-                    if k >= total:
-                        self._position = (k, t) if k <= n_full else None  # a final shorter step is off the grid
-                        break
-                    first, first_status = 0, None  # the doStep to go on from, and what it returned in C
-                    if native is not None and k < n_full:
-                        # full steps up to the block's end or the next flush check (k a multiple of 64), in C
-                        i = pending[0]
-                        count = min(n_full - k, block_rows - i, 64 - (k & 63))
-                        if i == 0:
-                            block_k[0] = k + 1
-                        outcome = native.run(block, i, k, count, t0, h)
-                        pending[0] = i + outcome.steps
-                        k += outcome.steps
-                        t = t0 + k * h
-                        if outcome.where == 0:
-                            recorded = True
-                            continue
-                        if outcome.where == 2:  # an exchange call, at the end of step k
-                            k += 1
-                            t = t0 + k * h
-                            call = native.plan[outcome.index]
-                            raise call.instance.fail("fmi2GetReal" if call.kind == GET else "fmi2SetReal", outcome.status, t)
-                        first, first_status = outcome.index, outcome.status  # a doStep: handled as below
-                    dt = h if k < n_full else tail
-                    for index in range(first, len(step_fns)):
-                        fn, c, inst = step_fns[index]
-                        if first_status is not None and index == first:
-                            status = first_status
-                        else:
-                            try:
-                                status = fn(c, t, dt, 1)
-                            except Exception as exc:
-                                raise inst.python_error("fmi2DoStep", exc, t) from None
-                        if status > 1:
-                            ended = inst.termination_requested(t) if status == 2 else None
-                            if ended is None:
-                                raise inst.fail("fmi2DoStep", status, t)
-                            terminated = terminated or (inst.name, ended)
-                    k += 1
-                    t = t0 + k * h if k <= n_full else stop
-                    if terminated is not None:  # an FMU asked to end the simulation: the others finished the step
-                        t = terminated[1]
-                        exchange(t)
-                        i = pending[0]
-                        block[i, 0], block[i, 1:nr + 1] = t, values
-                        if ni:
-                            block[i, nr + 1:] = ivalues
-                        if texts is not None:
-                            texts[i] = self.svalues
-                        pending[0] = i + 1
-                        log.info("t = %g s: %s asked to end the simulation (fmi2Terminated)", t, terminated[0])
-                        break
-                    exchange(t)
-                drain(pending[0])
+                self._step_loop(rows, k, n_full, tail, ended)
+                rows.drain()
             except BaseException:
-                drain(pending[0])  # rows before an FMU failure or Ctrl-C; an earlier fault in them comes first
+                rows.drain()  # rows before an FMU failure or Ctrl-C; an earlier fault in them comes first
                 raise
         except SimulationError as exc:
             error = exc
             self._broken = True  # the instances may be in an error state
         except BaseException:
             self._broken = True
-            for sink in sinks:
-                sink.close()
+            rows.close()
             raise
-        for sink in sinks:
-            sink.close()
-        final_time = state["last"] if state["last"] is not None else t0
+        rows.close()
+        terminated = ended[0] if ended else None
+        final_time = rows.last_time if rows.last_time is not None else t0
         result = SimulationResult(
             values=memory.structured(self.recorded, self.recorded_types) if memory is not None else None,
-            columns=list(self.recorded), rows=state["rows"], final_time=final_time,
+            columns=list(self.recorded), rows=rows.count, final_time=final_time,
             wall_seconds=time.perf_counter() - wall0, status=status_of(error), error=error,
             settings={**self.settings.describe(), "start_time": t0, "stop_time": stop, "step": h,
                       "terminated_by": None if terminated is None else {"component": terminated[0], "time": terminated[1]},
@@ -688,3 +426,94 @@ class Simulation:
                 error.result = result  # type: ignore[attr-defined]
                 raise error
         return result
+
+    def _apply_parameters(self, parameters: dict[str, object] | None) -> None:
+        """This run's overrides: the settings' with `parameters` on top. Raises: InputError (nothing runs)."""
+        if parameters:
+            merged = {**self._base_overrides, **parameters}
+            self.overrides = resolve_overrides(self.system, merged, "parameters")
+            self._check_sample_periods(merged)
+            self._overrides_are_base = False
+        elif not self._overrides_are_base:
+            self.overrides = resolve_overrides(self.system, self._base_overrides)
+            self._overrides_are_base = True
+
+    def _step_loop(self, rows: Rows, k: int, n_full: int, tail: float, ended: list[tuple[str, float]]) -> None:
+        """Step the initialized instances from step index k to the stop time: n_full full steps, then `tail`
+        (a shorter last step, or 0), every row into `rows`. Runs of full steps go to the C loop where it
+        applies; the Python loop makes the rest and handles every status the C loop stopped at.
+
+        An FMU that asks to end the simulation (fmi2Terminated) ends the loop after the others finished that
+        step, with (component, time) appended to `ended`. Raises: SimulationError (FmuError) for a failed call.
+        """
+        plan, t0, h = self.plan, self.start_time, self.step
+        total = n_full + (1 if tail else 0)
+        jacobi = self.settings.algorithm == "jacobi"
+        step_fns = [(inst.do_step_fn, inst.c, inst) for inst in self.instances.values()]
+        native = self._native_loop(jacobi)
+        exchange = self._exchange if jacobi else self.propagate
+        texts = bool(self.slot_layout.texts)
+        t = t0 + k * h  # the grid of the first run, so that a resumed run is bit-identical to one that went on
+        row_written = False  # the row of step k is in the block already (the C loop wrote it)
+        while True:
+            if not row_written:
+                rows.add(k, t, plan)
+            row_written = False
+            if rows.due(k):
+                rows.drain()
+            if k >= total:
+                self._position = (k, t) if k <= n_full else None  # a final shorter step is off the grid
+                return
+            first, first_status = 0, None  # the doStep to go on from, and what it returned in C
+            if native is not None and k < n_full:
+                # full steps up to the block's end or the next flush check (k a multiple of 64), in C
+                count = min(n_full - k, rows.room, 64 - (k & 63))
+                outcome = native.run(rows.block, rows.pending, k, count, t0, h)
+                where, steps = outcome.where, outcome.steps
+                if where == TEXT_CHANGED:  # the last step changed a text: its row has the new one
+                    rows.added(k + 1, steps - 1, plan)
+                    k += steps
+                    t = t0 + k * h
+                    plan.adopt_texts(t)
+                    rows.added(k, 1, plan)
+                    row_written = True
+                    continue
+                rows.added(k + 1, steps, plan)
+                k += steps
+                t = t0 + k * h
+                if where == ALL_DONE:
+                    row_written = True
+                    continue
+                if where == EXCHANGE_CALL:  # an exchange call, at the end of step k
+                    k += 1
+                    t = t0 + k * h
+                    if texts:
+                        plan.adopt_texts(t)  # raises the FMU's error for an FMI 3.0 text that is not UTF-8
+                    call = native.calls[outcome.index]
+                    raise call.instance.fail(CallKind(call.kind).fmi_name, outcome.status, t)
+                first, first_status = outcome.index, outcome.status  # a doStep: handled as below
+            dt = h if k < n_full else tail
+            for index in range(first, len(step_fns)):
+                fn, c, inst = step_fns[index]
+                if first_status is not None and index == first:
+                    status = first_status
+                else:
+                    try:
+                        status = fn(c, t, dt, 1)
+                    except Exception as exc:
+                        raise inst.python_error("fmi2DoStep", exc, t) from None
+                if status > 1:
+                    stopped = inst.termination_requested(t) if status == 2 else None
+                    if stopped is None:
+                        raise inst.fail("fmi2DoStep", status, t)
+                    if not ended:
+                        ended.append((inst.name, stopped))
+            k += 1
+            t = t0 + k * h if k <= n_full else self.stop_time
+            if ended:  # an FMU asked to end the simulation: the others finished the step
+                t = ended[0][1]
+                exchange(t)
+                rows.add(k, t, plan)
+                log.info("t = %g s: %s asked to end the simulation (fmi2Terminated)", t, ended[0][0])
+                return
+            exchange(t)
