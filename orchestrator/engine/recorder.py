@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import warnings
+from operator import itemgetter
 from pathlib import Path
 from typing import Sequence
 
@@ -35,21 +36,43 @@ def _quote(text: str) -> str:
     return '"' + text.replace('"', '""') + '"'
 
 
+#: below this share of cells that differ from the cell above, a block is formatted column by column
+HELD_VALUES = 0.5
+
+
 def format_rows(block: np.ndarray, kinds: str | None = None, texts: np.ndarray | None = None) -> str:
     """CSV lines (each ending in a newline) of a 2-D float array (time first), the number columns formatted
-    by `kinds` (one of R, I, B per column after time; None: all R) and the `texts` columns appended."""
+    by `kinds` (one of R, I, B per column after time; None: all R) and the `texts` columns appended.
+
+    Formatting a float (repr) is most of the cost of a row. Sampled and discrete outputs hold their value over
+    many rows, so where most cells repeat the cell above (bit for bit), a block is formatted column by column,
+    each run of equal cells once; the text is the same either way."""
     if len(block) == 0:
         return ""
-    if (kinds is None or set(kinds) <= {"R"}) and texts is None:
+    kinds = kinds or "R" * (block.shape[1] - 1)
+    bits = np.ascontiguousarray(block, dtype=np.float64).view(np.int64)
+    changed = np.empty(bits.shape, dtype=bool)
+    changed[0] = True
+    np.not_equal(bits[1:], bits[:-1], out=changed[1:])
+    if texts is None and set(kinds) <= {"R"} and changed.mean() > HELD_VALUES:
         return "\n".join(",".join(map(repr, row)) for row in block.tolist()) + "\n"
-    cell = [repr] + [repr if k == "R" else (lambda v: str(int(v))) for k in (kinds or "R" * (block.shape[1] - 1))]
-    lines = []
-    for i, row in enumerate(block.tolist()):
-        cells = [f(v) for f, v in zip(cell, row)]
-        if texts is not None:
-            cells += [_quote(str(s)) for s in texts[i]]
-        lines.append(",".join(cells))
-    return "\n".join(lines) + "\n"
+    columns = [_column(block[:, j], changed[:, j], j == 0 or kinds[j - 1] == "R") for j in range(block.shape[1])]
+    if texts is not None:
+        for j in range(texts.shape[1]):
+            quoted = {text: _quote(str(text)) for text in set(texts[:, j].tolist())}
+            columns.append([quoted[text] for text in texts[:, j].tolist()])
+    return "\n".join(map(",".join, zip(*columns))) + "\n"
+
+
+def _column(values: np.ndarray, changed: np.ndarray, real: bool) -> list[str]:
+    """The cells of one number column: Reals with repr, Integers and Booleans as integers; each run of equal
+    values (marked by `changed` at its first row) formatted once."""
+    cell = repr if real else str
+    if changed.all():
+        return list(map(cell, values.tolist() if real else values.astype(np.int64).tolist()))
+    first = values[changed]
+    cells = np.array(list(map(cell, first.tolist() if real else first.astype(np.int64).tolist())), dtype=object)
+    return cells[np.cumsum(changed) - 1].tolist()
 
 
 def write_header(path: Path, columns: Sequence[str]) -> None:
@@ -142,33 +165,46 @@ def _writer_main(path: str, ncols: int, kinds: str) -> int:
 def read_results(path: Path, columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
     """results.csv as {column: array}: numbers as float arrays, String columns as object arrays of str.
 
-    `columns`: read only these (and 'time'); names the file lacks are left out. Fast (numpy) for numbers
-    only and tolerant to a missing last newline."""
+    `columns`: read only these (and 'time'); names the file lacks are left out. Numbers are parsed by numpy
+    (fast), texts by the csv module; tolerant to a missing last newline."""
     path = Path(path)
     with open(path, encoding="utf-8") as f:
         header = next(csv.reader([f.readline()]), [])
         first = f.readline()
     wanted = [i for i, name in enumerate(header) if columns is None or name == "time" or name in set(columns)]
-    if '"' not in first:
+
+    def numbers(usecols: list[int]) -> np.ndarray:
         with warnings.catch_warnings():  # a run that failed before its first row leaves only the header
             warnings.simplefilter("ignore", UserWarning)
             data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float, encoding="utf-8",
-                              usecols=wanted)
-        if data.size == 0:
-            data = np.empty((0, len(wanted)))
+                              usecols=usecols, quotechar='"')
+        return data if data.size else np.empty((0, len(usecols)))
+
+    if '"' not in first:
+        data = numbers(wanted)
         return {header[i]: data[:, j] for j, i in enumerate(wanted)}
     with open(path, encoding="utf-8", newline="") as f:  # quoted cells are Strings, the others numbers
-        rows = list(csv.reader(f, quoting=csv.QUOTE_NONNUMERIC))[1:]
-    values = list(zip(*rows)) if rows else [()] * len(header)
+        reader = csv.reader(f, quoting=csv.QUOTE_NONNUMERIC)
+        next(reader, None)
+        row = next(reader, [])
+    text = [i for i, cell in enumerate(row) if isinstance(cell, str)]
     out = {}
-    for i, (name, column) in enumerate(zip(header, values)):
-        if i not in wanted:
-            continue
-        if column and isinstance(column[0], str):
-            out[name] = np.array(column, dtype=object)
+    number_columns = [i for i in wanted if i not in text]
+    if number_columns:
+        data = numbers(number_columns)
+        out.update({header[i]: data[:, j] for j, i in enumerate(number_columns)})
+    text_columns = [i for i in wanted if i in text]
+    if text_columns:
+        with open(path, encoding="utf-8", newline="") as f:
+            rows = csv.reader(f)
+            next(rows, None)
+            cells = list(map(itemgetter(*text_columns), rows))
+        if len(text_columns) == 1:
+            out[header[text_columns[0]]] = np.array(cells, dtype=object)
         else:
-            out[name] = np.array(column, dtype=float)
-    return out
+            for j, i in enumerate(text_columns):
+                out[header[i]] = np.array([row[j] for row in cells], dtype=object)
+    return {header[i]: out[header[i]] for i in wanted}
 
 
 if __name__ == "__main__":
