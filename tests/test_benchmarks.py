@@ -32,3 +32,22 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
     for line in ("the direct loop", "libcosim", "fmpy-ssp", "peak RSS", "realistic loop", "through the lean path",
                  "ours / (direct + pythonfmu floor)"):
         assert line in done.stdout
+
+
+def test_the_native_fmu_benchmark_reports_every_figure(reference_fmus, tmp_path):
+    out = tmp_path / "native.json"
+    done = subprocess.run([sys.executable, "benchmarks/native_fmus.py", "--quick", "--json", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = json.loads(out.read_text())
+    for system in ("four", "two"):
+        master = figures["master"][system]
+        assert len(master["us_per_step"]) == 5 and all(v > 0 for v in master["us_per_step"].values())
+        assert master["c_loop_used_with_every_output"] is True
+        assert master["every_over_real_only"] > 0 and "master_us_per_fmu_step" in master
+    assert set(figures["engines"]) == {"libcosim", "fmpy-ssp"}
+    assert all(e["us_per_step"] > 0 and e["ours_us_per_step"] > 0 for e in figures["engines"].values())
+    cli = figures["command_line"]
+    assert cli["exit_code"] == 0 and cli["rows"] == 10_001 and all(v >= 0 for v in cli["seconds"].values())
+    for line in ("direct loop", "master per FMU-step", "libcosim", "fmpy-ssp", "the command line"):
+        assert line in done.stdout

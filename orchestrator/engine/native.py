@@ -153,6 +153,8 @@ class NativeLoop:
         self._c_plan, self._c_plan_at, self._keep = c_plan, ctypes.addressof(c_plan), keep
         self.outcome = Outcome()
         self._outcome_at = ctypes.addressof(self.outcome)
+        self._rows: np.ndarray | None = None  # the last block of rows, and its address
+        self._rows_at = 0
 
     @classmethod
     def build(cls, instances: list[FmuInstance], plan: StepPlan, calls: list) -> "NativeLoop | None":
@@ -221,9 +223,11 @@ class NativeLoop:
         After TEXT_CHANGED or EXCHANGE_CALL the String slots the loop changed point to its own copies: the
         caller takes them into the plan (`StepPlan.adopt_texts`) before anything else, and while this loop is
         alive (it frees the copies)."""
+        if rows is not self._rows:  # numpy's address lookup costs more than the call: once per block
+            self._rows, self._rows_at = rows, rows.ctypes.data
         stride = rows.shape[1]
-        address = rows.ctypes.data + first_row * stride * 8
-        self._run_steps(self._c_plan_at, address, stride, k0, count, t0, h, self._outcome_at)
+        self._run_steps(self._c_plan_at, self._rows_at + first_row * stride * 8, stride, k0, count, t0, h,
+                        self._outcome_at)
         return self.outcome
 
     def __del__(self) -> None:

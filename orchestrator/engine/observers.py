@@ -36,7 +36,7 @@ def structured(block: np.ndarray, texts: np.ndarray | None, columns: Sequence[st
                types: Sequence[str]) -> np.ndarray:
     """Rows as the structured array fmpy uses: 'time', then each column with the dtype of its FMI type."""
     dtype = np.dtype([("time", np.float64)] + [(name, DTYPE[t]) for name, t in zip(columns, types)])
-    out = np.empty(len(block), dtype=dtype)
+    out = np.zeros(len(block), dtype=dtype)  # np.empty fills object fields one by one: 40x slower
     out["time"] = block[:, 0]
     numbers = [(name, t) for name, t in zip(columns, types) if t != "String"]
     for j, (name, _) in enumerate(numbers):
@@ -73,26 +73,27 @@ class MemoryObserver:
 
     def __init__(self) -> None:
         self.kept = np.empty((0, 1))
+        self.kept_texts: np.ndarray | None = None  # the String columns' cells, when there are any
         self.count = 0
-        self.texts: list[np.ndarray] = []
 
     def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
-        self.kept = np.empty((max(expected_rows, 1), 1 + sum(1 for t in types if t != "String")))
+        rows = max(expected_rows, 1)
+        self.kept = np.empty((rows, 1 + sum(1 for t in types if t != "String")))
+        strings = sum(1 for t in types if t == "String")
+        self.kept_texts = np.empty((rows, strings), dtype=object) if strings else None
         self.count = 0
-        self.texts = []
-
-    def _append(self, block: np.ndarray) -> None:
-        end = self.count + len(block)
-        if end > len(self.kept):
-            self.kept = np.concatenate([self.kept[:self.count], np.empty((max(end, 2 * len(self.kept)) - self.count,
-                                                                          self.kept.shape[1]))])
-        self.kept[self.count:end] = block
-        self.count = end
 
     def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
-        self._append(block)
-        if texts is not None:
-            self.texts.append(texts.copy())
+        end = self.count + len(block)
+        if end > len(self.kept):
+            size = max(end, 2 * len(self.kept))
+            self.kept = _grown(self.kept, self.count, size)
+            if self.kept_texts is not None:
+                self.kept_texts = _grown(self.kept_texts, self.count, size)
+        self.kept[self.count:end] = block
+        if texts is not None and self.kept_texts is not None:
+            self.kept_texts[self.count:end] = texts
+        self.count = end
 
     def close(self) -> None:
         pass
@@ -104,10 +105,15 @@ class MemoryObserver:
         if all(t == "Real" for t in types):
             dtype = np.dtype([("time", np.float64)] + [(name, np.float64) for name in columns])
             return np.ascontiguousarray(block).view(dtype).reshape(len(block))
-        texts = np.concatenate(self.texts) if self.texts else None
-        if texts is None and any(t == "String" for t in types):
-            texts = np.empty((len(block), sum(1 for t in types if t == "String")), dtype=object)
+        texts = None if self.kept_texts is None else self.kept_texts[:self.count]
         return structured(block, texts, columns, types)
+
+
+def _grown(kept: np.ndarray, count: int, size: int) -> np.ndarray:
+    """`kept` with room for `size` rows, its first `count` rows kept."""
+    grown = np.empty((size,) + kept.shape[1:], dtype=kept.dtype)
+    grown[:count] = kept[:count]
+    return grown
 
 
 class RowCallback:
