@@ -130,13 +130,9 @@ class Layout:
         """The number columns of a row after time: the Reals, then the ints."""
         return self.reals + self.ints
 
-    def slot_of(self, name: str) -> tuple[ValueType, int]:
-        """(type, slot) of a read output; Integer and Boolean share the int slots."""
-        if name in self.real_slot:
-            return ValueType.REAL, self.real_slot[name]
-        if name in self.int_slot:
-            return ValueType.INTEGER, self.int_slot[name]
-        return ValueType.STRING, self.text_slot[name]
+    def slots(self, value_type: ValueType) -> dict[str, int]:
+        """Output name -> slot, for the slots of values of `value_type` (Integer and Boolean share the ints)."""
+        return {ValueType.REAL: self.real_slot, ValueType.STRING: self.text_slot}.get(value_type, self.int_slot)
 
 
 class StepPlan:
@@ -206,8 +202,7 @@ class StepPlan:
         kind = CallKind.of(value_type, get=False)
         n = len(conns)
         vrs = (ctypes.c_uint * n)(*[system.variable(c.end_element, c.end_connector).vr for c in conns])
-        slot = {ValueType.REAL: layout.real_slot, ValueType.INTEGER: layout.int_slot,
-                ValueType.BOOLEAN: layout.int_slot, ValueType.STRING: layout.text_slot}[value_type]
+        slot = layout.slots(value_type)
         sources = np.array([slot[c.start] for c in conns], dtype=np.intp)
         conversion = None
         if value_type == ValueType.REAL:
@@ -230,12 +225,13 @@ class StepPlan:
         kind = CallKind.of(value_type, get=True)
         n = len(names)
         if value_type == ValueType.REAL:
-            first, refs, values, ctype = layout.real_slot[names[0]], self.real_refs, self.reals, ctypes.c_double
+            refs, values, ctype = self.real_refs, self.reals, ctypes.c_double
         elif value_type == ValueType.STRING:
-            first, refs, values, ctype = layout.text_slot[names[0]], self.text_refs, None, None
+            refs, values, ctype = self.text_refs, None, None
         else:
-            first, refs, values, ctype = layout.int_slot[names[0]], self.int_refs, self.ints, ctypes.c_int
-        slots = {ValueType.REAL: layout.real_slot, ValueType.STRING: layout.text_slot}.get(value_type, layout.int_slot)
+            refs, values, ctype = self.int_refs, self.ints, ctypes.c_int
+        slots = layout.slots(value_type)
+        first = slots[names[0]]
         assert [slots[x] for x in names] == list(range(first, first + n))  # a stage's outputs of a type are adjacent
         size_u = ctypes.sizeof(ctypes.c_uint)
         vr_view = (ctypes.c_uint * n).from_buffer(refs, first * size_u)
