@@ -22,9 +22,9 @@ best run counts: a slow moment of the shared machine hits every variant alike):
      into Feedthrough, Real ones): per step from a long run minus a short one (loading excluded).
   3. the command line around a run: `quadcosim run four.ssd --no-plots --quiet` in a fresh process, and in
      process the parts: loading, the run, the run writing results.csv, reading it back, the metrics.
-  4. with --instructions (valgrind's callgrind, about 10 min): instructions per step of a run of `four` recording
-     the Real outputs and every output, from a 12 000-step run minus a 2 000-step one, split into the FMUs' own
-     (inclusive cost of their fmi2 functions) and the master's (the rest): robust where wall time is not.
+  4. with --instructions (valgrind's callgrind, about 20 min): instructions per step of `four` (a 12 000-step run
+     minus a 2 000-step one) through the master and through the direct loop, recording the Real outputs or every
+     output: the same figures as part 1 in a measure that a loaded machine does not change.
 """
 
 from __future__ import annotations
@@ -182,6 +182,10 @@ def compile_direct_loop(work: Path):
     source.write_text(DIRECT_LOOP)
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", str(library), str(source)], check=True)
+    return load_direct_loop(library)
+
+
+def load_direct_loop(library: Path):
     lib = ctypes.CDLL(str(library))
     lib.direct_loop.restype = ctypes.c_long
     lib.direct_loop.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
@@ -367,48 +371,54 @@ def command_line(ssd: Path, steps: int, repo: Path, work: Path) -> dict:
 
 INSTRUCTIONS_PROGRAM = """
 import gc, sys
+from pathlib import Path
 sys.path.insert(0, {repo!r})
+sys.path.insert(0, {benchmarks!r})
 from orchestrator.engine.settings import RunSettings
 from orchestrator.engine.simulation import Simulation
 from orchestrator.engine.system import load_system
+import native_fmus
 with load_system({ssd!r}) as s:
     reals = [o for o in s.output_names() if s.variable(*o.split(".", 1)).type == "Real"]
     sim = Simulation(s, RunSettings(stop_time={steps} * 8e-5, limits={{}}, record=reals if {reals} else None))
+    sim.native_loop = not {direct}
     sim.instantiate()
+    if {direct}:
+        sim.initialize()
+        loop = native_fmus.DirectLoop(sim, native_fmus.load_direct_loop(Path({library!r})), only_reals={reals})
     gc.collect()
     gc.freeze()  # a collection over the start-up heap must not fall into one run and not the other
-    sim.run()
+    loop.run({steps}) if {direct} else sim.run()
     sim.close()
 """
 
 
-def instructions(ssd: Path, repo: Path, work: Path) -> dict:
-    """Part 4: instructions per step, in all and in the FMUs' fmi2 functions (inclusive), for each recording."""
+def instructions(ssd: Path, repo: Path, work: Path, library: Path) -> dict:
+    """Part 4: instructions per step of the master's run and of the direct loop, for each recording."""
     import re
 
-    def count(code: str, out: Path) -> tuple[int, int]:
-        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c", code],
-                       check=True, capture_output=True, cwd=work)
-        text = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)], check=True,
-                              capture_output=True, text=True).stdout
-        total = int(re.search(r"([\d,]+) \(100\.0%\)\s+PROGRAM TOTALS", text).group(1).replace(",", ""))
-        fmus = sum(int(m.group(1).replace(",", "")) for m in
-                   re.finditer(r"^\s*([\d,]+) \([^)]*\)\s+\S*:fmi2\w+ \[.*/binaries/", text, flags=re.M))
-        return total, fmus
+    def count(code: str) -> int:
+        done = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
+                               "-c", code], check=True, capture_output=True, text=True, cwd=work)
+        return int(re.search(r"Collected : (\d+)", done.stderr).group(1))
 
     short, long = 2_000, 12_000
-    out = {}
+    out: dict = {}
     print(f"\ninstructions per step (callgrind, `four`, a {long}-step run minus a {short}-step one):")
     for label, reals in (("Real outputs recorded", True), ("every output recorded", False)):
-        (t1, f1), (t2, f2) = (count(INSTRUCTIONS_PROGRAM.format(repo=str(repo), ssd=str(ssd), steps=n, reals=reals),
-                                    work / f"callgrind.{n}") for n in (short, long))
-        total, fmus = (t2 - t1) / (long - short), (f2 - f1) / (long - short)
-        out[label] = {"total": total, "fmus": fmus, "master": total - fmus, "master_per_fmu_step": (total - fmus) / 4}
-        print(f"  {label:24s} {total:8.0f} in all, {fmus:8.0f} in the FMUs, {total - fmus:8.0f} the master "
-              f"({(total - fmus) / 4:6.0f} per FMU-step)")
-    every, reals = out["every output recorded"], out["Real outputs recorded"]
-    print(f"  every output / Real outputs: {every['total'] / reals['total']:.2f} in all, "
-          f"{every['fmus'] / reals['fmus']:.2f} in the FMUs, {every['master'] / reals['master']:.2f} the master's")
+        row = {}
+        for who, direct in (("master", False), ("direct loop", True)):
+            counts = [count(INSTRUCTIONS_PROGRAM.format(repo=str(repo), benchmarks=str(REPO / "benchmarks"),
+                                                        ssd=str(ssd), steps=n, reals=reals, direct=direct,
+                                                        library=str(library))) for n in (short, long)]
+            row[who] = (counts[1] - counts[0]) / (long - short)
+        row["master per FMU-step"] = (row["master"] - row["direct loop"]) / 4
+        out[label] = row
+        print(f"  {label:24s} master run {row['master']:9.0f}, direct loop {row['direct loop']:6.0f}, "
+              f"the master's own per FMU-step {row['master per FMU-step']:7.0f}")
+    every, reals_only = out["every output recorded"], out["Real outputs recorded"]
+    print(f"  every output / Real outputs: {every['master'] / reals_only['master']:.2f} for the run, "
+          f"{every['direct loop'] / reals_only['direct loop']:.2f} for the direct loop (the FMUs' own calls)")
     return out
 
 
@@ -433,7 +443,7 @@ def main() -> int:
             figures["engines"] = engines(work, found["four"][1], args.repo, rounds)
         figures["command_line"] = command_line(*found["four"], args.repo, work)
         if args.instructions:
-            figures["instructions"] = instructions(found["four"][0], args.repo, work)
+            figures["instructions"] = instructions(found["four"][0], args.repo, work, work / "direct.so")
     finally:
         shutil.rmtree(work, ignore_errors=True)
     if args.json:
