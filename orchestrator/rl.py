@@ -302,7 +302,7 @@ class BlockEnv(gymnasium.Env):
         info: dict[str, Any] = {"time": result.final_time}
         if result.error is not None:
             info["error"] = result.error.describe()
-        signals = dict(zip(sim.layout, sim.values_np[:len(sim.layout)].tolist()))
+        signals = dict(zip(sim.layout, sim.plan.reals_np[:len(sim.layout)].tolist()))
         observation = self._observation()
         signals.update(zip(self.observation_names, observation.tolist()))
         signals["time"] = result.final_time
