@@ -65,7 +65,8 @@ def cache_folder() -> Path:
     return platformdirs.user_cache_path("quadcosim", appauthor=False) / "native"
 
 
-def _compiler() -> list[str] | None:
+def c_compiler() -> list[str] | None:
+    """The C compiler command: $CC, else cc, else gcc; None when there is none."""
     named = os.environ.get("CC")
     if named:
         return named.split()
@@ -77,20 +78,31 @@ def _compiler() -> list[str] | None:
 
 def _build(compiler: list[str]) -> Path:
     """The compiled library for this source and compiler, compiled now if it is not in the cache."""
-    source = SOURCE.read_bytes()
-    key = hashlib.sha256(source + repr((compiler, _FLAGS, platform.machine(), sys.platform)).encode()).hexdigest()[:16]
+    return build_cached(compiler, [SOURCE], "stepper.so", _FLAGS)
+
+
+def build_cached(compiler: list[str], sources: list[Path], target_name: str, flags: tuple[str, ...],
+                 inputs: tuple[Path, ...] = ()) -> Path:
+    """`compiler flags -o target sources` into `<cache folder>/<hash>/target_name`, unless it is there already.
+
+    The hash covers the sources and `inputs` (headers), the compiler command, the flags and the platform;
+    the compiler's temporary files stay in that folder. Returns: the path of the target.
+    Raises: OSError when the compiler fails (its last words in the message)."""
+    content = b"".join(Path(p).read_bytes() for p in (*sources, *inputs))
+    key = hashlib.sha256(content + repr((compiler, flags, target_name, platform.machine(),
+                                         sys.platform)).encode()).hexdigest()[:16]
     folder = cache_folder() / key
-    target = folder / "stepper.so"
+    target = folder / target_name
     if target.is_file():
         return target
     folder.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="build-", dir=folder))  # the compiler's own temporary files go here too
     try:
-        out = work / "stepper.so"
-        done = subprocess.run([*compiler, *_FLAGS, "-o", str(out), str(SOURCE)], capture_output=True, text=True,
-                              env={**os.environ, "TMPDIR": str(work)}, timeout=120)
+        out = work / target_name
+        done = subprocess.run([*compiler, *flags, "-o", str(out), *map(str, sources)], capture_output=True,
+                              text=True, env={**os.environ, "TMPDIR": str(work)}, timeout=120)
         if done.returncode != 0:
-            raise OSError(f"{compiler[0]} failed on {SOURCE}: {done.stderr.strip()[-2000:]}")
+            raise OSError(f"{compiler[0]} failed on {', '.join(map(str, sources))}: {done.stderr.strip()[-2000:]}")
         os.replace(out, target)  # atomic: a concurrent process sees the whole file or none
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -103,7 +115,7 @@ def library() -> Any:
     if os.environ.get(VARIABLE) == "0":
         return None
     if _library is None:
-        compiler = _compiler()
+        compiler = c_compiler()
         try:
             if compiler is None:
                 raise OSError("no C compiler (cc, gcc or $CC) to compile it")
