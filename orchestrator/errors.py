@@ -3,7 +3,8 @@ for bad input, 1 for a failed run.
 
 What happened is decided by the type, never by the message text: `InputError` (and its SSP kinds) for
 input that cannot be used, `SimulationError` for a run that stopped, with `FmuError` (an FMU returned
-Discard/Error/Fatal or raised) and `DivergedError` (a non-finite output, a flight out of its limits).
+Discard/Error/Fatal or raised; `FmuCrashError` and `FmuTimeoutError` when an isolated FMU's process crashed or
+hung, exit codes 4 and 5) and `DivergedError` (a non-finite output, a flight out of its limits).
 """
 
 from __future__ import annotations
@@ -71,6 +72,34 @@ class SimulationError(QuadcosimError):
 
 class FmuError(SimulationError):
     """An FMU returned Discard, Error or Fatal, could not be instantiated, or left a Python exception."""
+
+
+class FmuProcessError(FmuError):
+    """An isolated FMU's process failed during a call (`quadcosim run --isolate`): only that process ended."""
+
+    verb = "failed"
+
+    def __init__(self, component: str, fmu: str, call: str, time: float | None, cause: str) -> None:
+        at = f" at t = {time:.6g} s" if time is not None else ""
+        QuadcosimError.__init__(self, f"component {component} ({fmu}) {self.verb} in {call}{at}: {cause}")
+        self.component, self.variable, self.time = component, None, time
+        self.call, self.cause = call, cause
+        self.reason = f"{self.verb} in {call}: {cause}"  # without the component and the time
+
+
+class FmuCrashError(FmuProcessError):
+    """An isolated FMU's process ended during a call: a signal (a segmentation fault, an abort()), an exit(),
+    or a process lost."""
+
+    exit_code = 4
+    verb = "crashed"
+
+
+class FmuTimeoutError(FmuProcessError):
+    """A call into an isolated FMU did not return within the step timeout; its process was killed."""
+
+    exit_code = 5
+    verb = "timed out"
 
 
 class DivergedError(SimulationError):

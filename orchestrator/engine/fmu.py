@@ -31,17 +31,20 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
     fmi2StepFinishedTYPE,
 )
+from fmpy.fmi1 import _FMU
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.model_description import ModelDescription, read_model_description
 
-from ..errors import FmuError, SspError
+from ..errors import FmuError, FmuProcessError, SspError
 from ..ssp.model import BASE_UNITS
 from ..ssp.reader import exists
 from ..ssp.safety import parse_xml, safe_extract
+from .isolation import Isolation, child_pid, fault_of, prefetch, prepare, runs_python
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 #: the FMUs' own messages (FMI logger) go to this logger, at the level of their status
 fmu_log = logging.getLogger("orchestrator.fmu")
+log = logging.getLogger(__name__)
 _LEVEL = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL,
           5: logging.INFO}
 
@@ -172,11 +175,17 @@ class FmuModel:
 
         problems = [f"{self.path}: {p}" for p in validate_fmu(str(self.unzip_dir))]
         platform = fmpy.platform_tuple if self.fmi_version == 3 else fmpy.platform  # x86_64-linux / linux64
-        binary = self.unzip_dir / "binaries" / platform / f"{self.identifier}{fmpy.sharedLibraryExtension}"
+        binary = self.binary
         if self.identifier and not binary.is_file():
             problems.append(f"{self.path}: no binary for this platform ({platform}): "
                             f"binaries/{platform}/{binary.name} is missing, so it cannot run here")
         return problems
+
+    @property
+    def binary(self) -> Path:
+        """The FMU's shared library for this platform (binaries/linux64/ or, FMI 3.0, binaries/x86_64-linux/)."""
+        platform = fmpy.platform_tuple if self.fmi_version == 3 else fmpy.platform
+        return self.unzip_dir / "binaries" / platform / f"{self.identifier}{fmpy.sharedLibraryExtension}"
 
     def unit_dimension(self, unit: str | None) -> tuple[int, ...] | None:
         return None if unit is None else self.unit_exponents.get(unit)
@@ -202,12 +211,27 @@ def _refuse_fmi3_features(md: ModelDescription, path: Path) -> None:
                        file=path)
 
 
-class FmuInstance:
-    """One instance of an FMU, driven through fmpy with the raw FMI functions for the hot path."""
+class _FMU3SlaveOf(FMU3Slave):
+    """fmpy's FMU3Slave on a given shared library (fmpy's own always loads the FMU's binary): the proxy FMU
+    binary of an isolated FMU."""
 
-    def __init__(self, model: FmuModel, instance_name: str, max_messages: int = 50) -> None:
+    def __init__(self, library: Path, instanceName: str, **kwargs) -> None:
+        _FMU.__init__(self, libraryPath=str(library), instanceName=instanceName, **kwargs)
+
+
+class FmuInstance:
+    """One instance of an FMU, driven through fmpy with the raw FMI functions for the hot path.
+
+    With `isolation`, the FMU runs in a child process (engine/isolation.py): fmpy loads the proxy FMU binary in
+    place of the FMU's, and everything else is as in this process, except that a crash or a hang of the FMU
+    ends its call with an FmuCrashError or FmuTimeoutError instead of ending this process."""
+
+    def __init__(self, model: FmuModel, instance_name: str, max_messages: int = 50,
+                 isolation: Isolation | None = None) -> None:
         self.model = model
         self.name = instance_name
+        self.isolation = isolation
+        self._proxy: Path | None = None  # the proxy FMU binary fmpy loaded (isolated), else None
         self.messages: deque[tuple[int, str]] = deque(maxlen=max_messages)
         self.worst_status = 0  # the worst status a call returned: after Error/Fatal FMI 2.0 limits what may follow
 
@@ -222,11 +246,23 @@ class FmuInstance:
 
         self._setup: tuple[float, float | None] = (0.0, None)  # FMI 3.0: given to fmi3EnterInitializationMode
         try:
+            if isolation is not None:
+                if not model.binary.is_file():  # fmpy's own words, as in this process
+                    raise FmuError(f"cannot instantiate {model.path.name}: Cannot find shared library {model.binary}.",
+                                   component=instance_name)
+                self._proxy = prepare(isolation, model.binary)
+        except FmuError as error:
+            raise FmuError(error.message, component=instance_name) from None
+        try:
             if model.fmi_version == 3:
                 self._log3 = fmi3LogMessageCallback(lambda env, status, category, message:
                                                     log(env, None, status, category, message))
-                self.fmu = FMU3Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
-                                     modelIdentifier=model.identifier, instanceName=instance_name)
+                if self._proxy is not None:
+                    self.fmu = _FMU3SlaveOf(self._proxy, guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
+                                            modelIdentifier=model.identifier, instanceName=instance_name)
+                else:
+                    self.fmu = FMU3Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
+                                         modelIdentifier=model.identifier, instanceName=instance_name)
                 self.fmu.instantiate(loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False,
                                      logMessage=self._log3)
             else:
@@ -237,9 +273,13 @@ class FmuInstance:
                 self._callbacks.stepFinished = fmi2StepFinishedTYPE()
                 self._callbacks.componentEnvironment = None
                 self.fmu = FMU2Slave(guid=model.md.guid, unzipDirectory=str(model.unzip_dir),
-                                     modelIdentifier=model.identifier, instanceName=instance_name)
+                                     modelIdentifier=model.identifier, instanceName=instance_name,
+                                     libraryPath=None if self._proxy is None else str(self._proxy))
                 self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)  # error messages need it (cppfmu)
         except Exception as error:
+            crash = self.process_fault(None, instantiating=True)
+            if crash is not None:
+                raise crash from None
             raise FmuError(f"cannot instantiate {model.path.name}: {error}{self.last_messages()}",
                                   component=instance_name) from None
         self.c = self.fmu.component
@@ -253,6 +293,8 @@ class FmuInstance:
             self._bind_fmi2()
         self._own_calls = (self.get_real_fn, self.set_real_fn, self.do_step_fn)
         self.freed = False
+        #: the FMU's binary is a pythonfmu one (in this process, or behind the proxy in the child)
+        self.python_binary = self.runs_python if self._proxy is None else runs_python(self._proxy, self.c)
 
     def is_own_call(self, fn) -> bool:
         """Whether `fn` is this instance's own getReal/setReal/doStep entry (over the FMU's function of that name),
@@ -316,8 +358,38 @@ class FmuInstance:
 
     @property
     def runs_python(self) -> bool:
-        """True for a pythonfmu binary (it exports pythonfmu's interpreter hook)."""
+        """True for a pythonfmu binary in this process (it exports pythonfmu's interpreter hook): its calls are
+        made holding the GIL. False for an isolated FMU (the proxy waits for its child with the GIL released)."""
         return hasattr(self.fmu.dll, "finalizePythonInterpreter")
+
+    @property
+    def child_pid(self) -> int:
+        """The process id of an isolated FMU's child process (0: not isolated, or the child has ended)."""
+        return 0 if self._proxy is None else child_pid(self._proxy, self.c)
+
+    def prefetch_after(self, after_vrs: int | None, after_n: int, get_vrs: int | None, get_n: int) -> None:
+        """An isolated FMU: a getReal of `get_vrs` follows its doStep (after_vrs None) or its setReal of
+        `after_vrs` in the step plan (engine/isolation.py's follow_plan); get_vrs None forgets every rule."""
+        if self._proxy is not None and not self.freed:
+            prefetch(self._proxy, self.c, after_vrs, after_n, get_vrs, get_n)
+
+    def process_fault(self, time: float | None, instantiating: bool = False) -> FmuProcessError | FmuError | None:
+        """For an isolated FMU whose process crashed or hung in the last call: the error naming the component,
+        the FMU, the call, the time and the cause (with the FMU's last messages); else None."""
+        if self._proxy is None:
+            return None
+        fault = fault_of(self._proxy, None if instantiating else self.c)
+        if fault is None:
+            return None
+        if fault.kind == "start":
+            return FmuError(f"cannot instantiate {self.model.path.name}: {fault.cause}", component=self.name)
+        error = fault.error(self.name, self.model.path.name, time)
+        said = self.last_messages()
+        if said:
+            error.message += said
+            error.reason += said
+            error.args = (error.describe(),)
+        return error
 
     def last_messages(self) -> str:
         text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())
@@ -331,6 +403,10 @@ class FmuInstance:
         return what
 
     def fail(self, what: str, status: int, time: float | None, variable: str | None = None) -> FmuError:
+        crash = self.process_fault(time)
+        if crash is not None:  # only this instance's process ended: the FMU's other instances are not affected
+            self.worst_status = 4
+            return crash
         what = self._named(what)
         self.worst_status = max(self.worst_status, status)
         if status >= 4:
@@ -438,7 +514,7 @@ class FmuInstance:
         if self.model.fmi_version == 3:  # fmi3DoStep said so itself (`_bind_fmi3`)
             ended = self._last_successful.value
             return ended if self._step_flags[1] and ended > time else None
-        if self.runs_python:
+        if self.python_binary:
             return None
         try:
             if not self.fmu.getBooleanStatus(fmi2Terminated):
@@ -501,14 +577,17 @@ class FmuInstance:
         try:
             self.fmu.terminate()
         except Exception:  # a failed FMU may refuse to terminate; freeing is what matters
-            pass
+            crash = self.process_fault(None)
+            if crash is not None:
+                self.worst_status = 4
+                log.warning("warning: %s", crash.describe())
 
     def free(self) -> None:
         if self.freed:
             return
         self.freed = True
-        if self.model.fatal:  # calling into a fatally failed FMU can crash the process; leave it to the exit
-            return
+        if self.model.fatal and self._proxy is None:  # calling into a fatally failed FMU can crash the process:
+            return  # leave it to the exit (the proxy of an isolated one only ends its child)
         try:
             if self.model.fmi_version == 3:
                 self.fmu.fmi3FreeInstance(self.c)

@@ -29,9 +29,18 @@ class RunSettings:
     #: the name of a Real parameter in seconds that is a component's sample period (the communication step
     #: must divide it); None: no such convention
     sample_period_parameter: str | None = None
+    #: run FMUs each in a process of its own, so that a crash or a hang stops the run with a message instead of
+    #: ending the process (engine/isolation.py): True every component's, names those components' (on top of
+    #: those the system file marks with its isolation annotation), False only those the file marks
+    isolate: bool | tuple[str, ...] = False
+    #: the longest a call into an isolated FMU may take [s] before the run stops and its process is killed;
+    #: None: the file's stepTimeout, else 60 s; 0: no limit
+    step_timeout: float | None = None
 
     def describe(self) -> dict[str, object]:
         """The settings as plain data (for results and reports)."""
         return {"start_time": self.start_time, "stop_time": self.stop_time, "step": self.step,
                 "algorithm": self.algorithm, "overrides": dict(self.overrides), "record": self.record,
-                "limits": None if self.limits is None else dict(self.limits), "output_interval": self.output_interval}
+                "limits": None if self.limits is None else dict(self.limits), "output_interval": self.output_interval,
+                "isolate": self.isolate if isinstance(self.isolate, bool) else list(self.isolate),
+                "step_timeout": self.step_timeout}

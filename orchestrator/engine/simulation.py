@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import InputError, SimulationError, did_you_mean
 from ..ssp.model import Connection
 from .fmu import BINARY_TYPE, FmuInstance
+from .isolation import follow_plan, forget_plan, isolation_plan
 from .limits import LimitChecker, resolve_limits
 from .native import NativeLoop
 from .observers import MemoryObserver, Observer, RowCallback, observer_for
@@ -92,6 +93,8 @@ class Simulation:
         if (self.stop_time - self.start_time) / self.step > 1e9:
             raise InputError(f"{(self.stop_time - self.start_time) / self.step:.3g} steps is too many: use a larger step")
 
+        #: the components whose FMUs run each in a process of their own, and how (engine/isolation.py)
+        self.isolation = isolation_plan(structure.components, settings.isolate, settings.step_timeout)
         self.output_every = 1  # record every n-th communication point
         if settings.output_interval is not None:
             every = settings.output_interval / self.step
@@ -195,7 +198,8 @@ class Simulation:
             self._broken = False
         for name in self.system.components:
             if name not in self.instances:
-                self.instances[name] = FmuInstance(self.system.models[name], name)
+                self.instances[name] = FmuInstance(self.system.models[name], name,
+                                                   isolation=self.isolation.get(name))
                 self._plan_ready = False
         if not self._plan_ready:
             self._compile()
@@ -304,6 +308,7 @@ class Simulation:
     def initialize(self) -> None:
         """Start values and parameters, initialization mode, initial outputs propagated in order."""
         t0, stop = self.start_time, self.stop_time
+        forget_plan(self.instances.values())  # isolated FMUs: no prefetch until the step loop (run) starts
         for comp, inst in self.instances.items():
             for p in self.system.components[comp].parameters:
                 inst.set_value(self.system.models[comp].variables[p.name], p.value, t0)
@@ -588,6 +593,7 @@ class Simulation:
                     self._restore_instances(resume)
                 if after_initialize is not None:
                     after_initialize(self)
+                follow_plan(list(self.instances.values()), self._gets + self._sets if jacobi else self.plan)
                 recorded = False  # the row of step k is in the block already (the C loop wrote it)
                 while True:
                     if not recorded:

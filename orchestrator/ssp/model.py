@@ -23,6 +23,9 @@ NS = {
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: a component annotation of this type runs the component's FMU in a process of its own (engine/isolation.py);
+#: an <Isolation stepTimeout="S"/> inside it sets the longest a call may take [s] (0: no limit)
+ISOLATION_ANNOTATION = "org.quadcosim.isolation"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
@@ -66,6 +69,9 @@ class Component:
     connectors: dict[str, Connector] = field(default_factory=dict)
     parameters: list[Parameter] = field(default_factory=list)
     line: int | None = None
+    #: the file asks for the FMU to run in a process of its own (ISOLATION_ANNOTATION), with this step timeout [s]
+    isolate: bool = False
+    step_timeout: float | None = None
 
 
 @dataclass(frozen=True)

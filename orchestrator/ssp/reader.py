@@ -14,8 +14,8 @@ from lxml import etree
 from ..errors import ProblemList, QuadcosimError, SspError, did_you_mean
 from ..workfolder import WorkFolder
 from .literals import LiteralError, parse_literal
-from .model import (BASE_UNITS, NS, OSP_ANNOTATION, TYPES, Component, Connection, Connector, Parameter,
-                    ParameterValue, SystemStructure, Unit)
+from .model import (BASE_UNITS, ISOLATION_ANNOTATION, NS, OSP_ANNOTATION, TYPES, Component, Connection, Connector,
+                    Parameter, ParameterValue, SystemStructure, Unit)
 from .safety import parse_xml, safe_extract
 from .schema import xsd_problems
 
@@ -225,8 +225,32 @@ class SsdReader:
                                                    child.get("unit") if child is not None else None, c.sourceline)
             for binding in self._bindings(el, base, label):
                 comp.parameters.extend(binding)
+            self._isolation(el, comp, label)
             components[name] = comp
         return components
+
+    def _isolation(self, element: etree._Element, comp: Component, label: str) -> None:
+        """The component's ISOLATION_ANNOTATION: isolate it, with the step timeout of an <Isolation stepTimeout=.../>."""
+        for a in element.iterfind(f"{_q('ssd', 'Annotations')}/{_q('ssc', 'Annotation')}"):
+            if a.get("type") != ISOLATION_ANNOTATION:
+                continue
+            comp.isolate = True
+            for child in a:
+                if not isinstance(child.tag, str) or etree.QName(child).localname != "Isolation":
+                    continue
+                text = child.get("stepTimeout")
+                if text is None:
+                    continue
+                try:
+                    value = _float(text, "stepTimeout", label, child.sourceline)
+                except SspError as error:
+                    self.problems.add(error)
+                    continue
+                if value < 0.0:
+                    self.problems.add(SspError(f"component {comp.name!r}: stepTimeout must be a number of seconds "
+                                               f">= 0 (0: no limit), got {text!r}", file=label, line=child.sourceline))
+                    continue
+                comp.step_timeout = value
 
     def _bindings(self, element: etree._Element, base: Path, label: str) -> Iterator[list[Parameter]]:
         for b in element.iterfind(f"{_q('ssd', 'ParameterBindings')}/{_q('ssd', 'ParameterBinding')}"):
