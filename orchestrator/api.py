@@ -39,6 +39,7 @@ if TYPE_CHECKING:  # the analysis needs the `analysis` extra (scipy, python-cont
     from .studies.analysis import Analysis, Flight
 
 Limits = dict[str, tuple[float, float]]
+Isolate = bool | list[str] | tuple[str, ...]
 
 
 def system_path(path: str | Path | None) -> Path:
@@ -84,10 +85,12 @@ class Simulation(EngineSimulation):
     def __init__(self, system: System, *, stop_time: float | None = None, step: float | None = None,
                  start_time: float | None = None, parameters: dict[str, object] | None = None,
                  record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-                 output_interval: float | None = None) -> None:
+                 output_interval: float | None = None, isolate: Isolate = False,
+                 step_timeout: float | None = None) -> None:
         super().__init__(system, project.run_settings(
             start_time=start_time, stop_time=stop_time, step=step, algorithm=algorithm,
-            overrides=named_parameters(parameters), record=record, limits=limits, output_interval=output_interval),
+            overrides=named_parameters(parameters), record=record, limits=limits, output_interval=output_interval,
+            isolate=isolate if isinstance(isolate, bool) else tuple(isolate), step_timeout=step_timeout),
             metrics=result_metrics)
 
     def run(self, parameters: dict[str, object] | None = None, **options: Any) -> SimulationResult:
@@ -99,8 +102,8 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
              record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
              output: str | Path | None = None, output_interval: float | None = None, engine: str = "quadcosim",
              progress: bool | Callable[[float], None] = False, check: bool = True, keep: bool = True,
-             start_from: str | Path | SavedState | None = None, save_state: str | Path | None = None
-             ) -> SimulationResult:
+             start_from: str | Path | SavedState | None = None, save_state: str | Path | None = None,
+             isolate: Isolate = False, step_timeout: float | None = None) -> SimulationResult:
     """Run a system once and return its result, as `fmpy.simulate_fmu` does for one FMU.
 
     Parameters:
@@ -125,18 +128,27 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
         save_state: write every FMU's state at the stop time to this file (our master only).
         keep: keep the rows in the result (`values`); False for long runs written to `output` (memory stays
             flat; read the file back, e.g. with orchestrator.engine.recorder.read_results).
+        isolate: run FMUs each in a process of its own (engine/isolation.py), so that a crash or a hang of
+            one stops the run with an FmuCrashError or FmuTimeoutError instead of ending this process: True
+            every component's, names those components' (the file's isolation annotations apply in any case).
+        step_timeout: the longest one call into an isolated FMU may take [s] (None: the file's, else 60 s;
+            0: no limit); then the run stops and the FMU's process is killed.
     Returns: a SimulationResult: `values` (structured array: 'time', then 'Component.variable', as
         fmpy.util.plot_result and write_csv take), status, error, settings, wall time, metrics().
     Raises: InputError/SspError for bad input (before anything runs); SimulationError (with check) when an
-        FMU fails or the flight diverges, after every row before the fault was handed over.
+        FMU fails or the flight diverges, after every row before the fault was handed over (FmuCrashError,
+        FmuTimeoutError for an isolated FMU that crashed or hung).
     """
     if engine not in ENGINES:
         raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
     if engine != "quadcosim" and (start_from is not None or save_state is not None):
         raise InputError(f"saved states are our master's: --engine {engine} runs without them")
+    if engine != "quadcosim" and (isolate or step_timeout is not None):
+        raise InputError(f"--isolate and --step-timeout are our master's: --engine {engine} runs the FMUs its own way")
     run = dict(stop_time=stop_time, step=step, start_time=start_time, parameters=parameters, record=record,
                algorithm=algorithm, limits=limits, output=output, output_interval=output_interval, engine=engine,
-               progress=progress, check=check, keep=keep, start_from=start_from, save_state=save_state)
+               progress=progress, check=check, keep=keep, start_from=start_from, save_state=save_state,
+               isolate=isolate, step_timeout=step_timeout)
     if isinstance(system_or_path, System):
         return _simulate(system_or_path, **run)
     with load_system(system_or_path) as system:
@@ -146,10 +158,12 @@ def simulate(system_or_path: System | str | Path | None = None, *, stop_time: fl
 def prepared(system: System, *, stop_time: float | None = None, step: float | None = None,
              start_time: float | None = None, parameters: dict[str, object] | None = None,
              record: list[str] | None = None, algorithm: str = "ordered", limits: Limits | None = None,
-             output_interval: float | None = None, start_from: str | Path | SavedState | None = None) -> Simulation:
+             output_interval: float | None = None, start_from: str | Path | SavedState | None = None,
+             isolate: Isolate = False, step_timeout: float | None = None) -> Simulation:
     """The Simulation a run of simulate() would make, every input checked (nothing instantiated or written)."""
     sim = Simulation(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
-                     record=record, algorithm=algorithm, limits=limits, output_interval=output_interval)
+                     record=record, algorithm=algorithm, limits=limits, output_interval=output_interval,
+                     isolate=isolate, step_timeout=step_timeout)
     if start_from is not None:
         fixed = [f"{comp}.{var.name}" for comp, items in sim.overrides.items() for var, _ in items
                  if var.causality == "parameter"]
@@ -162,10 +176,12 @@ def prepared(system: System, *, stop_time: float | None = None, step: float | No
 
 
 def _simulate(system: System, *, stop_time, step, start_time, parameters, record, algorithm, limits, output,
-              output_interval, engine, progress, check, keep, start_from, save_state) -> SimulationResult:
+              output_interval, engine, progress, check, keep, start_from, save_state, isolate,
+              step_timeout) -> SimulationResult:
     sim = prepared(system, stop_time=stop_time, step=step, start_time=start_time, parameters=parameters,
                    record=record, algorithm=algorithm, limits=limits, output_interval=output_interval,
-                   start_from=start_from)  # every input checked
+                   start_from=start_from, isolate=isolate if engine == "quadcosim" else False,
+                   step_timeout=step_timeout if engine == "quadcosim" else None)  # every input checked
     label = f"run {system.origin.name}" if engine == "quadcosim" else f"{engine} {system.origin.name}"
     meter = Progress(sim.start_time, sim.stop_time, label) if progress is True else None
     report = meter if meter is not None else (progress if callable(progress) else None)

@@ -78,6 +78,43 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--algorithm", default="ordered", choices=("ordered", "jacobi"),
                    help="ordered: propagate outputs in feedthrough order, then step (default, no added delay); "
                         "jacobi: every FMU steps on the previous point's values (like libcosim)")
+    add_isolation_options(p)
+
+
+def add_isolation_options(p: argparse.ArgumentParser) -> None:
+    """--isolate [COMPONENT] and --step-timeout S (run, sweep)."""
+    p.add_argument("--isolate", action="append", nargs="?", const=ALL_COMPONENTS, metavar="COMPONENT",
+                   help="run FMUs each in a process of its own, so that a crash or a hang stops the run with a "
+                        "message naming the component instead of ending quadcosim: every FMU, or with COMPONENT "
+                        "that one (repeatable; the system file's isolation annotations apply in any case; see "
+                        "docs/errors.md)")
+    p.add_argument("--step-timeout", type=float, metavar="S",
+                   help="isolated FMUs: the longest one FMI call may take [s] before the run stops and the FMU's "
+                        "process is killed (default: the file's stepTimeout, else 60; 0: no limit)")
+
+
+ALL_COMPONENTS = "*"
+
+
+def isolation_options(args: argparse.Namespace) -> tuple[bool | tuple[str, ...], float | None]:
+    """(isolate, step_timeout) from --isolate and --step-timeout: True for a bare --isolate, else the named
+    components (a name may also be a comma-separated list)."""
+    values = args.isolate or []
+    if ALL_COMPONENTS in values:
+        return True, args.step_timeout
+    names = tuple(name.strip() for value in values for name in value.split(",") if name.strip())
+    return names, args.step_timeout
+
+
+def system_after_isolate(args: argparse.Namespace, attribute: str = "path") -> None:
+    """`quadcosim run --isolate system.ssd`: argparse gives the system file to --isolate (whose COMPONENT is
+    optional); a value that is an .ssd/.ssp or an existing file, with no system given, is the system."""
+    values = args.isolate or []
+    if getattr(args, attribute) is None and values and values[-1] != ALL_COMPONENTS:
+        last = values[-1]
+        if Path(last).suffix.lower() in (".ssd", ".ssp") or Path(last).is_file():
+            setattr(args, attribute, last)
+            values[-1] = ALL_COMPONENTS
 
 
 def make_out_dir(out: Path) -> None:
@@ -108,4 +145,6 @@ def stopped_run(error: BaseException, csv: Path, prefix: str = "") -> int:
         print(f"quadcosim: interrupted{at}{where}", file=sys.stderr)
         return 130
     assert isinstance(error, SimulationError)
-    raise SimulationError(f"{prefix}{error.message}{where}") from None
+    stopped = SimulationError(f"{prefix}{error.message}{where}")
+    stopped.exit_code = error.exit_code  # an isolated FMU that crashed (4) or hung (5) keeps its own
+    raise stopped from None

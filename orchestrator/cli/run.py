@@ -19,7 +19,8 @@ from ..outputs.diagram import draw
 from ..outputs.figures import run_figures
 from ..ssp.writer import pack
 from ..studies.metrics import flight_columns, metrics_of, metrics_text
-from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
+from .common import (add_run_options, isolation_options, make_out_dir, parse_limits, run_parameters,
+                     stopped_run, system_after_isolate)
 
 EPILOG = f"""examples:
   quadcosim build                      build the FMUs (FMI 2.0 and 3.0) and build/quadrotor.ssp
@@ -79,15 +80,21 @@ def cmd_init(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    system_after_isolate(args)
     path = api.system_path(args.path)
     out = Path(args.out)
     csv = out / ("results.parquet" if args.format == "parquet" else "results.csv")
+    isolate, step_timeout = isolation_options(args)
     with api.load_system(path) as system:
         options = dict(stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
                        record=args.record or None, algorithm=args.algorithm, output_interval=args.output_interval,
                        limits=parse_limits(args.limit or (), args.no_limits, system.output_names()))
         if args.engine != "quadcosim" and (args.start_from or args.save_state):
             raise InputError(f"--start-from and --save-state are our master's: --engine {args.engine} runs without them")
+        if args.engine != "quadcosim" and (isolate or step_timeout is not None):
+            raise InputError(f"--isolate and --step-timeout are our master's: --engine {args.engine} runs the FMUs "
+                             "its own way")
+        options.update(isolate=isolate, step_timeout=step_timeout)
         start_from = api.SavedState.read(Path(args.start_from)) if args.start_from else None
         api.prepared(system, **options, start_from=start_from)  # every input checked before anything is written
         make_out_dir(out)

@@ -8,24 +8,29 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import DivergedError, SimulationError
+from ..errors import DivergedError, FmuCrashError, FmuTimeoutError, SimulationError
 from .schedule import Stage
 
-STATUSES = ("ok", "diverged", "failed")
+STATUSES = ("ok", "diverged", "failed", "crashed", "timed out")
 
 
 def status_of(error: BaseException | None) -> str:
-    """'ok', 'diverged' (a DivergedError: non-finite or out of limits) or 'failed' (any other error)."""
+    """'ok', 'diverged' (a DivergedError: non-finite or out of limits), 'crashed' or 'timed out' (an isolated
+    FMU's process ended, or a call into it passed the step timeout) or 'failed' (any other error)."""
     if error is None:
         return "ok"
-    return "diverged" if isinstance(error, DivergedError) else "failed"
+    if isinstance(error, DivergedError):
+        return "diverged"
+    if isinstance(error, FmuCrashError):
+        return "crashed"
+    return "timed out" if isinstance(error, FmuTimeoutError) else "failed"
 
 
 @dataclass
 class SimulationResult:
     """One run: `values` ('time', then 'Component.variable'; what fmpy.util.plot_result and write_csv take,
-    None when the rows were not kept), `status` ok | diverged | failed with its `error` (component,
-    variable, time), the effective settings, wall time, and `metrics()`.
+    None when the rows were not kept), `status` ok | diverged | failed | crashed | timed out with its `error`
+    (component, variable, time), the effective settings, wall time, and `metrics()`.
 
     A failed run still carries every row computed before the fault (the faulty row is the last one).
     """
