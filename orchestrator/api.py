@@ -229,18 +229,22 @@ def validate(path: str | Path | None = None) -> list[str]:
 def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", workers: int | None = None,
               resume: bool = False, scheduler: str | None = None, retry_failed: bool = False,
               stop_time: float | None = None, step: float | None = None, report: bool = True,
-              progress: bool = False, command: str | None = None) -> SweepResult:
+              progress: bool = False, command: str | None = None, isolate: Isolate | None = None,
+              step_timeout: float | None = None) -> SweepResult:
     """Run a sweep file's cases (orchestrator.studies.sweep) and write its report (report.md and figures).
 
     Parameters: `spec` a sweep file, or the name of one shipped with quadcosim ('quick' for
     ssp/sweeps/quick.toml); `executor` serial | processes | dask (`scheduler` an existing Dask cluster); `workers` the
     pool or local cluster size; `resume` keep the cases already in out_dir/results.csv; `report` write
-    out_dir/report.md. Returns: a SweepResult whose `rows` have typed metrics.
+    out_dir/report.md; `isolate`, `step_timeout` FMUs each in a process of its own (as simulate's; None: the sweep
+    file's), so that a case whose FMU crashes or hangs is recorded as crashed or timed out.
+    Returns: a SweepResult whose `rows` have typed metrics.
     Raises: InputError for a bad sweep file or when no case can run.
     """
     result = _run_sweep(project.sweep_path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
                         resume=resume, retry_failed=retry_failed, stop_time=stop_time, step=step, progress=progress,
-                        command=command)
+                        command=command, isolate=None if isolate is None else
+                        (isolate if isinstance(isolate, bool) else list(isolate)), step_timeout=step_timeout)
     if report:
         result.report = write_sweep_report(result.spec, result.text_rows, Path(out_dir), result.meta)
     return result
@@ -353,7 +357,8 @@ class StudyResult:
 def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: str | None = None,
           workers: int | None = None, executor: str | None = None, resume: bool = False, report_only: bool = False,
           progress: bool = False, command: str | None = None,
-          on_part: Callable[[Any, SweepResult], None] | None = None) -> StudyResult:
+          on_part: Callable[[Any, SweepResult], None] | None = None, isolate: Isolate | None = None,
+          step_timeout: float | None = None) -> StudyResult:
     """The paper's claims examined (issue 16, SPEC §18-§20): every part of the study run through the sweep machinery,
     the linear analysis of the loop with the motor block, and the report with its figures and tables.
 
@@ -361,7 +366,8 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     short flights, fewer levels); `scheduler` a Dask cluster's address (else `executor`: processes on `workers`,
     default the cores; serial for one worker); `resume` keep the cases already in each part's results.csv;
     `report_only` write the report from the results already in `out` (nothing runs); `progress` a bar per
-    part; `command` the command line the report shows; `on_part(part, sweep_result)` after each part.
+    part; `command` the command line the report shows; `on_part(part, sweep_result)` after each part; `isolate`,
+    `step_timeout` FMUs each in a process of its own (written into every part's sweep.toml).
     Returns: a StudyResult (`findings` holds every number the report states).
     Raises: InputError for bad options, or (`report_only`) missing results.
     """
@@ -379,7 +385,9 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
         run = load_study(out, quick if quick else None)
     else:
         run = run_study(out, quick=quick, executor=executor, scheduler=scheduler, workers=workers, resume=resume,
-                        progress=progress, command=command, on_part=on_part)
+                        progress=progress, command=command, on_part=on_part,
+                        isolate=None if isolate is None else (isolate if isinstance(isolate, bool) else list(isolate)),
+                        step_timeout=step_timeout)
     grid = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
     analysis = analyze_loop(project.system_path("RealisticMotors"), flights=False, **grid)
     measured = [Flight("sign", None, float(r["tau_m"]), metrics=r) for r in run.rows("motor_check")

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from .. import api
+from .common import add_isolation_options, isolation_options
 
 EXAMPLES = """examples:
   quadcosim study --out docs/study                        the whole study (about 1800 runs; 2 cores: see the report)
@@ -35,9 +36,11 @@ def cmd_study(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - started:6.0f} s] {part.name}: {result.total} cases ({result.ran} ran, "
               f"{result.skipped} kept, {result.failed} not ok) in {result.wall_seconds:.0f} s", flush=True)
 
+    isolate, step_timeout = isolation_options(args)
     result = api.study(Path(args.out), quick=args.quick, scheduler=args.scheduler, workers=args.workers,
                        executor="serial" if args.serial else None, resume=args.resume, report_only=args.report_only,
-                       progress=not args.quiet, command=command, on_part=part_done)
+                       progress=not args.quiet, command=command, on_part=part_done, isolate=isolate or None,
+                       step_timeout=step_timeout)
     run = result.run
     print()
     for category, sentences in result.conclusion.items():
@@ -68,4 +71,5 @@ def add_parser(subparsers) -> None:
     p.add_argument("--resume", action="store_true", help="keep the cases already in each part's results.csv")
     p.add_argument("--report-only", action="store_true", help="write the report from the results in --out; run nothing")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_isolation_options(p)
     p.set_defaults(func=cmd_study)

@@ -15,6 +15,7 @@ from ..ssp.literals import format_literal
 from ..studies.cases import cases_of
 from ..studies.metrics import metric_names
 from ..studies.spec import read_spec
+from .common import add_isolation_options, isolation_options
 
 EXAMPLES = """examples:
   quadcosim sweep ssp/sweeps/quick.toml --out results/quick
@@ -54,6 +55,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--list", action="store_true", help="print the cases and their ids, run nothing")
     p.add_argument("--no-report", action="store_true", help="skip report.md and the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_isolation_options(p)  # a case whose FMU crashes or hangs is then recorded as crashed or timed out
     p.set_defaults(func=cmd_sweep)
 
 
@@ -84,19 +86,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"{len(cases)} cases")
         return 0
     out = Path(args.out) if args.out else Path("results") / spec_path.stem
+    isolate, step_timeout = isolation_options(args)
     command = " ".join(["quadcosim sweep", str(spec_path), "--out", str(out)]
                        + ([f"--scheduler {args.scheduler}"] if args.scheduler else [])
                        + ([f"--workers {args.workers}"] if args.workers else [])
                        + (["--serial"] if args.serial else [])
                        + ([f"--stop-time {args.stop_time:g}"] if args.stop_time else [])
-                       + ([f"--step {args.step:g}"] if args.step else []))
+                       + ([f"--step {args.step:g}"] if args.step else [])
+                       + (["--isolate"] if isolate is True else [f"--isolate {name}" for name in isolate or ()])
+                       + ([f"--step-timeout {step_timeout:g}"] if step_timeout is not None else []))
 
     executor = "serial" if args.serial else "dask"
     try:
         outcome = api.run_sweep(spec_path, out, executor=executor, scheduler=args.scheduler, workers=args.workers,
                                 resume=args.resume, retry_failed=args.retry_failed, stop_time=args.stop_time,
                                 step=args.step, report=not args.no_report, progress=not args.quiet,
-                                command=command)
+                                command=command, isolate=isolate or None, step_timeout=step_timeout)
     except KeyboardInterrupt:
         table = out / "results.csv"
         rows = max(0, sum(1 for _ in open(table)) - 1) if table.exists() else 0

@@ -68,14 +68,17 @@ class WorkerSession:
         record = settings.get("record", "metrics")
         patterns = (self.metric_record or None) if record == "metrics" else record
         limits = settings.get("limits")
+        isolate = settings.get("isolate", False)
+        isolate = isolate if isinstance(isolate, bool) else tuple(isolate)
         key = (settings["stop_time"], settings["step"], settings["algorithm"],
                None if patterns is None else tuple(patterns),
-               None if limits is None else tuple(sorted((k, tuple(v)) for k, v in limits.items())))
+               None if limits is None else tuple(sorted((k, tuple(v)) for k, v in limits.items())),
+               isolate, settings.get("step_timeout"))
         if key not in self.sims:
             self.sims[key] = Simulation(self.system, run_settings(
                 stop_time=settings["stop_time"], step=settings["step"], algorithm=settings["algorithm"],
-                record=None if patterns is None else list(patterns), limits=limits, overrides=dict(overrides or {})),
-                metrics=result_metrics)
+                record=None if patterns is None else list(patterns), limits=limits, overrides=dict(overrides or {}),
+                isolate=isolate, step_timeout=settings.get("step_timeout")), metrics=result_metrics)
         return self.sims[key]
 
     def simulate(self, assignments: dict[str, Any], settings: dict[str, Any], origin: str = "sweep",
@@ -136,8 +139,10 @@ def run_case(archive: SystemArchive, case: dict[str, Any], settings: dict[str, A
     `case` has 'index', 'id', 'assignments' and optionally 'output' (write results.csv there, and
     metrics.json beside it, labelled with case['label']) and 'settings' (its own, e.g. its step). `settings` has 'stop_time', 'step', 'algorithm',
     'metrics' (names to return), and optionally 'record' ('metrics' | None for every output | patterns),
-    'limits' (None: the project's) and 'origin' (names the values in messages).
-    Never raises for a failing case: the row then has status 'diverged' or 'failed' and the message.
+    'limits' (None: the project's), 'origin' (names the values in messages), 'isolate' and 'step_timeout'
+    (FMUs each in a process of its own, engine/isolation.py).
+    Never raises for a failing case: the row then has status 'diverged', 'failed', 'crashed' or 'timed out' (an
+    isolated FMU's process ended or hung: its instances are replaced before the next case) and the message.
     """
     wall0 = time.perf_counter()
     settings = {**settings, **case.get("settings", {})}  # a case may have its own step

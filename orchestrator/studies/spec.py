@@ -7,6 +7,9 @@ A sweep file (TOML) names a base system, the run settings, the variables to vary
     stop_time = 10.0                      # s (default: the system's)
     step = 1e-3                           # s, communication step (default: the system's)
     metrics = ["rmse_phi_rad", "u2_tv_rate"]   # names of orchestrator.metrics (default: all)
+    isolate = true                        # every FMU in a process of its own (or ["Component", ...]): a case
+                                          # whose FMU crashes or hangs is recorded as crashed or timed out
+    step_timeout = 30.0                   # s, the longest one call into an isolated FMU may take (default 60)
 
     [set]                                 # values for every case
     "Plant.internal_step" = 1e-3
@@ -82,6 +85,10 @@ class SweepSpec:
     random: RandomSpec | None
     figures: list[dict[str, Any]]
     table_metrics: list[str]
+    #: FMUs each in a process of its own: True every one, names those (engine/isolation.py)
+    isolate: bool | list[str] = False
+    #: the longest one call into an isolated FMU may take [s] (None: the system file's, else 60; 0: no limit)
+    step_timeout: float | None = None
 
     @property
     def label_columns(self) -> list[str]:
@@ -110,7 +117,7 @@ def _assignments(table: Any, where: str) -> dict[str, Any]:
 
 
 _TOP_KEYS = ("title", "description", "system", "stop_time", "step", "algorithm", "metrics", "set", "grid",
-             "random", "figure", "table_metrics")
+             "random", "figure", "table_metrics", "isolate", "step_timeout")
 
 
 def read_spec(path: Path) -> SweepSpec:
@@ -247,9 +254,17 @@ def read_spec(path: Path) -> SweepSpec:
     for i, fig in enumerate(figures, 1):
         check_figure(fig, levels, random_names, metrics, lambda m, i=i: fail(m, f"[[figure]] {i}"))
 
+    isolate = doc.get("isolate", False)
+    if not (isinstance(isolate, bool) or isinstance(isolate, list) and all(isinstance(n, str) for n in isolate)):
+        raise fail(f"must be true, false or a list of component names (got {isolate!r})", "isolate")
+    step_timeout = doc.get("step_timeout")
+    if step_timeout is not None and (isinstance(step_timeout, bool) or not isinstance(step_timeout, (int, float))
+                                     or not step_timeout >= 0):
+        raise fail(f"must be a number of seconds >= 0 (0: no limit), got {step_timeout!r}", "step_timeout")
     spec = SweepSpec(path, str(doc.get("title", path.stem)), str(doc.get("description", "")).strip(), system,
                      number("stop_time"), number("step"), algorithm, metrics, fixed, axes, random_spec, figures,
-                     metric_list("table_metrics", metrics[:6]))
+                     metric_list("table_metrics", metrics[:6]), isolate,
+                     None if step_timeout is None else float(step_timeout))
     for m in spec.table_metrics:
         if m not in metrics:
             raise fail(f"{m!r} is not among the collected metrics", "table_metrics")

@@ -7,7 +7,9 @@ local pool. The system is packed into one self-contained .ssp, sent to every wor
 process extracts and loads it once and keeps its FMU instances between cases (fmi2Reset, then
 initialization with the case's values). Only case dicts go to the workers and only metric rows come back.
 A case that fails (a bad name or value, an FMU error, a diverging flight) is recorded with its status and
-message and the sweep goes on. Rows are flushed and synced per case; `resume` skips the cases already in
+message and the sweep goes on; with `isolate` (the sweep file's or the caller's) an FMU that crashes or hangs
+takes only its own process down: the case is recorded as crashed or timed out, and the worker goes on with new
+instances. Rows are flushed and synced per case; `resume` skips the cases already in
 results.csv (a case is identified by a hash of its values and the run settings).
 """
 
@@ -64,13 +66,15 @@ class SweepResult:
 def run_sweep(spec_path: Path, out_dir: Path, *, executor: str = "dask", scheduler: str | None = None,
               workers: int | None = None, resume: bool = False, retry_failed: bool = False,
               stop_time: float | None = None, step: float | None = None, progress: bool = False,
-              command: str | None = None) -> SweepResult:
+              command: str | None = None, isolate: bool | list[str] | None = None,
+              step_timeout: float | None = None) -> SweepResult:
     """Run the cases of a sweep file not yet in out_dir/results.csv.
 
     Parameters: `executor` serial | processes | dask (a `scheduler` address implies dask); `workers` the size
     of the pool or local cluster; `resume` keep the rows already in results.csv (with `retry_failed`, run the
     failed ones again); `stop_time`, `step` override the sweep file's; `progress` a bar over cases on stderr;
-    `command` the command line recorded in sweep.json.
+    `command` the command line recorded in sweep.json; `isolate`, `step_timeout` override the sweep file's (FMUs
+    each in a process of its own; they change no result, so they are not part of a case's id).
     Returns: the SweepResult. Raises: InputError for a bad sweep file or when no case can run.
     """
     spec = read_spec(spec_path)
@@ -78,6 +82,10 @@ def run_sweep(spec_path: Path, out_dir: Path, *, executor: str = "dask", schedul
         spec.stop_time = stop_time
     if step is not None:
         spec.step = step
+    if isolate is not None:
+        spec.isolate = isolate
+    if step_timeout is not None:
+        spec.step_timeout = step_timeout
     if scheduler:
         executor = "dask"
     settings = run_settings(spec)
@@ -104,7 +112,8 @@ def run_sweep(spec_path: Path, out_dir: Path, *, executor: str = "dask", schedul
     if not (copy.exists() and copy.samefile(spec.path)):
         shutil.copyfile(spec.path, copy)  # what was run, next to its results
     by_case = {c["id"]: c for c in cases}
-    worker_settings = dict(settings, metrics=spec.metrics, origin=spec.path.name)
+    worker_settings = dict(settings, metrics=spec.metrics, origin=spec.path.name, isolate=spec.isolate,
+                           step_timeout=spec.step_timeout)
     meter = Progress(0, len(todo), "sweep", describe=lambda n: f"{int(n)}/{len(todo)} cases") if progress and todo else None
     counts = {"done": 0, "failed": 0}
     if resume and keep:
@@ -140,6 +149,10 @@ def run_sweep(spec_path: Path, out_dir: Path, *, executor: str = "dask", schedul
                        text_rows=table.read())
 
 
+def _isolate(value: bool | list[str] | tuple[str, ...]) -> bool | tuple[str, ...]:
+    return value if isinstance(value, bool) else tuple(value)
+
+
 def _relative(path: Path) -> str:
     try:
         return os.path.relpath(path)
@@ -162,7 +175,8 @@ def _precheck(spec: SweepSpec, archive: SystemArchive, cases: list[dict]) -> Non
     if not cases:
         return
     with load_system(spec.system) as system:
-        sim = Simulation(system, project_settings(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm))
+        sim = Simulation(system, project_settings(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm,
+                                                  isolate=_isolate(spec.isolate), step_timeout=spec.step_timeout))
         problems: dict[str, list[int]] = {}
         for case in cases:
             try:
