@@ -3,18 +3,24 @@ settings, and calls `on_result(row)` in this process as each case finishes (in c
 
 * ``serial``: one case after the other in this process, on the same kept instances.
 * ``processes``: a pool of fresh interpreters (spawn: no fork of a process with FMUs loaded) on this
-  machine; the system travels once per worker; their folders live in one pool folder that this process
-  removes, even if a worker is killed.
+  machine, each running one case at a time; the system travels once per worker; their folders live in one
+  pool folder that this process removes, even if a worker is killed. A worker that dies (an FMU in its
+  process crashed it) is replaced, and only the case it was running is recorded, as crashed.
 * ``dask``: a new LocalCluster (processes with one thread each: the FMUs run Python under the GIL) or an
   existing cluster (`scheduler`), which is left as it was found. The system is scattered to every worker
-  once. Dask is imported only here, and only when used (the `sweep` extra).
+  once. A case whose worker dies is recorded as crashed (a local cluster does not run it again; an existing
+  one retries it as its `allowed-failures` says). Dask is imported only here, and only when used (the
+  `sweep` extra).
+
+With isolated FMUs (the settings' `isolate`) no worker dies: the case's FMU process crashes or hangs alone and
+the case is recorded as crashed or timed out by the worker itself, naming the component (session.py).
 """
 
 from __future__ import annotations
 
-import concurrent.futures
 import logging
 import multiprocessing
+from concurrent.futures import CancelledError
 import os
 import signal
 import uuid
@@ -65,46 +71,130 @@ def execute(archive: SystemArchive, cases: Sequence[dict], settings: dict, on_re
 
 
 # ---- processes -----------------------------------------------------------------------------------
-_ARCHIVE: SystemArchive | None = None  # a pool worker's system, set once by its initializer
-_PARENT: Path | None = None
-
-
-def _pool_worker(archive: SystemArchive, parent: str) -> None:
-    global _ARCHIVE, _PARENT
+def _pool_worker(connection, archive: SystemArchive, parent: str) -> None:
+    """A pool worker: run the cases it is sent, one at a time, until it is sent None."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle: it stops the workers
-    _ARCHIVE, _PARENT = archive, Path(parent)
+    try:
+        while True:
+            job = connection.recv()
+            if job is None:
+                break
+            case, settings = job
+            connection.send(run_case(archive, case, settings, Path(parent)))
+    except (EOFError, OSError):  # the main process is gone
+        pass
+    finally:
+        close_sessions()
 
 
-def _pool_case(case: dict, settings: dict) -> dict[str, Any]:
-    return run_case(_ARCHIVE, case, settings, _PARENT)  # type: ignore[arg-type]
+def _ended(exitcode: int | None) -> str:
+    """How a worker process ended: 'was ended by signal 11 (SIGSEGV)', 'exited with status 3'."""
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = "unknown signal"
+        return f"was ended by signal {-exitcode} ({name})"
+    return f"exited with status {exitcode}"
+
+
+def crashed_row(case: dict, how: str) -> dict[str, Any]:
+    """The row of a case whose worker process died while it ran (its FMUs were in that process)."""
+    message = (f"the worker process running this case {how}: an FMU in it crashed (isolate its FMUs, e.g. "
+               "isolate = true in the sweep file, to name the component and keep the worker)")
+    return {"case": case["index"], "case_id": case["id"], "status": "crashed", "message": message,
+            "reason": message, "wall_s": float("nan")}
+
+
+class _Pool:
+    """`size` spawned worker processes, each given one case at a time (so that a worker that dies is known to
+    have died running that case), replaced when one dies."""
+
+    def __init__(self, size: int, archive: SystemArchive, parent: Path) -> None:
+        self.context = multiprocessing.get_context("spawn")
+        self.archive, self.parent = archive, str(parent)
+        self.workers: list[list] = []  # [process, connection, case or None]
+        for _ in range(size):
+            self.workers.append(self._start())
+
+    def _start(self) -> list:
+        mine, theirs = self.context.Pipe()
+        process = self.context.Process(target=_pool_worker, args=(theirs, self.archive, self.parent), daemon=True)
+        process.start()
+        theirs.close()
+        return [process, mine, None]
+
+    def run(self, cases: Sequence[dict], settings: dict, on_result: OnResult) -> None:
+        from multiprocessing.connection import wait
+
+        todo = list(reversed(cases))
+
+        def give(worker: list) -> None:
+            if todo:
+                worker[2] = todo.pop()
+                worker[1].send((worker[2], settings))
+            else:
+                worker[2] = None
+
+        for worker in self.workers:
+            give(worker)
+        while any(w[2] is not None for w in self.workers):
+            busy = [w for w in self.workers if w[2] is not None]
+            ready = wait([w[1] for w in busy] + [w[0].sentinel for w in busy])
+            for i, worker in enumerate(self.workers):
+                process, connection, case = worker
+                if case is None or (connection not in ready and process.sentinel not in ready):
+                    continue
+                row = None
+                try:
+                    if connection.poll():
+                        row = connection.recv()
+                except (EOFError, OSError):
+                    row = None
+                if row is not None:
+                    on_result(row)
+                    give(worker)
+                elif not process.is_alive():
+                    process.join()
+                    log.warning("warning: a worker process %s while running case %s; starting another",
+                                _ended(process.exitcode), case["index"])
+                    connection.close()
+                    on_result(crashed_row(case, _ended(process.exitcode)))
+                    self.workers[i] = self._start()
+                    give(self.workers[i])
+
+    def close(self) -> None:
+        for _process, connection, _case in self.workers:
+            try:
+                connection.send(None)
+            except (OSError, ValueError):
+                pass
+        for process, connection, _case in self.workers:
+            process.join(timeout=60)
+            if process.is_alive():
+                process.terminate()
+                process.join(timeout=10)
+            connection.close()
+
+    def stop(self) -> None:
+        """End the runs in progress now (an interrupt should not wait for them)."""
+        for process, _connection, _case in self.workers:
+            process.terminate()
+        for process, connection, _case in self.workers:
+            process.join(timeout=10)
+            connection.close()
 
 
 def _execute_processes(archive: SystemArchive, cases: Sequence[dict], settings: dict, on_result: OnResult,
                        workers: int) -> None:
     with WorkFolder("pool") as folder:
-        pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=min(workers, len(cases)), mp_context=multiprocessing.get_context("spawn"),
-            initializer=_pool_worker, initargs=(archive, str(folder.path)))
+        pool = _Pool(min(workers, len(cases)), archive, folder.path)
         try:
-            futures = [pool.submit(_pool_case, case, settings) for case in cases]
-            for future in concurrent.futures.as_completed(futures):
-                on_result(future.result())
+            pool.run(cases, settings, on_result)
         except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            _stop_workers(pool)
+            pool.stop()
             raise
-        pool.shutdown(wait=True)
-
-
-def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
-    """End the runs in progress now (an interrupt should not wait for them)."""
-    if hasattr(pool, "terminate_workers"):  # Python 3.14
-        pool.terminate_workers()
-        return
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        process.terminate()
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        process.join(timeout=10)
+        pool.close()
 
 
 # ---- Dask ----------------------------------------------------------------------------------------
@@ -128,9 +218,10 @@ def connect(scheduler: str | None, workers: int | None, local_directory: Path | 
         return client, None
     import dask
 
-    # the scheduler's and nannies' scratch space (their lock files) too, not only the workers', in our folder
+    # the scheduler's and nannies' scratch space (their lock files) too, not only the workers', in our folder;
+    # a case whose worker dies (an FMU crashed it) is not run again on the next worker
     scratch = {} if local_directory is None else {"temporary-directory": str(local_directory)}
-    with dask.config.set(scratch):
+    with dask.config.set({**scratch, "distributed.scheduler.allowed-failures": 0}):
         # no dashboard, and the scheduler's HTTP endpoints on a free port (8787 may be taken by another cluster)
         cluster = LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
                                dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
@@ -139,9 +230,23 @@ def connect(scheduler: str | None, workers: int | None, local_directory: Path | 
     return Client(cluster), cluster
 
 
+def _scatter_again(client, archive: SystemArchive, shared: list, lost) -> bool:
+    """A new copy of the system on the cluster in place of `lost` (unless that was done already), once a worker
+    is up: to one worker (the cases that need it fetch it from there). False if the cluster cannot take it."""
+    if lost is not shared[0]:
+        return True
+    try:
+        client.wait_for_workers(1, timeout=30)
+        shared[0] = client.scatter(archive, hash=False)
+    except (OSError, TimeoutError, ValueError) as error:
+        log.warning("warning: cannot send the system to the cluster again: %s", error)
+        return False
+    return True
+
+
 def _execute_dask(archive: SystemArchive, cases: Sequence[dict], settings: dict, on_result: OnResult, *,
                   scheduler: str | None, workers: int | None) -> None:
-    from distributed import as_completed
+    from distributed import KilledWorker, as_completed
     from distributed.diagnostics.plugin import WorkerPlugin
 
     class CloseSessions(WorkerPlugin):
@@ -160,15 +265,34 @@ def _execute_dask(archive: SystemArchive, cases: Sequence[dict], settings: dict,
             where = f"the Dask cluster at {scheduler}" if scheduler else "a local Dask cluster"
             log.info("sweep: %d cases on %s with %d worker%s", len(cases), where, n, "s" if n != 1 else "")
             client.register_plugin(plugin, name=plugin.name)
-            shared = client.scatter(archive, broadcast=True, hash=False)  # the system travels once per worker
+            shared = [client.scatter(archive, broadcast=True, hash=False)]  # the system travels once per worker
             token = uuid.uuid4().hex[:8]  # keys unique to this study on a shared cluster
-            futures = {client.submit(run_case, shared, case, settings, key=f"quadcosim-{token}-{case['id']}",
-                                     pure=False, retries=0): case for case in cases}
-            for future in as_completed(futures):
-                case = futures[future]
+
+            def submit(case: dict, attempt: int):
+                key = f"quadcosim-{token}-{case['id']}" + (f"-{attempt}" if attempt else "")
+                return client.submit(run_case, shared[0], case, settings, key=key, pure=False, retries=0)
+
+            futures = {submit(case, 0): (case, 0, shared[0]) for case in cases}
+            running = as_completed(list(futures))
+            for future in running:
+                case, attempt, scattered = futures.pop(future)
                 try:
                     row = future.result()
-                except Exception as error:  # the worker died (e.g. an FMU crashed its process)
+                except KilledWorker:  # the worker died running it (an FMU crashed its process)
+                    row = crashed_row(case, "died (Dask's KilledWorker)")
+                except CancelledError as error:
+                    # workers that died took the last copies of the scattered system with them, and the cases
+                    # waiting for it were forgotten: they never ran, so they are sent again with a new copy
+                    future.release()
+                    if attempt < 3 and _scatter_again(client, archive, shared, scattered):
+                        again = submit(case, attempt + 1)
+                        futures[again] = (case, attempt + 1, shared[0])
+                        running.add(again)
+                        continue
+                    row = {"case": case["index"], "case_id": case["id"], "status": "failed",
+                           "message": f"the cluster dropped this case {attempt + 1} times ({error})",
+                           "wall_s": float("nan")}
+                except Exception as error:
                     row = {"case": case["index"], "case_id": case["id"], "status": "failed",
                            "message": f"the worker running this case failed: {type(error).__name__}: {error}",
                            "wall_s": float("nan")}
