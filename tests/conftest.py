@@ -101,3 +101,25 @@ def reference_fmus3() -> dict[str, Path]:
 def fmu3_paths(built: Path) -> dict[str, Path]:
     """name -> build/fmus3/<name>.fmu, the FMI 3.0 FMUs of the same blocks."""
     return {name: built / "fmus3" / f"{name}.fmu" for name in FMU_NAMES}
+
+
+@pytest.fixture(scope="session")
+def faulty_system(built, tmp_path_factory) -> Path:
+    """The default loop plus a component `Faulty` (tests/faulty_fmu.py) that fails when told to."""
+    from lxml import etree
+
+    from .faulty_fmu import build_faulty_fmu
+    from .helpers import SSD, edited_copy
+
+    ssc = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+    folder = tmp_path_factory.mktemp("faulty")
+    fmu = build_faulty_fmu(folder / "fmu")
+
+    def add(root):
+        elements = root.find(f"{SSD}System/{SSD}Elements")
+        comp = etree.SubElement(elements, f"{SSD}Component", name="Faulty", type="application/x-fmu-sharedlibrary",
+                                source=str(fmu))
+        y = etree.SubElement(etree.SubElement(comp, f"{SSD}Connectors"), f"{SSD}Connector", name="y", kind="output")
+        etree.SubElement(y, f"{ssc}Real", unit="s")
+
+    return edited_copy(folder, add, name="faulty.ssd")

@@ -5,7 +5,10 @@ becomes fmi2Fatal), so the statuses a master must handle come from this small FM
 FMU. Its parameters say where it fails and how:
 
     fault       0 never, 1 fmi2DoStep, 2 fmi2EnterInitializationMode, 3 fmi2ExitInitializationMode,
-                4 output y becomes NaN, 5 output y becomes +Inf, 6 fmi2GetReal (from t >= fault_time)
+                4 output y becomes NaN, 5 output y becomes +Inf, 6 fmi2GetReal (from t >= fault_time);
+                faults that end the process in fmi2DoStep (from t >= fault_time), as FMUs of other tools do:
+                7 a segmentation fault (a write through a null pointer), 8 abort(), 9 exit(3),
+                10 a hang (an endless loop; it sleeps, so as not to burn the test machine's cores)
     status      the status returned: 2 Discard, 3 Error, 4 Fatal
     fault_time  from this time on [s] (doStep from t >= fault_time; y at t >= fault_time)
 
@@ -25,6 +28,7 @@ C_SOURCE = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 typedef void* fmi2Component;
 typedef void* fmi2ComponentEnvironment;
@@ -197,6 +201,13 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     Instance* m = (Instance*)c;
     allowed(m, "fmi2DoStep", 0);
     if (m->fault == 1 && t >= m->fault_time - 1e-12) return fail(m, "fmi2DoStep");
+    if (m->fault >= 7 && m->fault <= 10 && t >= m->fault_time - 1e-12) {
+        say(m, fmi2OK, "fmi2DoStep"); /* a last message, delivered before the end */
+        if (m->fault == 7) *(volatile int*)0 = 1;
+        if (m->fault == 8) abort();
+        if (m->fault == 9) exit(3);
+        for (;;) sleep(1);
+    }
     m->time = t + h;
     return fmi2OK;
 }
@@ -236,7 +247,7 @@ MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
   </LogCategories>
   <ModelVariables>
     <ScalarVariable name="fault" valueReference="0" causality="parameter" variability="fixed" initial="exact"
-        description="0 never, 1 doStep, 2 enterInitializationMode, 3 exitInitializationMode, 4 y NaN, 5 y Inf, 6 getReal">
+        description="0 never, 1 doStep, 2 enterInitializationMode, 3 exitInitializationMode, 4 y NaN, 5 y Inf, 6 getReal, 7 segfault, 8 abort, 9 exit(3), 10 hang (in doStep)">
       <Integer start="0"/>
     </ScalarVariable>
     <ScalarVariable name="status" valueReference="1" causality="parameter" variability="fixed" initial="exact"

@@ -17,30 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-from lxml import etree
 
 from .conftest import REPO
-from .faulty_fmu import build_faulty_fmu
-from .helpers import SSD, Sandbox, edited_copy, snapshot
+from .helpers import Sandbox, snapshot
 
-SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
 DEFAULT = REPO / "ssp" / "SystemStructure.ssd"
-
-
-@pytest.fixture(scope="module")
-def faulty_system(built, tmp_path_factory) -> Path:
-    """The default loop plus a component `Faulty` (tests/faulty_fmu.py) that fails when told to."""
-    folder = tmp_path_factory.mktemp("faulty")
-    fmu = build_faulty_fmu(folder / "fmu")
-
-    def add(root):
-        elements = root.find(f"{SSD}System/{SSD}Elements")
-        comp = etree.SubElement(elements, f"{SSD}Component", name="Faulty", type="application/x-fmu-sharedlibrary",
-                                source=str(fmu))
-        y = etree.SubElement(etree.SubElement(comp, f"{SSD}Connectors"), f"{SSD}Connector", name="y", kind="output")
-        etree.SubElement(y, f"{SSC}Real", unit="s")
-
-    return edited_copy(folder, add, name="faulty.ssd")
 
 
 def results(box: Sandbox) -> np.ndarray | list:
