@@ -32,3 +32,19 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
     for line in ("the direct loop", "libcosim", "fmpy-ssp", "peak RSS", "realistic loop", "through the lean path",
                  "ours / (direct + pythonfmu floor)"):
         assert line in done.stdout
+
+
+def test_the_isolation_benchmark_reports_every_figure(built, reference_fmus, tmp_path):
+    out = tmp_path / "isolation.json"
+    done = subprocess.run([sys.executable, "benchmarks/isolation_cost.py", "--quick", "--json", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = json.loads(out.read_text())
+    assert set(figures["systems"]) == {"default loop (4 pythonfmu FMUs)", "Reference FMUs (3 C FMUs)"}
+    for m in figures["systems"].values():
+        assert m["native_loop"] and 0 < m["round_trips_per_step"] < m["calls_per_step"]  # the prefetch answers some
+        assert m["in_process_us"]["wall"] > 0 and m["isolated_us"]["wall"] > 0
+        assert set(m["extra_per_fmu_step_us"]) == {"wall", "cpu"}
+    assert figures["floor_round_trip_us"]["wall_us"] > 0 and figures["floor_round_trip_us"]["cpu_us"] > 0
+    for line in ("round trips to the children", "extra per FMU-step", "floor: one futex round trip"):
+        assert line in done.stdout

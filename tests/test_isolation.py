@@ -415,3 +415,23 @@ def test_a_sweep_file_with_a_bad_isolation_value_is_refused(faulty_system, tmp_p
         spec = sweep_file(tmp_path, faulty_system, [0], isolation)
         with pytest.raises(orchestrator.InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
             orchestrator.run_sweep(spec, tmp_path / "out", executor="serial", report=False)
+
+
+def documented_crashes() -> list[tuple[list[str], str, int]]:
+    """(arguments, message, exit code) of each command in the isolation example of docs/errors.md."""
+    import re
+    import shlex
+
+    text = (REPO / "docs" / "errors.md").read_text(encoding="utf-8")
+    block = re.search(r"## FMUs that crash or hang.*?```text\n(.*?)```", text, flags=re.S).group(1).splitlines()
+    return [(shlex.split(line[len("$ quadcosim "):]), block[i + 1], int(block[i + 2].split()[-1]))
+            for i, line in enumerate(block) if line.startswith("$ quadcosim ")]
+
+
+@pytest.mark.parametrize("args, message, code", documented_crashes(),
+                         ids=[a[5] for a, _, _ in documented_crashes()])
+def test_the_documented_crash_messages_are_what_users_see(faulty_system, tmp_path, args, message, code):
+    args = [str(faulty_system) if a == "ssp/faulty.ssd" else a for a in args]
+    done = Sandbox(tmp_path).run(*args, "--quiet")  # its results go to the default folder, results/
+    assert (done.code, done.err.strip()) == (code, message)
+    assert done.leftovers == [] and processes_naming(tmp_path) == []

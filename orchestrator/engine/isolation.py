@@ -223,21 +223,30 @@ def prefetch(proxy: Path, instance: int, after_vrs: int | None, after_n: int, ge
                                              get_n)
 
 
-def follow_plan(instances: list, calls: list) -> None:
-    """Give every isolated instance the prefetch rules of one communication step: every instance's doStep in
-    the order of `instances`, then the exchange `calls` (the step plan's Call tuples, in the order they are
-    made). A Real getReal that follows an instance's doStep, or its Real setReal, with no other call on that
-    instance between, is run by its child right after that call (one round trip less per FMU and step)."""
+def prefetch_rules(instances: list, calls: list) -> list[tuple]:
+    """The prefetch rules of one communication step: every instance's doStep in the order of `instances`,
+    then the exchange `calls` (the step plan's Call tuples, in the order they are made). A Real getReal that
+    follows an isolated instance's doStep, or its Real setReal, with no other call on that instance between,
+    can be run by its child right after that call (one round trip less per FMU and step).
+    Returns: (instance, vrs of the setReal or None for the doStep, their count, vrs of the getReal, count)."""
     per_instance: dict[int, list] = {id(inst): [(None, None, 0)] for inst in instances}  # (kind, vrs, n); None: doStep
     for kind, inst, _fn, vrs, n, *_rest in calls:
         per_instance.setdefault(id(inst), [(None, None, 0)]).append((kind, vrs, n))
+    rules = []
     for inst in instances:
         if getattr(inst, "isolation", None) is None:
             continue
         sequence = per_instance[id(inst)]
         for (kind, vrs, n), (next_kind, next_vrs, next_n) in zip(sequence, sequence[1:]):
             if next_kind == 1 and kind in (None, 0):  # GET after doStep or SET, all of Real values
-                inst.prefetch_after(None if kind is None else vrs, n, next_vrs, next_n)
+                rules.append((inst, None if kind is None else vrs, n, next_vrs, next_n))
+    return rules
+
+
+def follow_plan(instances: list, calls: list) -> None:
+    """Give every isolated instance the prefetch rules of the step plan (`prefetch_rules`)."""
+    for inst, after_vrs, after_n, get_vrs, get_n in prefetch_rules(instances, calls):
+        inst.prefetch_after(after_vrs, after_n, get_vrs, get_n)
 
 
 def forget_plan(instances) -> None:
