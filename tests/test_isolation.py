@@ -243,23 +243,49 @@ def test_the_api_raises_typed_errors_and_keeps_the_rows(faulty_system, tmp_path,
     assert children() == [] and list(tmp_path.iterdir()) == []
 
 
-def test_a_child_killed_from_outside_is_a_crash_of_that_component(faulty_system):
-    """A lost child: killed by someone else (an OOM killer, a user) between two calls."""
-    with load_system(faulty_system) as system:
-        sim = Simulation(system, RunSettings(stop_time=2.0, isolate=("Faulty",)))
+@pytest.mark.parametrize("system, component", [(None, "Faulty"), (FMI3_LOOP, "Plant")], ids=["fmi2", "fmi3"])
+def test_a_child_killed_from_outside_is_a_crash_of_that_component(faulty_system, system, component):
+    """A lost child: killed by someone else (an OOM killer, a user) between two calls; FMI 2.0 and FMI 3.0."""
+    with load_system(system or faulty_system) as bound:
+        sim = Simulation(bound, RunSettings(stop_time=2.0, isolate=(component,)))
         with sim:
-            pid = sim.instances["Faulty"].child_pid
+            pid = sim.instances[component].child_pid
 
             def kill_it(t: float) -> None:
                 if t > 0.3 and psutil.pid_exists(pid):
                     os.kill(pid, signal.SIGKILL)
 
             result = sim.run(progress=kill_it, check=False)
+    version = "fmi3" if system else "fmi2"
     assert result.status == "crashed", result.error
-    assert "component Faulty (Faulty.fmu) crashed in fmi2" in result.error.describe()
+    assert f"component {component} ({bound.models[component].path.name}) crashed in {version}" in result.error.describe()
     assert result.error.cause == "signal 9 (SIGKILL)" and 0.3 < result.final_time < 2.0
     assert np.allclose(np.diff(result["time"]), 1e-3)  # every row up to the call that found it gone
     assert children() == []
+
+
+def test_ctrl_c_stops_a_run_of_isolated_fmus_and_ends_their_processes(built, tmp_path):
+    box = Sandbox(tmp_path)
+    exe = Path(sys.executable).with_name("quadcosim")
+    csv = box.out / "results.csv"
+    process = subprocess.Popen([str(exe), "run", str(DEFAULT), "--stop-time", "30", "--isolate", "--out", "out",
+                                "--no-plots"], cwd=box.cwd, env=box.env(), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 180
+        while not (csv.exists() and csv.stat().st_size > 50_000):  # rows are on disk: the loop is running
+            assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _out, err = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, err[-2000:]
+    assert "quadcosim: interrupted at t = " in err and "Traceback" not in err
+    rows = read_csv(str(csv))
+    assert len(rows) > 10 and np.allclose(rows["time"], np.arange(len(rows)) * 1e-3)
+    assert processes_naming(box.root) == [] and list(box.tmp.iterdir()) == []
 
 
 def test_a_system_file_isolates_a_component_with_its_own_step_timeout(faulty_system, tmp_path):
@@ -435,3 +461,16 @@ def test_the_documented_crash_messages_are_what_users_see(faulty_system, tmp_pat
     done = Sandbox(tmp_path).run(*args, "--quiet")  # its results go to the default folder, results/
     assert (done.code, done.err.strip()) == (code, message)
     assert done.leftovers == [] and processes_naming(tmp_path) == []
+
+
+def test_the_components_of_fmus_quadcosim_did_not_build_are_known(faulty_system, reference_fmus, tmp_path):
+    """What `evaluate` isolates by default: FMUs of other tools (the test FMU, the Reference FMUs)."""
+    from orchestrator.project import third_party_components
+
+    with load_system(faulty_system) as system:
+        assert third_party_components(system) == ("Faulty",)
+    ssd = system_of(tmp_path / "ref.ssd", {"V": reference_fmus["VanDerPol"], "D": reference_fmus["Dahlquist"]})
+    with load_system(ssd) as system:
+        assert third_party_components(system) == ("V", "D")
+    with load_system(DEFAULT) as system:
+        assert third_party_components(system) == ()

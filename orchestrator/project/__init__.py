@@ -32,6 +32,7 @@ from fmus import __version__
 from fmus.core.switching import code_of
 
 from ..engine.settings import RunSettings
+from ..engine.system import System
 from ..errors import InputError, did_you_mean
 from ..ssp.model import NS
 from ..ssp.safety import parse_xml
@@ -226,6 +227,17 @@ def init_folder(dest: Path, *, force: bool = False) -> list[Path]:
         target.write_bytes(data)
         written.append(target)
     return written
+
+
+#: how the generationTool of the FMUs `quadcosim build` makes begins (fmus/fmi/build.py)
+OWN_GENERATION_TOOL = "quadcosim "
+
+
+def third_party_components(system: System) -> tuple[str, ...]:
+    """The components whose FMUs quadcosim did not build (another generationTool, or none): what a run of FMUs
+    brought by users (`evaluate`) isolates by default (issue 26), as the API's `isolate=` takes them."""
+    return tuple(name for name, model in system.models.items()
+                 if not (model.md.generationTool or "").startswith(OWN_GENERATION_TOOL))
 
 
 def run_settings(*, limits: dict[str, tuple[float, float]] | None = None, **settings) -> RunSettings:
