@@ -17,7 +17,6 @@ from orchestrator.engine.system import load_system
 from orchestrator.errors import SimulationError
 
 from .conftest import REPO
-from .test_run_faults import faulty_system  # noqa: F401 (the fixture)
 
 SYSTEMS = {"default": REPO / "ssp" / "SystemStructure.ssd", "realistic": REPO / "ssp" / "Realistic.ssd",
            "fmi3": REPO / "ssp" / "SystemStructure-fmi3.ssd"}
