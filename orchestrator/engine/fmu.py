@@ -9,6 +9,10 @@ functions, which for an FMI 3.0 FMU call fmi3GetFloat64/fmi3SetFloat64/fmi3DoSte
 arguments). The rest of the master sees FMI 2.0 type names: Float64 is Real, Int32 is Integer. What the master
 does not carry (clocks, arrays, model exchange or scheduled execution only, the other FMI 3.0 types) is
 refused with a message naming it (`FmuModel.load`, and `System` for a variable of another type).
+
+An instance may run isolated (engine/isolation.py): fmpy then loads the proxy FMU binary instead of the FMU's
+own, which forwards every call to a child process; `fail` turns the child's crash or hang into an
+FmuCrashError or FmuTimeoutError.
 """
 
 from __future__ import annotations
