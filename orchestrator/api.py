@@ -37,6 +37,8 @@ if TYPE_CHECKING:  # imported where used: the analysis needs the `analysis` extr
     from .studies.sweep import SweepResult
 
 Limits = dict[str, tuple[float, float]]
+#: which components run isolated: True every one, or their names
+Isolate = bool | list[str] | tuple[str, ...]
 
 
 def system_path(path: str | Path | None) -> Path:
@@ -90,6 +92,11 @@ class RunOptions:
         start_from: a saved state (or its file, from `save_state`): the run goes on from its time, every FMU
             restored (parameters included), to `stop_time`.
         save_state: write every FMU's state at the stop time to this file.
+        isolate: run FMUs each in a process of its own (engine/isolation.py), so that a crash or a hang of one
+            stops the run with an FmuCrashError or FmuTimeoutError instead of ending this process: True every
+            component's, names those components' (the file's isolation annotations apply in any case).
+        step_timeout: the longest one call into an isolated FMU may take [s] (None: the file's, else 60 s;
+            0: no limit); then the run stops and the FMU's process is killed.
     """
 
     stop_time: float | None = None
@@ -107,6 +114,8 @@ class RunOptions:
     keep: bool = True
     start_from: str | Path | SavedState | None = None
     save_state: str | Path | None = None
+    isolate: Isolate = False
+    step_timeout: float | None = None
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -114,6 +123,9 @@ class RunOptions:
         if self.engine != "quadcosim" and (self.start_from is not None or self.save_state is not None):
             raise InputError(f"saved states are our master's (start_from, save_state; --start-from, --save-state): "
                              f"engine {self.engine} runs without them")
+        if self.engine != "quadcosim" and (self.isolate or self.step_timeout is not None):
+            raise InputError(f"isolation is our master's (isolate, step_timeout; --isolate, --step-timeout): "
+                             f"engine {self.engine} runs the FMUs its own way")
 
     @classmethod
     def of(cls, options: "RunOptions | None" = None, **changes: Any) -> "RunOptions":
@@ -133,7 +145,9 @@ class RunOptions:
         return project.run_settings(start_time=self.start_time, stop_time=self.stop_time, step=self.step,
                                     algorithm=self.algorithm, overrides=dict(self.parameters or {}),
                                     record=None if self.record is None else list(self.record), limits=self.limits,
-                                    output_interval=self.output_interval)
+                                    output_interval=self.output_interval,
+                                    isolate=self.isolate if isinstance(self.isolate, bool) else tuple(self.isolate),
+                                    step_timeout=self.step_timeout)
 
 
 class Simulation(EngineSimulation):
@@ -285,7 +299,8 @@ def validate(path: str | Path | None = None) -> list[str]:
 def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", workers: int | None = None,
               resume: bool = False, scheduler: str | None = None, retry_failed: bool = False,
               stop_time: float | None = None, step: float | None = None, report: bool = True,
-              progress: bool = False, command: str | None = None) -> SweepResult:
+              progress: bool = False, command: str | None = None, isolate: Isolate | None = None,
+              step_timeout: float | None = None) -> SweepResult:
     """Run a sweep file's cases (orchestrator.studies.sweep) and write its report (report.md and figures).
 
     Parameters:
@@ -301,6 +316,8 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
         report: write out_dir/report.md and its figures.
         progress: a progress bar over the cases on stderr.
         command: the command line recorded in sweep.json.
+        isolate, step_timeout: FMUs each in a process of its own, as simulate's (None: the sweep file's), so
+            that a case whose FMU crashes or hangs is recorded as crashed or timed out.
 
     Returns:
         A SweepResult whose `rows` have typed metrics.
@@ -312,7 +329,8 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
 
     result = _run_sweep(project.sweep_path(spec), Path(out_dir), executor=executor, scheduler=scheduler, workers=workers,
                         resume=resume, retry_failed=retry_failed, stop_time=stop_time, step=step, progress=progress,
-                        command=command)
+                        command=command, isolate=None if isolate is None else
+                        (isolate if isinstance(isolate, bool) else list(isolate)), step_timeout=step_timeout)
     if report:
         from .outputs.sweep_report import write_report as write_sweep_report
 
@@ -458,7 +476,8 @@ class StudyResult:
 def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: str | None = None,
           workers: int | None = None, executor: str | None = None, resume: bool = False, report_only: bool = False,
           progress: bool = False, command: str | None = None,
-          on_part: Callable[[Any, SweepResult], None] | None = None) -> StudyResult:
+          on_part: Callable[[Any, SweepResult], None] | None = None, isolate: Isolate | None = None,
+          step_timeout: float | None = None) -> StudyResult:
     """The paper's claims examined (SPEC §18-§20): every part of the study run through the sweep machinery,
     the linear analysis of the loop with the motor block, and the report with its figures and tables.
 
@@ -474,6 +493,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
         progress: a progress bar per part.
         command: the command line the report shows.
         on_part: called as on_part(part, sweep_result) after each part.
+        isolate, step_timeout: FMUs each in a process of its own (written into every part's sweep.toml).
 
     Returns:
         A StudyResult (`findings` holds every number the report states).
@@ -495,7 +515,9 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
         run = load_study(out, quick if quick else None)
     else:
         run = run_study(out, quick=quick, executor=executor, scheduler=scheduler, workers=workers, resume=resume,
-                        progress=progress, command=command, on_part=on_part)
+                        progress=progress, command=command, on_part=on_part,
+                        isolate=None if isolate is None else (isolate if isinstance(isolate, bool) else list(isolate)),
+                        step_timeout=step_timeout)
     grid = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
     analysis = analyze_loop(project.system_path("RealisticMotors"), flights=False, **grid)
     measured = [Flight("sign", None, float(r["tau_m"]), metrics=r) for r in run.rows("motor_check")

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from .. import project
 from ..errors import InputError, SimulationError
-from .common import add_run_options, make_out_dir, parse_limits, run_parameters, stopped_run
+from .common import (add_run_options, isolation_options, make_out_dir, parse_limits, run_parameters,
+                     stopped_run, system_after_isolate)
 from .verbs import help_of
 
 # each verb imports what it runs when it runs (orchestrator.cli.verbs): --help and validate start quickly
@@ -93,16 +94,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..outputs.figures import run_figures
     from ..studies.metrics import flight_columns, metrics_of, metrics_text
 
+    system_after_isolate(args)
     path = api.system_path(args.path)
     out = Path(args.out)
     csv = out / ("results.parquet" if args.format == "parquet" else "results.csv")
+    isolate, step_timeout = isolation_options(args)
     with api.load_system(path) as system:
         options = api.RunOptions(
             stop_time=args.stop_time, step=args.step, parameters=run_parameters(args, system),
             record=args.record or None, algorithm=args.algorithm, output_interval=args.output_interval,
             limits=parse_limits(args.limit or (), args.no_limits, system.output_names()), output=csv,
             engine=args.engine, progress=not args.quiet, start_from=args.start_from, save_state=args.save_state,
-            keep=False)
+            keep=False, isolate=isolate, step_timeout=step_timeout)
         sim = api.prepare(system, options)  # every input checked before anything is written
         make_out_dir(out)
         fmu_messages = fmu_log_file(out / "fmu.log")  # every FMU message of the run, whatever --log-level says
