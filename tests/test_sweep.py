@@ -248,3 +248,72 @@ def test_the_example_sweep_files_read_and_name_known_metrics():
     robustness = read_spec(REPO / "ssp" / "sweeps" / "robustness.toml")
     assert [a.name for a in robustness.axes] == ["AttitudeController.switching", "wind", "plant", "outer"]
     assert len(cases_of(robustness)) == 5 * 5 * 4 * 2
+
+
+def test_a_baseline_axis_gives_each_case_its_difference_signal(built, tmp_path):
+    """[baseline]: every case is also compared with the case at the baseline level (the rest the same). The
+    difference metric is 0 for the baseline itself and, for a mismatch, the RMS of the difference of the two clean
+    attitude-error signals, as two separate runs give it."""
+    from orchestrator.studies.command import outer_loop_of
+    from orchestrator.studies.metrics import clean_attitude_errors
+
+    spec_path = tmp_path / "baseline.toml"
+    spec_path.write_text(f"""
+system = "{(REPO / 'ssp' / 'SystemStructure.ssd').as_posix()}"
+stop_time = 2.0
+step = 1e-3
+metrics = ["rms_attitude_difference_rad", "rms_psi_difference_rad", "rmse_attitude_clean_rad", "rmse_attitude_rad"]
+[set]
+"Plant.internal_step" = 1e-3
+[grid.condition]
+nominal = {{}}
+heavy = {{ "Plant.Iz" = 0.0156 }}
+[grid]
+"AttitudeController.switching" = ["sat"]
+[baseline]
+axis = "condition"
+level = "nominal"
+""")
+    spec = read_spec(spec_path)
+    assert spec.baseline == ("condition", "nominal")
+    cases = cases_of(spec)
+    nominal, heavy = cases
+    assert nominal.get("is_baseline") and "baseline" not in nominal
+    assert heavy["baseline"] == nominal["assignments"]
+    result = run_sweep(spec_path, tmp_path / "out", executor="serial", progress=False)
+    rows = {r["condition"]: r for r in result.rows}
+    assert rows["nominal"]["rms_attitude_difference_rad"] == 0.0
+    assert rows["heavy"]["rms_attitude_difference_rad"] > 1e-7
+    # the ideal world has no sensors: the noise-free command is the commanded one
+    assert rows["heavy"]["rmse_attitude_clean_rad"] == pytest.approx(rows["heavy"]["rmse_attitude_rad"], rel=1e-9)
+    errors = {}
+    from orchestrator.engine.system import load_system
+
+    with load_system(REPO / "ssp" / "SystemStructure.ssd") as system:
+        for label, case in (("nominal", nominal), ("heavy", heavy)):
+            r = simulate(REPO / "ssp" / "SystemStructure.ssd", stop_time=2.0, step=1e-3,
+                         parameters=dict(case["assignments"], **{"AttitudeController.switching": 1}))
+            errors[label] = clean_attitude_errors(r, outer_loop_of(system, resolve_assignments(system,
+                                                                                               case["assignments"])))
+    d = errors["heavy"] - errors["nominal"]
+    assert rows["heavy"]["rms_psi_difference_rad"] == pytest.approx(float(np.sqrt(np.mean(d[2] ** 2))), rel=1e-9)
+    assert rows["heavy"]["rms_attitude_difference_rad"] == pytest.approx(
+        math.sqrt(sum(float(np.mean(x * x)) for x in d)), rel=1e-9)
+
+
+def test_a_bad_baseline_names_the_file_and_the_key(tmp_path):
+    from orchestrator.errors import InputError
+
+    base = f"""
+system = "{(REPO / 'ssp' / 'SystemStructure.ssd').as_posix()}"
+[grid.condition]
+nominal = {{}}
+"""
+    for table, message in (('[baseline]\naxis = "wind"\nlevel = "calm"', "'wind' is not an axis"),
+                           ('[baseline]\naxis = "condition"\nlevel = "calm"', "condition has no level 'calm'"),
+                           ('baseline = 3', "must be a table")):
+        path = tmp_path / "bad.toml"
+        path.write_text((table + "\n" + base) if table.startswith("baseline") else (base + table + "\n"))
+        with pytest.raises(InputError, match=message) as caught:
+            read_spec(path)
+        assert "baseline" in caught.value.describe()

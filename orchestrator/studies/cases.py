@@ -53,22 +53,36 @@ def cases_of(spec: SweepSpec) -> list[dict[str, Any]]:
     """Every case: index, id, labels (axis -> level, random variable -> value) and its assignments."""
     settings = run_settings(spec)
     samples = random_samples(spec.random) if spec.random else [{}]
+    baseline_axis, baseline_level = spec.baseline or (None, None)
+
+    def assignments_of(levels, sample: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+        assignments = dict(spec.fixed)
+        labels: dict[str, Any] = {}
+        for axis, (label, values) in zip(spec.axes, levels):
+            assignments.update(values)
+            labels[axis.name] = label
+        assignments.update(sample)
+        labels.update(sample)
+        return assignments, labels
+
     cases, seen = [], {}
     for levels in itertools.product(*(axis.levels for axis in spec.axes)):
         for sample in samples:
-            assignments = dict(spec.fixed)
-            labels: dict[str, Any] = {}
-            for axis, (label, values) in zip(spec.axes, levels):
-                assignments.update(values)
-                labels[axis.name] = label
-            assignments.update(sample)
-            labels.update(sample)
+            assignments, labels = assignments_of(levels, sample)
             cid = case_id(assignments, settings)
             if cid in seen:
                 raise InputError(f"cases {seen[cid]} and {len(cases)} set the same values: "
                                  f"{json.dumps(assignments)}", file=spec.path)
             seen[cid] = len(cases)
-            cases.append({"index": len(cases), "id": cid, "labels": labels, "assignments": assignments})
+            case = {"index": len(cases), "id": cid, "labels": labels, "assignments": assignments}
+            if baseline_axis is not None:
+                if labels[baseline_axis] == baseline_level:
+                    case["is_baseline"] = True
+                else:
+                    swapped = [next(lv for lv in axis.levels if lv[0] == baseline_level) if axis.name == baseline_axis
+                               else level for axis, level in zip(spec.axes, levels)]
+                    case["baseline"] = assignments_of(swapped, sample)[0]
+            cases.append(case)
     return cases
 
 

@@ -15,6 +15,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .command import COMMAND_VARIABLES, OuterLoop, noise_free_command
+
 ATTITUDE = ("phi", "theta", "psi")
 TORQUES = ("u2", "u3", "u4")
 
@@ -273,12 +275,30 @@ STUDY_METRICS: dict[str, str] = {
     "rotor_ripple_frequency_hz": "SPEC §19: dominant frequency above 10 Hz of that rotor's speed [Hz]",
     "rotor_tv_rate_rad_s2": "SPEC §19: the largest total-variation rate of a rotor speed [rad/s^2]",
     "saturation_share": "SPEC §19: share of samples in which the allocator scales the torques (alpha < 1)",
+    "rmse_attitude_clean_rad": "RMS of the attitude error vector against the noise-free command: the position loop's "
+                               "law re-run after the flight on the true states as its sensors sample and delay them "
+                               "(orchestrator.studies.command); rmse_attitude_rad is against the commanded angle",
+    "rmse_phi_clean_rad": "RMS of the roll error against the noise-free command",
+    "rmse_theta_clean_rad": "RMS of the pitch error against the noise-free command",
+    "s_phi_rms_rad_s": "RMS of s_phi over the last quarter of the run: its spread [rad/s]",
+    "s_phi_peak_rad_s": "half the peak-to-peak of s_phi over the last quarter of the run [rad/s]",
+    "s_phi_fundamental_rad_s": "amplitude of s_phi's strongest line above 10 Hz over the last quarter (the power "
+                               "within 3 bins of the peak) [rad/s]: what a describing function predicts",
+    "rms_attitude_difference_rad": "RMS over the run of e(t) - e_baseline(t), the attitude error vector against the "
+                                   "noise-free command minus the baseline case's on the same seed (NaN without one)",
+    "rms_phi_difference_rad": "the same for roll",
+    "rms_theta_difference_rad": "the same for pitch",
+    "rms_psi_difference_rad": "the same for yaw",
 }
+
+#: the metrics that need a baseline run (the case's sweep names one)
+DIFFERENCE_METRICS = ("rms_attitude_difference_rad", "rms_phi_difference_rad", "rms_theta_difference_rad",
+                      "rms_psi_difference_rad")
 
 #: output variables the metrics read (recording only these keeps the workers fast)
 METRIC_VARIABLES = frozenset({"x", "y", "z", "x_d", "y_d", "z_d", "phi", "theta", "psi", "phi_d", "theta_d",
                               "psi_d", "u2", "u3", "u4", "u2_realised", "u3_realised", "u4_realised", "s_phi",
-                              "Omega1", "Omega2", "Omega3", "Omega4", "alpha"})
+                              "Omega1", "Omega2", "Omega3", "Omega4", "alpha", *COMMAND_VARIABLES})
 
 
 def metric_names() -> list[str]:
@@ -293,8 +313,47 @@ def norm3(a: float, b: float, c: float) -> float:
     return math.sqrt(a * a + b * b + c * c)
 
 
-def metrics_row(results: Mapping[str, np.ndarray]) -> dict[str, float]:
-    """LoopMetrics.as_row() and the STUDY_METRICS of one run's results ({column: array} with 'time')."""
+def clean_attitude_errors(results: Mapping[str, np.ndarray], outer: OuterLoop | None) -> np.ndarray | None:
+    """(3, rows): roll, pitch and yaw of the plant minus the noise-free command (yaw: the reference's psi_d,
+    wrapped) [rad]; None without the outer loop or a column it needs."""
+    if outer is None:
+        return None
+    command = noise_free_command(results, outer)
+    actual = [column(results, a, ("Plant",)) for a in ATTITUDE]
+    psi_d = column(results, "psi_d", ("Reference",))
+    if command is None or any(a is None for a in actual) or psi_d is None:
+        return None
+    return np.vstack([actual[0] - command[0], actual[1] - command[1], wrap(actual[2] - psi_d)])
+
+
+def difference_metrics(errors: np.ndarray | None, baseline: np.ndarray | None) -> dict[str, float]:
+    """The DIFFERENCE_METRICS of a run's clean attitude errors against its baseline's (NaN when either is missing
+    or their lengths differ)."""
+    nan = float("nan")
+    if errors is None or baseline is None or errors.shape != baseline.shape or not errors.shape[1]:
+        return dict.fromkeys(DIFFERENCE_METRICS, nan)
+    d = errors - baseline
+    per_axis = [float(np.sqrt(np.mean(x * x))) for x in d]
+    return dict(zip(DIFFERENCE_METRICS, [norm3(*per_axis), *per_axis]))
+
+
+def _fundamental(x: np.ndarray, dt: float, above_hz: float, bins: int = 3) -> float:
+    """Amplitude of the strongest line of x above `above_hz`: sqrt(2 x the power within `bins` of its bin)."""
+    f, p = power_spectrum(np.asarray(x, dtype=float), dt)
+    keep = np.nonzero(f > above_hz)[0]
+    if not len(keep) or not np.any(p[keep] > 0.0):
+        return math.nan
+    peak = keep[int(np.argmax(p[keep]))]
+    return math.sqrt(2.0 * float(p[max(keep[0], peak - bins):peak + bins + 1].sum()))
+
+
+def metrics_row(results: Mapping[str, np.ndarray], outer: OuterLoop | None = None,
+                baseline: np.ndarray | None = None) -> dict[str, float]:
+    """LoopMetrics.as_row() and the STUDY_METRICS of one run's results ({column: array} with 'time').
+
+    Parameters: `outer` the run's position loop, for the errors against the noise-free command (NaN without it);
+    `baseline` the clean attitude errors of the baseline run (`clean_attitude_errors`), for the differences
+    (NaN without it)."""
     row: dict[str, Any] = loop_metrics(results).as_row()
     row["rmse_position_m"] = norm3(row["rmse_x_m"], row["rmse_y_m"], row["rmse_z_m"])
     row["rmse_attitude_rad"] = norm3(row["rmse_phi_rad"], row["rmse_theta_rad"], row["rmse_psi_rad"])
@@ -316,8 +375,21 @@ def metrics_row(results: Mapping[str, np.ndarray]) -> dict[str, float]:
     if tail is not None and len(tail) > 2:
         row["s_phi_ripple_amplitude_rad_s"] = ripple_amplitude(tail, dt)
         row["s_phi_ripple_frequency_hz"] = dominant_frequency(tail, dt, RIPPLE_CUTOFF_HZ)
+        centred = tail - np.mean(tail)
+        row["s_phi_rms_rad_s"] = float(np.sqrt(np.mean(centred * centred)))
+        row["s_phi_peak_rad_s"] = 0.5 * float(np.max(tail) - np.min(tail))
+        row["s_phi_fundamental_rad_s"] = _fundamental(tail, dt, RIPPLE_CUTOFF_HZ)
     else:
         row["s_phi_ripple_amplitude_rad_s"] = row["s_phi_ripple_frequency_hz"] = nan
+        row["s_phi_rms_rad_s"] = row["s_phi_peak_rad_s"] = row["s_phi_fundamental_rad_s"] = nan
+    clean = clean_attitude_errors(results, outer)
+    if clean is not None:
+        per_axis = [float(np.sqrt(np.mean(e * e))) for e in clean]
+        row["rmse_phi_clean_rad"], row["rmse_theta_clean_rad"] = per_axis[:2]
+        row["rmse_attitude_clean_rad"] = norm3(*per_axis)
+    else:
+        row["rmse_phi_clean_rad"] = row["rmse_theta_clean_rad"] = row["rmse_attitude_clean_rad"] = nan
+    row.update(difference_metrics(clean, baseline))
     command = column(results, "u2", ("AttitudeController",))
     duration = float(t[-1] - t[0]) if len(t) else 0.0
     row["u2_command_tv_rate"] = total_variation_rate(command, duration) if command is not None else nan

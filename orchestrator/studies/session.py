@@ -25,8 +25,9 @@ from ..errors import QuadcosimError, SimulationError
 from ..project import run_settings
 from ..ssp.writer import pack
 from ..workfolder import WorkFolder
-from .cases import resolve_assignments
-from .metrics import METRIC_VARIABLES, metrics_row, result_metrics
+from .cases import case_id, resolve_assignments
+from .command import OuterLoop, outer_loop_of
+from .metrics import METRIC_VARIABLES, clean_attitude_errors, metrics_row, result_metrics
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class WorkerSession:
         self.system = load_system(ssp, self.folder.path / "fmus")
         self.sims: dict[tuple, Simulation] = {}
         self.lock = threading.Lock()  # the instances serve one case at a time
+        self.baselines: OrderedDict[str, Any] = OrderedDict()  # baseline id -> its clean attitude errors (or None)
         self.metric_record = [name for name in self.system.output_names() if name.split(".", 1)[1] in METRIC_VARIABLES]
 
     def simulation(self, settings: dict[str, Any], overrides: dict[str, Any] | None = None) -> Simulation:
@@ -88,7 +90,30 @@ class WorkerSession:
             sim.set_overrides(overrides, what=origin)  # instances untouched
             return sim.run(output=output, check=False)
 
+    def outer_loop(self, assignments: dict[str, Any]) -> OuterLoop | None:
+        """The position loop of a case (orchestrator.studies.command), for its noise-free command."""
+        return outer_loop_of(self.system, resolve_assignments(self.system, assignments))
+
+    def baseline_errors(self, assignments: dict[str, Any], settings: dict[str, Any]) -> Any:
+        """The clean attitude errors of the baseline run with `assignments`, flown once per process and kept (the
+        cases of a sweep share few baselines: one per seed and controller); None when it failed."""
+        key = case_id(assignments, {k: settings[k] for k in ("stop_time", "step", "algorithm")})
+        if key in self.baselines:
+            self.baselines.move_to_end(key)
+            return self.baselines[key]
+        result = self.simulate(assignments, settings, settings.get("origin", "sweep"))
+        errors = clean_attitude_errors(result.data, self.outer_loop(assignments)) if result.error is None else None
+        self.remember_baseline(assignments, settings, errors)
+        return errors
+
+    def remember_baseline(self, assignments: dict[str, Any], settings: dict[str, Any], errors: Any) -> None:
+        """Keep a baseline run's clean attitude errors (a case that is itself the baseline of others)."""
+        self.baselines[case_id(assignments, {k: settings[k] for k in ("stop_time", "step", "algorithm")})] = errors
+        while len(self.baselines) > _MAX_BASELINES:
+            self.baselines.popitem(last=False)
+
     def close(self) -> None:
+        self.baselines.clear()
         for sim in self.sims.values():
             try:
                 sim.close()
@@ -102,6 +127,7 @@ class WorkerSession:
 _SESSIONS: "OrderedDict[str, WorkerSession]" = OrderedDict()
 _SESSIONS_LOCK = threading.Lock()
 _MAX_SESSIONS = 4  # systems kept per process (a long-lived cluster may serve several sweeps)
+_MAX_BASELINES = 64  # baseline runs kept per system (3 x 10001 floats each)
 
 
 def session_for(archive: SystemArchive, parent: Path | None = None) -> WorkerSession:
@@ -134,7 +160,8 @@ def run_case(archive: SystemArchive, case: dict[str, Any], settings: dict[str, A
     """Run one case where this function executes (a worker or this process): a row of metrics.
 
     `case` has 'index', 'id', 'assignments' and optionally 'output' (write results.csv there, and
-    metrics.json beside it, labelled with case['label']) and 'settings' (its own, e.g. its step). `settings` has 'stop_time', 'step', 'algorithm',
+    metrics.json beside it, labelled with case['label']), 'settings' (its own, e.g. its step) and 'baseline'
+    (the assignments of the run it is compared with: the difference metrics, orchestrator.studies.metrics). `settings` has 'stop_time', 'step', 'algorithm',
     'metrics' (names to return), and optionally 'record' ('metrics' | None for every output | patterns),
     'limits' (None: the project's) and 'origin' (names the values in messages).
     Never raises for a failing case: the row then has status 'diverged' or 'failed' and the message.
@@ -147,12 +174,18 @@ def run_case(archive: SystemArchive, case: dict[str, Any], settings: dict[str, A
         output.parent.mkdir(parents=True, exist_ok=True)
     metrics: dict[str, float] = {}
     try:
-        result = session_for(archive, parent).simulate(case["assignments"], settings, settings.get("origin", "sweep"),
-                                                       output)
+        session = session_for(archive, parent)
+        baseline = case.get("baseline")
+        reference = session.baseline_errors(baseline, settings) if baseline is not None else None
+        result = session.simulate(case["assignments"], settings, settings.get("origin", "sweep"), output)
         error = result.error
         row.update(status=result.status, rows=result.rows)
         if error is None:
-            metrics = metrics_row(result.data)
+            outer = session.outer_loop(case["assignments"])
+            if baseline is None and case.get("is_baseline"):  # the baseline itself: a difference of 0
+                reference = clean_attitude_errors(result.data, outer)
+                session.remember_baseline(case["assignments"], settings, reference)
+            metrics = metrics_row(result.data, outer, reference)
             row.update(message="", **{m: metrics[m] for m in settings["metrics"]})
         else:
             row.update(message=error.describe(), reason=_where(error), failed_at_s=error.time)

@@ -33,6 +33,10 @@ A sweep file (TOML) names a base system, the run settings, the variables to vary
     series = "AttitudeController.switching"   # optional: one line per level (heatmap: y = ...)
     panels = "mismatch"                   # optional: one subplot per level
     where = { "outer loop" = "PD" }       # optional: only these levels; the rest is averaged
+
+    [baseline]                            # optional: each case is also compared with the case that has this
+    axis = "wind"                         # level of this axis (the rest the same): the difference metrics
+    level = "calm"                        # (rms_*_difference_*) of orchestrator.studies.metrics
 """
 
 from __future__ import annotations
@@ -82,6 +86,7 @@ class SweepSpec:
     random: RandomSpec | None
     figures: list[dict[str, Any]]
     table_metrics: list[str]
+    baseline: tuple[str, str] | None = None  # (axis, level): the case each one's differences are taken against
 
     @property
     def label_columns(self) -> list[str]:
@@ -110,7 +115,7 @@ def _assignments(table: Any, where: str) -> dict[str, Any]:
 
 
 _TOP_KEYS = ("title", "description", "system", "stop_time", "step", "algorithm", "metrics", "set", "grid",
-             "random", "figure", "table_metrics")
+             "random", "figure", "table_metrics", "baseline")
 
 
 def read_spec(path: Path) -> SweepSpec:
@@ -247,9 +252,21 @@ def read_spec(path: Path) -> SweepSpec:
     for i, fig in enumerate(figures, 1):
         check_figure(fig, levels, random_names, metrics, lambda m, i=i: fail(m, f"[[figure]] {i}"))
 
+    baseline = None
+    if "baseline" in doc:
+        b = doc["baseline"]
+        if not isinstance(b, dict) or set(b) != {"axis", "level"}:
+            raise fail('must be a table { axis = "an axis", level = "one of its levels" }', "baseline")
+        if b["axis"] not in levels:
+            raise fail(f"{b['axis']!r} is not an axis of the sweep (choose from {', '.join(levels) or 'none'})",
+                       "baseline")
+        if format_literal(b["level"]) not in levels[b["axis"]]:
+            raise fail(f"{b['axis']} has no level {format_literal(b['level'])!r} (its levels: "
+                       f"{', '.join(levels[b['axis']])})", "baseline")
+        baseline = (str(b["axis"]), format_literal(b["level"]))
     spec = SweepSpec(path, str(doc.get("title", path.stem)), str(doc.get("description", "")).strip(), system,
                      number("stop_time"), number("step"), algorithm, metrics, fixed, axes, random_spec, figures,
-                     metric_list("table_metrics", metrics[:6]))
+                     metric_list("table_metrics", metrics[:6]), baseline)
     for m in spec.table_metrics:
         if m not in metrics:
             raise fail(f"{m!r} is not among the collected metrics", "table_metrics")
