@@ -3,6 +3,7 @@ discretisation and frequency sweep, and the co-simulation of the Fig. 3 loop as 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import matplotlib
@@ -380,3 +381,93 @@ def test_reaching_time_in_the_cosimulation(built, switching, width):
     assert measured == pytest.approx(la.reaching_time(s[0], GAINS, switching, width), abs=2.5e-3)
     assert abs(measured - la.reaching_time(s[0], GAINS, switching, width, period_s=1e-3)) <= 1.01e-3
     assert measured < la.reaching_time_bound(s[0], GAINS)
+
+
+# ---- the closed forms of issue 24 ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("period", [1e-3, 5e-3, 1e-2])
+def test_the_period_two_cycle_and_the_onset_are_one_closed_form(period):
+    """lambda1 Tc / (2 - (k1 + lambda2) Tc): the amplitude of sign's exact period-2 cycle (the code's numerical
+    periodic solution) and the onset of sat (a bisection on the closed-loop poles) without a motor; erf's onset is
+    2/sqrt(pi) times it."""
+    exact = la.period_two_amplitude(la.TABLE2, period)
+    assert exact == pytest.approx(1.0 * period / (2.0 - 10.0 * period), rel=1e-15)
+    sign = la.axis_loop("roll", "sign", 1.0, period)
+    (cycle,) = [c for c in la.sampled_relay_limit_cycles(sign) if c.period_samples == 2]
+    assert cycle.amplitude_rad_s == pytest.approx(exact, rel=1e-9)
+    for function, slope in (("sat", 1.0), ("erf", 2.0 / math.sqrt(math.pi))):
+        loop = la.axis_loop("roll", function, 0.01, period)
+        lo, hi = math.log(1e-9), math.log(1.0)
+        while hi - lo > 1e-12:  # the bisection the closed form replaces
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if la.is_stable(dataclasses.replace(loop, width=math.exp(mid))) else (mid, hi)
+        assert la.critical_width(loop) == pytest.approx(slope * exact, rel=1e-9)
+        assert math.exp(hi) == pytest.approx(slope * exact, rel=1e-9)
+    half = la.AxisLoop("roll", la.TABLE2, "sat", 0.01, period, 0.0, 0, False, 7.5e-3 * 0.8, 7.5e-3)  # a gain of 0.8
+    assert la.critical_width(half) == pytest.approx(la.period_two_amplitude(la.TABLE2, period, 0.8), rel=1e-12)
+    with pytest.raises(ValueError, match="no period-2 cycle"):
+        la.period_two_amplitude(la.TABLE2, 0.2)
+
+
+def test_the_random_input_gain_of_each_function():
+    """Booton's N(sigma) = E[s sw(s)] / sigma^2: closed forms for sat and sign, Monte Carlo for the others, the
+    slope at 0 for a small spread and sign's for a large one."""
+    rng = np.random.default_rng(1)
+    w = 0.01
+    for sigma in (0.002, 0.01, 0.06):
+        assert la.random_input_gain("sat", w, sigma) == pytest.approx(math.erf(w / (math.sqrt(2) * sigma)) / w, rel=1e-12)
+        s = rng.normal(0.0, sigma, 400_000)
+        for name, f in (("tanh", lambda x: np.tanh(x / w)), ("quasi", lambda x: x / (np.abs(x) + w)),
+                        ("erf", lambda x: np.vectorize(math.erf)(x / w)), ("sat", lambda x: np.clip(x / w, -1, 1))):
+            monte_carlo = float(np.mean(s * f(s)) / sigma ** 2)
+            assert la.random_input_gain(name, w, sigma) == pytest.approx(monte_carlo, rel=0.01), (name, sigma)
+    assert la.random_input_gain("sign", 0.0, 0.06) == pytest.approx(math.sqrt(2 / math.pi) / 0.06)
+    assert la.random_input_gain("tanh", w, 1e-6) == pytest.approx(1.0 / w, rel=1e-6)
+    assert la.random_input_gain("erf", w, 1e-6) == pytest.approx(2.0 / math.sqrt(math.pi) / w, rel=1e-6)
+    assert la.random_input_gain("sat", w, 10.0) == pytest.approx(la.random_input_gain("sign", 0.0, 10.0), rel=1e-3)
+    with pytest.raises(ValueError):
+        la.random_input_gain("sat", w, 0.0)
+
+
+def test_the_surface_transfer_function_against_a_simulation():
+    """|T(jw)|: the attitude error of a sinusoidal matched disturbance with k2 over the error without it, inside the
+    layer, from a simulation of the linear law (both error amplitudes fitted at steady state)."""
+    omega, dt = 0.5, 5e-4
+    t = np.arange(0.0, 100.0, dt)
+    amplitudes = {}
+    for k2 in (2.0, 0.0):
+        g = AxisIsmcGains(k2=k2)
+        lam = 105.0
+        e = ed = integral = 0.0
+        out = np.empty(len(t))
+        for k, tk in enumerate(t):  # e'' = -k1 e' - k2 e - lam s + d, s = e' + k1 e + k2 I (the law on the double integrator)
+            s = ed + g.k1 * e + g.k2 * integral
+            edd = -g.k1 * ed - g.k2 * e - lam * s + math.sin(omega * tk)
+            integral += e * dt
+            e += ed * dt
+            ed += edd * dt
+            out[k] = e
+        late = t > 50.0
+        fit = np.linalg.lstsq(np.column_stack([np.sin(omega * t[late]), np.cos(omega * t[late])]), out[late], rcond=None)[0]
+        amplitudes[k2] = math.hypot(*fit)
+    assert amplitudes[2.0] / amplitudes[0.0] == pytest.approx(la.surface_transfer(la.TABLE2, omega), rel=3e-3)
+    assert 1.0 - la.surface_transfer(la.TABLE2, 2 * math.pi / 15) == pytest.approx(0.243, abs=1e-3)
+    assert la.surface_transfer(la.TABLE2, 100.0) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_margins_with_a_computation_delay_and_an_esc_latency():
+    """The extra columns of margins.csv: the delay margin in whole samples (exact, from the poles), the margins with
+    one more sample of delay and with the ESC's 2 ms, against loops built with that delay directly."""
+    loop = la.axis_loop("roll", "sat", 0.01, 1e-3, 0.02)
+    row = la.margins_row(loop)
+    one = la.loop_margins(dataclasses.replace(loop, delay_samples=1))
+    esc = la.loop_margins(dataclasses.replace(loop, delay_samples=2))
+    assert row["phase_margin_one_sample_deg"] == pytest.approx(one.phase_margin_deg)
+    assert row["phase_margin_esc_deg"] == pytest.approx(esc.phase_margin_deg) and row["esc_latency_s"] == 2e-3
+    assert row["phase_margin_deg"] > row["phase_margin_one_sample_deg"] > row["phase_margin_esc_deg"] > 0
+    d = row["delay_margin_samples"]
+    assert la.is_stable(dataclasses.replace(loop, delay_samples=d))
+    assert not la.is_stable(dataclasses.replace(loop, delay_samples=d + 1))
+    assert d == math.floor(row["delay_margin_s"] / 1e-3 + 0.5) or abs(d - row["delay_margin_s"] / 1e-3) < 1.5
+    narrow = la.margins_row(la.axis_loop("roll", "sat", 1e-3, 1e-3, 0.02))
+    assert narrow["delay_margin_samples"] == 0 and not narrow["stable_one_sample"]
+    assert math.isnan(narrow["phase_margin_one_sample_deg"])

@@ -33,8 +33,10 @@ def _label(loop: AxisLoop) -> str:
     return ", ".join(parts)
 
 
-def bode_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = None, points: int = 2000) -> Figure:
-    """Bode diagram of L for each loop (magnitude and phase against frequency, crossovers marked).
+def bode_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = None, points: int = 2000,
+                injected: Sequence[tuple[AxisLoop, Any]] = ()) -> Figure:
+    """Bode diagram of L for each loop (magnitude and phase against frequency, crossovers marked), with the loop gains
+    measured by injection (`injected`: (loop, injection.LoopGainMeasurement) pairs) as crosses on their loop's curve.
 
     Returns a matplotlib Figure (no pyplot state); save it with fig.savefig(path).
     """
@@ -51,6 +53,16 @@ def bode_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = None, 
         m = loop_margins(loop)
         if math.isfinite(m.crossover_rad_s):
             mag.plot([m.crossover_rad_s], [0.0], "o", color=line.get_color())
+        shots = [g for lp, g in injected if lp == loop]
+        if shots:
+            w = [g.omega_rad_s for g in shots]
+            measured_phase = np.degrees(np.angle([g.measured for g in shots]))
+            # on the curve's branch: the same unwrapped phase as the model's at that frequency, within 180 deg
+            model = np.interp(np.log(w), np.log(omega), phase)
+            measured_phase = measured_phase + 360.0 * np.round((model - measured_phase) / 360.0)
+            mag.plot(w, [g.measured_gain_db for g in shots], "x", ms=9, mew=2, color=line.get_color(),
+                     label=f"measured by injection ({len(shots)})")
+            ph.plot(w, measured_phase, "x", ms=9, mew=2, color=line.get_color())
     mag.axhline(0.0, color="0.5", lw=0.8)
     ph.axhline(-180.0, color="0.5", lw=0.8)
     mag.set_ylabel("|L| [dB]")
@@ -91,10 +103,15 @@ def nyquist_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = Non
 
 # ---- margins.csv -------------------------------------------------------------------------------------------
 def _cell(value: Any) -> str:
-    if isinstance(value, bool) or value is None:
-        return "" if value is None else str(value)
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
+    """A CSV cell: numbers as plain literals (numpy's types as Python's: repr(np.float64(1.0)) is not a number)."""
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return "" if math.isnan(value) else repr(float(value))
     return str(value)
 
 
@@ -236,12 +253,13 @@ def loops_shown(analysis: Analysis) -> list[AxisLoop]:
     return loops
 
 
-def analysis_figures(analysis: Analysis, out_dir: Path) -> dict[str, Path]:
-    """bode.png, nyquist.png, margins.png and (with sign) limit_cycle.png in out_dir."""
+def analysis_figures(analysis: Analysis, out_dir: Path, injected: Sequence[tuple[AxisLoop, Any]] = ()) -> dict[str, Path]:
+    """bode.png (with the `injected` measurements), nyquist.png, margins.png and (with sign) limit_cycle.png in
+    out_dir."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     loops = loops_shown(analysis)
-    made = {"bode": save(bode_figure(loops), out_dir / "bode.png", tight=False),
+    made = {"bode": save(bode_figure(loops, injected=injected), out_dir / "bode.png", tight=False),
             "nyquist": save(nyquist_figure(loops), out_dir / "nyquist.png", tight=False)}
     fig = margins_figure(analysis.rows, _smooth_name(analysis))
     if fig is not None:

@@ -93,7 +93,13 @@ MARGINS_COLUMNS: tuple[str, ...] = (
     "sampled_cycle_amplitude_rad_s", "sampled_cycle_frequency_hz", "sampled_cycle_period_samples",
     "sampled_cycle_family_min_samples", "sampled_cycle_family_max_samples",
     "measured_cycle_amplitude_rad_s", "measured_cycle_frequency_hz",
+    "delay_margin_samples", "phase_margin_one_sample_deg", "sensitivity_peak_one_sample", "stable_one_sample",
+    "esc_latency_s", "phase_margin_esc_deg", "sensitivity_peak_esc", "stable_esc",
 )
+#: an ESC that takes a new command at its next 500 Hz frame: up to 2 ms late (the margins' ESC-latency columns)
+ESC_LATENCY_S = 2e-3
+#: the whole samples of extra delay that `delay_margin_samples` tries at most
+MAX_DELAY_SAMPLES = 200
 
 
 #: Table 1 and Table 2 (frozen, shared as defaults)
@@ -150,6 +156,36 @@ class MatchedPid:
 def matched_pid(gains: AxisIsmcGains, lam: float) -> MatchedPid:
     """Kd = k1 + lambda, Kp = k2 + lambda k1, Ki = lambda k2 for the effective lambda [1/s]."""
     return MatchedPid(gains.k1 + lam, gains.k2 + lam * gains.k1, lam * gains.k2)
+
+
+#: Gauss-Hermite nodes and weights (probabilists' form) for the expectations over a Gaussian s
+_HERMITE = np.polynomial.hermite_e.hermegauss(161)
+
+
+def random_input_gain(switching: str | int, width: float, sigma: float) -> float:
+    """N(sigma) = E[s sw(s)] / sigma^2 for a zero-mean Gaussian s of standard deviation sigma [rad/s]: the
+    random-input describing function (Booton's statistical linearisation) of sw, in 1/(rad/s).
+
+    sat has the closed form erf(w / (sqrt 2 sigma)) / w and sign sqrt(2/pi) / sigma; quasi, tanh and erf are
+    integrated (161-point Gauss-Hermite). sigma -> 0 gives the slope at 0 (c / w), sigma >> w the sign's.
+    The ISMC's gain on s under such a spread is lambda2 + lambda1 N(sigma).
+
+    Raises:
+        ValueError: for sigma <= 0, or a smooth function with a width <= 0.
+    """
+    name = switching_name(switching)
+    if not sigma > 0.0:
+        raise ValueError(f"the spread of s must be > 0 (got {sigma})")
+    if name == "sign":
+        return math.sqrt(2.0 / math.pi) / sigma
+    if not width > 0.0:
+        raise ValueError(f"the boundary-layer width must be > 0 (got {width})")
+    if name == "sat":
+        return math.erf(width / (math.sqrt(2.0) * sigma)) / width
+    x, weights = _HERMITE
+    sw = FUNCTIONS[code_of(name)]
+    values = np.array([sw(float(sigma * xi), width) for xi in x])
+    return float(np.sum(weights * x * values) / (math.sqrt(2.0 * math.pi) * sigma))
 
 
 # ---- one axis -----------------------------------------------------------------------------------------
@@ -520,15 +556,40 @@ def loop_margins(loop: AxisLoop, points: int = SWEEP_POINTS) -> LoopMargins:
     return system_margins(open_loop(loop), points)
 
 
-def critical_width(loop: AxisLoop, low: float = 1e-9, high: float = 1e3) -> float:
-    """The width below which the linear loop inside the layer is unstable (the discrete chattering onset):
-    bisection on log w of the closed-loop poles. 0 if stable at `low`, inf if unstable at `high`.
+def period_two_amplitude(gains: AxisIsmcGains, period_s: float, gain_ratio: float = 1.0) -> float:
+    """The exact period-2 cycle of the sampled loop under sign with an instant actuator and no delay: s alternates
+    +-A with A = lambda1 g Tc / (2 - g (k1 + lambda2) Tc), g the loop gain I-hat / I [rad/s].
 
-    The SPEC §7 estimate lambda1 Tc / (2 - lambda2 Tc) is this width for the reaching law alone with an
-    instant actuator and no delay; motor lag and delay raise it (see docs/spec-notes.md).
+    Derivation: with the ZOH double integrator (gain g) and the law's linear part at lambda2, the relay's output v
+    reaches s through G(z) = P / (1 + Q + lambda2 P), where P(z) = g [T/(z-1) + k1 T^2 (z+1)/(2 (z-1)^2) + k2 T^3
+    (z+1)/(2 (z-1)^3)] takes the command to s and Q(z) = g [k1 T/(z-1) + k2 T^2 (z+1)/(2 (z-1)^2)] to k1 e' + k2 e.
+    A period-2 sequence has its only harmonic at z = -1, where every (z+1) term vanishes: P(-1) = -g T/2,
+    Q(-1) = -g k1 T/2, so G(-1) = -g T / (2 - g (k1 + lambda2) T) and A = lambda1 |G(-1)| exactly.
+    The same G(-1) sets the onset of the smooth functions: inside the layer v = -(lambda1 c/w) s, and the closed loop
+    has a pole at z = -1 when 1 + (lambda1 c/w) G(-1) = 0, i.e. below w = c A (`critical_width` without motor and
+    delay). SPEC §7's lambda1 Tc / (2 - lambda2 Tc) is the reaching law alone (k1 = 0); 1e-3 / 1.99 = 5.025e-4 at
+    Tc = 1 ms against its 5.013e-4.
+
+    Raises:
+        ValueError: when 2 - g (k1 + lambda2) Tc <= 0 (no period-2 cycle: the linear part is unstable there).
+    """
+    denominator = 2.0 - gain_ratio * (gains.k1 + gains.lambda2) * period_s
+    if not denominator > 0.0:
+        raise ValueError(f"no period-2 cycle at Tc = {period_s:g} s: (k1 + lambda2) Tc >= 2")
+    return gains.lambda1 * gain_ratio * period_s / denominator
+
+
+def critical_width(loop: AxisLoop, low: float = 1e-9, high: float = 1e3) -> float:
+    """The width below which the linear loop inside the layer is unstable (the discrete chattering onset).
+
+    Without a motor and a delay it is the closed form c `period_two_amplitude` (the onset is at z = -1); otherwise a
+    bisection on log w of the closed-loop poles (0 if stable at `low`, inf if unstable at `high`): motor lag and
+    delay raise it (see docs/spec-notes.md).
     """
     if loop.switching == "sign":
         raise ValueError("sign has no width")
+    if loop.discrete and loop.tau_m == 0.0 and loop.delay_samples == 0:
+        return linear_slope(loop.switching) * period_two_amplitude(loop.gains, loop.period_s, loop.gain_ratio)
     if is_stable(replace(loop, width=low)):
         return 0.0
     if not is_stable(replace(loop, width=high)):
@@ -544,6 +605,14 @@ def critical_width(loop: AxisLoop, low: float = 1e-9, high: float = 1e3) -> floa
 
 
 # ---- sliding-mode bounds ----------------------------------------------------------------------------------
+def surface_transfer(gains: AxisIsmcGains, omega_rad_s: float) -> float:
+    """|T(jw)| = |jw (jw + k1) / ((jw)^2 + k1 jw + k2)|: the attitude error with the surface's integral k2 over the
+    error without it (k2 = 0), for the same matched disturbance at w, inside the layer (s is then the same: the
+    reaching law does not see k2). Below sqrt(k2) the integral removes much of the error, above it little."""
+    jw = 1j * omega_rad_s
+    return abs(jw * (jw + gains.k1) / (jw * jw + gains.k1 * jw + gains.k2))
+
+
 def matched_disturbance_bound(gains: AxisIsmcGains, inertia: float) -> float:
     """I lambda1 [N m]: the largest matched torque disturbance that the switching term alone rejects
     (|Delta| < I lambda1 keeps s s' < 0 outside the layer, V = s^2/2). Beyond it s leaves zero and the
@@ -740,6 +809,29 @@ def rotor_ripple_amplitude(torque_amplitude: float, axis: str,
     return torque_amplitude / (2.0 * parameters.l * parameters.b) / (2.0 * w0)
 
 
+def delay_margin_samples(loop: AxisLoop, limit: int = MAX_DELAY_SAMPLES) -> int:
+    """The most whole samples of extra delay the sampled loop stays stable with (from the closed-loop poles: exact,
+    unlike the continuous PM / w_c); -1 when it is unstable already, `limit` when it tolerates that many.
+
+    Raises:
+        ValueError: for a continuous-time loop.
+    """
+    if not loop.discrete:
+        raise ValueError("delay_margin_samples needs a sampled loop (period_s > 0)")
+    if not is_stable(loop):
+        return -1
+    for extra in range(1, limit + 1):
+        if not is_stable(replace(loop, delay_samples=loop.delay_samples + extra)):
+            return extra - 1
+    return limit
+
+
+def _delayed_margins(loop: AxisLoop, extra: int) -> tuple[float, float, bool]:
+    """(phase margin [deg], Ms, stable) of the loop with `extra` more samples of delay."""
+    m = loop_margins(replace(loop, delay_samples=loop.delay_samples + extra))
+    return (m.phase_margin_deg if m.stable else math.nan), m.sensitivity_peak, m.stable
+
+
 # ---- the table ----------------------------------------------------------------------------------------------
 def _poles_text(poles: np.ndarray) -> str:
     def one(p: complex) -> str:
@@ -803,6 +895,13 @@ def margins_row(loop: AxisLoop, *, parameters: QuadrotorParameters = TABLE1,
                stable=m.stable, regime="stable" if m.stable else "unstable", critical_width=critical_width(loop),
                poles=_poles_text(poles), slowest_pole_rad_s=float(np.max(finite.real)) if len(finite) else nan,
                spectral_radius=spectral_radius(loop))
+    if loop.discrete:
+        esc = max(1, round(ESC_LATENCY_S / loop.period_s))
+        pm1, ms1, st1 = _delayed_margins(loop, 1)
+        pme, mse, ste = _delayed_margins(loop, esc)
+        row.update(delay_margin_samples=delay_margin_samples(loop), phase_margin_one_sample_deg=pm1,
+                   sensitivity_peak_one_sample=ms1, stable_one_sample=st1, esc_latency_s=esc * loop.period_s,
+                   phase_margin_esc_deg=pme, sensitivity_peak_esc=mse, stable_esc=ste)
     return row
 
 
