@@ -162,3 +162,93 @@ def test_physical_chattering_from_recorded_results():
     assert c.saturation_share == 0.0
     no_rotors = st.physical_chattering_of({k: v for k, v in results.items() if "Omega" not in k})
     assert math.isnan(no_rotors.rotor_ripple_amplitude_rad_s)
+
+
+# ---- one decision rule for both worlds -------------------------------------------------------------------------------
+def test_a_deterministic_comparison_is_the_ideal_worlds_five_percent_rule():
+    """One run each: the rule decides exactly, by the margin of 5 % of the smaller mean."""
+    better = st.compare_paired([1.005], [1.115], "sign", "quasi")
+    assert better.claim == "a better" and better.decision == "a better" and better.winner == "sign"
+    assert better.p == 0.0 and better.difference is None and better.n == 1
+    assert better.relative == pytest.approx((1.005 - 1.115) / 1.005)
+    tie = st.compare_paired([1.005], [1.048], "sign", "sat")  # 4.3 %: within the margin
+    assert tie.decision == "equivalent" and tie.equivalent and tie.winner is None and tie.margin == pytest.approx(0.05025)
+    worse = st.compare_paired([1.2], [1.0], "sign", "sat")
+    assert worse.decision == "b better" and worse.winner == "sat" and worse.loser == "sign"
+    higher = st.compare_paired([1.2], [1.0], "a", "b", lower_is_better=False)  # a margin: higher is better
+    assert higher.winner == "a"
+
+
+def test_the_margin_keeps_a_significant_one_percent_difference_from_counting():
+    """The issue's case: 20 seeds, a 1 % difference that excludes 0 is equivalent under the 5 % margin, not 'the
+    reverse'; 8 % is a difference."""
+    rng = np.random.default_rng(3)
+    seed_effect = rng.normal(0.0, 0.02, 20)
+    sat = 0.114 + seed_effect + rng.normal(0.0, 1e-4, 20)
+    sign = sat * 1.01
+    c = st.compare_paired(sign, sat, "sign", "sat")
+    assert c.difference.excludes(0.0)  # significant ...
+    assert c.claim == "equivalent" and c.decision == "equivalent" and c.p_equivalent < 1e-6  # ... and within 5 %
+    far = st.compare_paired(sat * 1.08, sat, "sign", "sat")
+    assert far.decision == "b better" and far.p_b_better < 1e-6
+
+
+def test_the_one_sided_tests_and_tost_against_scipy():
+    rng = np.random.default_rng(9)
+    a = 10.0 + rng.normal(0.0, 0.4, 12)
+    b = a - 0.3 + rng.normal(0.0, 0.2, 12)  # a worse by 3 %: inside the margin of 0.05 x min(mean)
+    c = st.compare_paired(a, b, "a", "b")
+    d = a - b
+    delta = 0.05 * min(a.mean(), b.mean())
+    assert c.margin == pytest.approx(delta)
+    upper = stats.ttest_1samp(d, delta, alternative="less").pvalue  # H1: d < +delta
+    lower = stats.ttest_1samp(d, -delta, alternative="greater").pvalue  # H1: d > -delta
+    assert c.p_equivalent == pytest.approx(max(upper, lower), rel=1e-9)
+    # a difference's direction is read from the estimate: two-sided, twice the one-sided p
+    assert c.p_a_better == pytest.approx(min(1.0, 2 * stats.ttest_1samp(d, -delta, alternative="less").pvalue), rel=1e-9)
+    assert c.p_b_better == pytest.approx(min(1.0, 2 * stats.ttest_1samp(d, delta, alternative="greater").pvalue),
+                                         rel=1e-9)
+
+
+def test_holm_adjusts_the_family_and_decisions_follow_it():
+    """Holm's step-down p against a hand computation; a claim whose raw p passes but whose adjusted p does not is
+    undecided."""
+    rng = np.random.default_rng(4)
+    base = 1.0 + rng.normal(0.0, 0.05, 20)
+    made = [st.compare_paired(base * k + rng.normal(0.0, s, 20), base, f"c{i}", "ref")
+            for i, (k, s) in enumerate(((0.80, 0.01), (0.90, 0.04), (0.935, 0.05), (1.0, 0.001), (1.2, 0.01)))]
+    raw = [c.p for c in made]
+    order = np.argsort(raw)
+    m = len(raw)
+    expected = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * raw[i]))
+        expected[i] = running
+    st.holm(made)
+    assert [c.adjusted_p for c in made] == pytest.approx(list(expected))
+    for c in made:
+        assert (c.decision != "undecided") == (c.adjusted_p < st.ALPHA)
+    flip = [c for c in made if c.p < st.ALPHA <= c.adjusted_p]
+    for c in flip:
+        assert c.decision == "undecided"
+
+
+def test_false_claims_stay_below_alpha_across_a_family_with_holm():
+    """Seven equal controllers, 21 pairs, 200 studies: with Holm the chance of any false 'A better' stays at the
+    level; without, it is several times that."""
+    rng = np.random.default_rng(12)
+    names = [f"c{i}" for i in range(7)]
+    raw_false = holm_false = 0
+    trials = 200
+    for _ in range(trials):
+        seed_effect = rng.normal(0.0, 1.0, 20)
+        samples = {n: 10.0 + seed_effect + rng.normal(0.0, 0.3, 20) for n in names}
+        # a tiny margin makes the test the plain 'better' test: the hardest case for false claims
+        family = [st.compare_paired(samples[a], samples[b], a, b, margin_share=0.0)
+                  for i, a in enumerate(names) for b in names[i + 1:]]
+        raw_false += any(c.claim != "equivalent" and c.p < st.ALPHA for c in family)
+        st.holm(family)
+        holm_false += any(c.winner is not None for c in family)
+    assert raw_false / trials > 0.15
+    assert holm_false / trials < st.ALPHA + 0.04

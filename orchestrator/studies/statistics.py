@@ -168,3 +168,135 @@ def pair_by_seed(rows: Iterable[Mapping[str, object]], metric: str, controller_k
             raise ValueError(f"{controller_key} {ctrl!r} has no run for {seed_key} {', '.join(map(repr, missing))}: "
                              "paired statistics need every controller on every seed")
     return {ctrl: np.array([per[s] for s in seeds]) for ctrl, per in table.items()}
+
+
+# ---- one decision rule for both worlds -------------------------------------------------------------------------
+#: the practical difference: two controllers whose means differ by less than this share of the smaller one are
+#: equivalent. It is the ideal world's 5 % (compare's TIE), so that one rule judges both worlds, and it is about the
+#: change a 5 % error of the thrust coefficient b-hat makes in the attitude RMSE: a difference a calibration
+#: error of that size hides is not one a control engineer can use.
+EQUIVALENCE_MARGIN = 0.05
+#: the family-wise error rate the Holm correction holds across a report's tests
+ALPHA = 0.05
+DECISIONS = ("a better", "b better", "equivalent", "undecided")
+
+
+@dataclass
+class Comparison:
+    """Controller (or condition) a against b on one metric, paired by seed, judged by the study's one rule.
+
+    With the margin delta = EQUIVALENCE_MARGIN x min(|mean a|, |mean b|) and the paired difference d = a - b:
+    "a better" when d lies below -delta (the t test of H0: d >= -delta, two-sided since the estimate picks the
+    direction: twice the one-sided p; for lower_is_better), "b better" when above +delta, "equivalent" when inside (-delta, +delta) (the two one-sided tests, TOST, whose p is the
+    larger of the two), "undecided" when the test of the claim the estimate points to does not reject at ALPHA
+    after the Holm correction across the report's family (`holm`). One run per side (the ideal world, which is
+    deterministic) or runs that do not vary decide exactly (p = 0 or 1): the same rule without noise. The margin
+    is set from the two means (a plug-in of the practical difference).
+    """
+
+    a: str
+    b: str
+    n: int
+    a_mean: float
+    b_mean: float
+    mean_difference: float  # of a - b, over the paired seeds
+    difference: Estimate | None  # its 95 % CI (None for one pair)
+    margin: float  # delta, in the metric's unit
+    p_a_better: float
+    p_b_better: float
+    p_equivalent: float
+    lower_is_better: bool = True
+    adjusted_p: float | None = None  # the Holm-adjusted p of `claim` (None before `holm`)
+
+    @property
+    def relative(self) -> float:
+        """(mean a - mean b) / min(|mean a|, |mean b|): the difference in units of the smaller mean."""
+        base = min(abs(self.a_mean), abs(self.b_mean))
+        return self.mean_difference / base if base > 0.0 else math.nan
+
+    @property
+    def claim(self) -> str:
+        """The hypothesis the estimate points to: 'a better', 'b better' or 'equivalent'."""
+        if abs(self.mean_difference) < self.margin or (self.margin == 0.0 and self.mean_difference == 0.0):
+            return "equivalent"
+        lower = self.mean_difference < 0.0
+        return "a better" if lower == self.lower_is_better else "b better"
+
+    @property
+    def p(self) -> float:
+        """The raw p of `claim`."""
+        return {"a better": self.p_a_better, "b better": self.p_b_better, "equivalent": self.p_equivalent}[self.claim]
+
+    @property
+    def decision(self) -> str:
+        """`claim` if its (Holm-adjusted, once `holm` ran) p is below ALPHA, else 'undecided'."""
+        p = self.p if self.adjusted_p is None else self.adjusted_p
+        return self.claim if p < ALPHA else "undecided"
+
+    @property
+    def winner(self) -> str | None:
+        d = self.decision
+        return self.a if d == "a better" else self.b if d == "b better" else None
+
+    @property
+    def loser(self) -> str | None:
+        d = self.decision
+        return self.b if d == "a better" else self.a if d == "b better" else None
+
+    @property
+    def equivalent(self) -> bool:
+        return self.decision == "equivalent"
+
+
+def _one_sided(mean: float, se: float, dof: int, bound: float, below: bool) -> float:
+    """p of H0 'd >= bound' against 'd < bound' (below) or of H0 'd <= bound' against 'd > bound'; se = 0 (one run,
+    or runs that do not vary) decides exactly."""
+    gap = (mean - bound) if below else (bound - mean)
+    if se == 0.0 or dof < 1:
+        return 0.0 if gap < 0.0 else 1.0
+    return float(stats.t.cdf(gap / se, dof))
+
+
+def compare_paired(a_samples: Sequence[float], b_samples: Sequence[float], a: str = "A", b: str = "B",
+                   lower_is_better: bool = True, margin_share: float = EQUIVALENCE_MARGIN) -> Comparison:
+    """The Comparison of a and b flown on the same seeds (a_samples[i] and b_samples[i] from seed i; one each for a
+    deterministic world).
+
+    Raises:
+        ValueError: unequal lengths, no pair, or a non-finite value.
+    """
+    x, y = _finite(a_samples, a), _finite(b_samples, b)
+    if len(x) != len(y) or not len(x):
+        raise ValueError(f"paired samples must come from the same seeds: {a} has {len(x)}, {b} has {len(y)}")
+    d = x - y
+    n = len(d)
+    mean = float(np.mean(d))
+    se = float(np.std(d, ddof=1)) / math.sqrt(n) if n > 1 else 0.0
+    am, bm = float(np.mean(x)), float(np.mean(y))
+    delta = margin_share * min(abs(am), abs(bm))
+    dof = n - 1
+    lower_a = _one_sided(mean, se, dof, -delta, below=True)  # d < -delta
+    upper_a = _one_sided(mean, se, dof, delta, below=False)  # d > +delta
+    if n > 1 and se > 0.0:
+        tost = max(float(stats.t.sf((mean + delta) / se, dof)), float(stats.t.cdf((mean - delta) / se, dof)))
+    else:
+        tost = 0.0 if abs(mean) < delta else 1.0
+    # the direction of a difference is read from the estimate: a two-sided test, twice the one-sided p
+    lower_a, upper_a = min(1.0, 2.0 * lower_a), min(1.0, 2.0 * upper_a)
+    better_a, better_b = (lower_a, upper_a) if lower_is_better else (upper_a, lower_a)
+    estimate = mean_ci(d, what=f"{a} - {b}") if n > 1 else None
+    return Comparison(a, b, n, am, bm, mean, estimate, delta, better_a, better_b, tost, lower_is_better)
+
+
+def holm(comparisons: Iterable[Comparison]) -> list[Comparison]:
+    """Holm's step-down correction of the comparisons' claim p-values as one family: sets each one's adjusted_p
+    (the smallest family-wise level at which its claim would be rejected) and returns them in the given order.
+    Comparisons decided exactly (p = 0) stay at 0."""
+    items = list(comparisons)
+    m = len(items)
+    order = sorted(range(m), key=lambda i: items[i].p)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * items[i].p))
+        items[i].adjusted_p = running
+    return items
