@@ -26,13 +26,26 @@ from .sensors import (REALISTIC_SENSORS, SensorParameters, SensorStreams, initia
                       sensor_tick)
 
 
+#: the desired-angle filter's bandwidth where the position loop's samples are sensed (SPEC §8 has 100 rad/s): the
+#: bandwidth of least predicted attitude error under SPEC §15's sensors (orchestrator.studies.feedforward,
+#: docs/model-changes-study.md). At 100 rad/s the filter differentiates the 100 Hz staircase of phi_d twice
+#: into the torque: 15 mN m of roll-torque ripple against 3.4 mN m at 30 rad/s.
+REALISTIC_OMEGA_F = 30.0
+
+
+def realistic_ismc_parameters(**options) -> IsmcParameters:
+    """The ISMC of the realistic world: Table 2 and SPEC §8 with omega_f = REALISTIC_OMEGA_F (`options` as for
+    ismc_parameters)."""
+    return ismc_parameters(**{"omega_f": REALISTIC_OMEGA_F, **options})
+
+
 @dataclass(frozen=True)
 class RealisticConfig:
     """Everything that defines one run of the realistic loop; the defaults are SPEC §20's."""
 
     plant: QuadrotorParameters = QuadrotorParameters()
     nominal: QuadrotorParameters = QuadrotorParameters()  # the allocator's b, d, l and Omega_max
-    ismc: IsmcParameters = field(default_factory=ismc_parameters)
+    ismc: IsmcParameters = field(default_factory=realistic_ismc_parameters)
     position: PositionParameters = field(default_factory=position_parameters)
     helix: HelixParameters = HelixParameters(smoothness=4)
     motors: MotorParameters = field(default_factory=motor_parameters)

@@ -68,6 +68,7 @@ def realistic_parameter_sets() -> dict[str, bytes]:
     from fmus.blocks import block_class
     from fmus.core.parameters import AxisIsmcGains
     from fmus.core.pid_attitude import matched_gains
+    from fmus.core.realistic_loop import REALISTIC_OMEGA_F
 
     plant, ref, alloc, motors, sensors, est, sta, pid = (block_class(n) for n in (
         "QuadrotorPlant", "ReferenceTrajectory", "ControlAllocator", "MotorDynamics", "SensorModel",
@@ -79,7 +80,12 @@ def realistic_parameter_sets() -> dict[str, bytes]:
                           ismc["switching"], ismc["width"])
         matched.update({f"kP_{axis}": g.kP, f"kD_{axis}": g.kD, f"kI_{axis}": g.kI})
     matched["drift_ff"] = True
+    sensed = {"omega_f": REALISTIC_OMEGA_F}  # the desired-angle filter where the position loop's samples are sensed
+    why = f"; omega_f = {REALISTIC_OMEGA_F:g} rad/s against the sensed outer loop's staircase (docs/model-changes-study.md)"
     return {
+        "parameters/AttitudeController-realistic.ssv": parameter_set(
+            "AttitudeController", block_class("IsmcAttitudeController").VARIABLES, sensed,
+            description="Table 2 (SPEC §2, §7, §8)" + why),
         "parameters/Plant-realistic.ssv": parameter_set(
             "Plant", plant.VARIABLES, {"input_mode": 1}, "Table 1, driven by the rotor speeds of the motors (SPEC §14)"),
         "parameters/Plant-cg-offset.ssv": parameter_set(
@@ -96,11 +102,14 @@ def realistic_parameter_sets() -> dict[str, bytes]:
         "parameters/Sensors.ssv": parameter_set("Sensors", sensors.VARIABLES, description="SPEC §15 realistic set"),
         "parameters/Estimator.ssv": parameter_set("Estimator", est.VARIABLES, description="SPEC §15: tau_c = 0.1 s"),
         "parameters/StaAttitudeController.ssv": parameter_set(
-            "AttitudeController", sta.VARIABLES, description="SPEC §16 super-twisting, Table 2 surfaces"),
+            "AttitudeController", sta.VARIABLES, sensed, description="SPEC §16 super-twisting, Table 2 surfaces" + why),
         "parameters/PidAttitudeController-matched.ssv": parameter_set(
             "AttitudeController", pid.VARIABLES, matched,
             description="SPEC §16: the ISMC's linear law inside its layer (sat, w = 0.01): kD = k1 + lambda, "
                         "kP = k2 + lambda k1, kI = lambda k2, lambda = lambda2 + lambda1/w, drifts cancelled"),
+        "parameters/PidAttitudeController-matched-realistic.ssv": parameter_set(
+            "AttitudeController", pid.VARIABLES, {**matched, **sensed},
+            description="SPEC §16: the ISMC's linear law inside its layer (sat, w = 0.01), drifts cancelled" + why),
     }
 
 
@@ -129,6 +138,8 @@ def realistic_files() -> dict[str, bytes]:
             connections += list(WIND_CONNECTIONS)
         connections = _unique(connections)
         fmu, ssv = attitude[controller]
+        if (sensors or estimator) and controller != "sta":  # the STA's parameter set is the realistic world's own
+            ssv += "-realistic"
         plant_ssv = plant_ssv or ("Plant-realistic" if motors else "Plant")
         comps = [("Reference", "ReferenceTrajectory", reference_ssv),
                  ("PositionController", "PdPositionController", "PositionController"),
