@@ -11,6 +11,7 @@ path is given, the flight limits, the `Tc` sample-period convention, switching f
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -334,6 +335,35 @@ class StudyResult:
     conclusion: dict[str, list[str]] = dataclasses.field(default_factory=dict)  # category -> the report's sentences
 
 
+def _json_number(value: Any) -> Any:
+    """study.json holds plain numbers: numpy's scalars as Python's (NaN is not JSON: refused by allow_nan=False
+    before this is asked; the summary stores None for a missing number)."""
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not a JSON number")
+
+
+def study_summary(out: str | Path) -> str:
+    """The summary of the study in `out` (the README's block): study_report.summary_markdown of its study.json.
+
+    Raises: InputError when `out` holds no study with a summary (run `quadcosim study` or `--report-only` first).
+    """
+    import json
+
+    from .outputs.study_report import summary_markdown
+
+    path = Path(out) / "study.json"
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("no study.json: run `quadcosim study` there first", file=path) from None
+    except ValueError as error:
+        raise InputError(f"not valid JSON: {error}", file=path) from None
+    if "summary" not in meta:
+        raise InputError("has no summary: write it with `quadcosim study --report-only`", file=path)
+    return summary_markdown(meta["summary"])
+
+
 def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: str | None = None,
           workers: int | None = None, executor: str | None = None, resume: bool = False, report_only: bool = False,
           progress: bool = False, command: str | None = None,
@@ -349,13 +379,18 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     Returns: a StudyResult (`findings` holds every number the report states).
     Raises: InputError for bad options, or (`report_only`) missing results.
     """
-    from .outputs.analysis_report import analysis_figures, write_margins
+    import json
+
+    from .outputs.analysis_report import analysis_figures, loops_shown, write_margins
     from .outputs.study_figures import study_figures
     from .outputs.study_report import conclusion as study_conclusion
+    from .outputs.study_report import summary_data
     from .outputs.study_report import write_report as write_study_report
     from .outputs.study_report import write_tables
     from .studies.analysis import Flight, analyze as analyze_loop, attach_measurements
     from .studies.findings import findings as study_findings
+    from .studies.injection import measure_loop_gain
+    from .studies.linear import loop_margins
     from .studies.study import load_study, run_study
 
     out = Path(out)
@@ -370,12 +405,23 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
                 if r["controller"] == "sign"]
     attach_measurements(analysis.rows, measured)
     margins = write_margins(analysis.rows, out / "margins.csv")
-    figures = analysis_figures(analysis, out)
+    injected = []  # the loop gain measured by injection at half, once and twice the crossover, on the Bode diagram
+    for loop in loops_shown(analysis)[:1] if run.plan.quick else loops_shown(analysis):
+        crossover = loop_margins(loop).crossover_rad_s
+        if loop.switching != "sign" and math.isfinite(crossover) and loop.tau_m > 0.0:
+            injected += [(loop, measure_loop_gain(loop, k * crossover, parameters=analysis.setting.nominal))
+                         for k in (0.5, 1.0, 2.0)]
+    figures = analysis_figures(analysis, out, injected)
     numbers = study_findings(run)
     figures.update(study_figures(numbers, out))
     tables = write_tables(numbers, out)
     ran = [s.get("command") for s in run.sessions if s.get("command")]
     shown = (ran[0] if report_only and ran else command) or \
         ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
-    report = write_study_report(numbers, analysis.rows, out, figures, tables, shown)
+    summary = summary_data(numbers, analysis.rows)
+    meta_path = out / "study.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    meta["summary"] = summary
+    meta_path.write_text(json.dumps(meta, indent=2, allow_nan=False, default=_json_number) + "\n")
+    report = write_study_report(numbers, analysis.rows, out, figures, tables, shown, summary)
     return StudyResult(run, numbers, report, margins, figures, tables, study_conclusion(numbers, analysis.rows))

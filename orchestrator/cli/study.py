@@ -16,6 +16,7 @@ EXAMPLES = """examples:
   quadcosim study --quick --out results/study-quick       the same parts, 3 seeds and short flights (CI)
   quadcosim study --out docs/study --resume               continue after an interruption (finished cases are kept)
   quadcosim study --out docs/study --report-only          rewrite the report from the results already there
+  quadcosim study --out docs/study --summary              print the summary (the README's block) of that study
   quadcosim study --scheduler tcp://10.0.0.5:8786 --out docs/study   on an existing Dask cluster
 
 outputs in --out: report.md (the conclusion, computed), margins.csv, realistic_summary.csv, paired.csv, the figures
@@ -26,6 +27,9 @@ sweep.toml and results.csv.
 
 
 def cmd_study(args: argparse.Namespace) -> int:
+    if args.summary:
+        print(api.study_summary(Path(args.out)), end="")
+        return 0
     words = ["quadcosim", "study"] + [shlex.quote(a) for a in sys.argv[2:]] if len(sys.argv) > 1 and \
         sys.argv[1] == "study" else None
     command = " ".join(words) if words else None
@@ -67,5 +71,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--serial", action="store_true", help="every case in this process, one after the other")
     p.add_argument("--resume", action="store_true", help="keep the cases already in each part's results.csv")
     p.add_argument("--report-only", action="store_true", help="write the report from the results in --out; run nothing")
+    p.add_argument("--summary", action="store_true",
+                   help="print the summary of the study in --out (from its study.json: the README's block); run nothing")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_study)

@@ -77,8 +77,10 @@ def gain_note(gains: dict[str, float], attitude: dict[str, float] | None = None)
                    "`--match-gain` runs them at one lambda.")
 
 
-def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: bool = False) -> list[str]:
-    """The conclusion of one comparison: {function: its run} at the effective gains `gains` (function -> lambda)."""
+def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: bool = False,
+             with_claims: bool = True) -> list[str]:
+    """The conclusion of one comparison: {function: its run} at the effective gains `gains` (function -> lambda);
+    `with_claims` ends it with the paper's claims judged by the 5 % rule on groups (the study judges them per pair)."""
     ok = {f: o for f, o in runs.items() if o.ok}
     lines: list[str] = []
     for f, o in runs.items():
@@ -126,9 +128,10 @@ def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: b
                      f"y {_span(ys, 1, 'm')}, z {_span(zs, 1, 'm')}; 3-D {_span(list(track.values()), 1, 'm')}. "
                      "Without acceleration feed-forward the PD alone follows the circle with a lag, the same for every "
                      "attitude controller: the position cannot tell the switching functions apart, the attitude can.")
-    lines.append("**The claims of the paper's Sect. 6**, checked on these runs (tracking on the attitude, as the paper "
-                 "argues from its Figs 7-8, and on the position):")
-    lines += [f"{i}. {text}" for i, text in enumerate(claims(ok, attitude, track, chatter), start=1)]
+    if with_claims:
+        lines.append("**The claims of the paper's Sect. 6**, checked on these runs (tracking on the attitude, as the "
+                     "paper argues from its Figs 7-8, and on the position):")
+        lines += [f"{i}. {text}" for i, text in enumerate(claims(ok, attitude, track, chatter), start=1)]
     return lines
 
 

@@ -10,7 +10,7 @@ from typing import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..studies.findings import ATTITUDE, DEG, METRICS, ROTOR_RIPPLE, TORQUE_RIPPLE, Findings
+from ..studies.findings import ATTITUDE, DEG, METRICS, POSITION, ROTOR_RIPPLE, TORQUE_RIPPLE, Findings
 from ..studies.statistics import Estimate
 from ..studies.study import CG, CONTROLLERS, NOMINAL, SMOOTH, WIND
 from .compare_figures import COLOURS, pareto_figure
@@ -81,7 +81,7 @@ def pareto_realistic(f: Findings) -> Figure | None:
 
 
 def realistic(f: Findings, conditions: Sequence[str] = (NOMINAL, CG, WIND),
-              metrics: Sequence[str] = (ATTITUDE, "rmse_position_m", TORQUE_RIPPLE, ROTOR_RIPPLE)) -> Figure | None:
+              metrics: Sequence[str] = (POSITION, ATTITUDE, ROTOR_RIPPLE, TORQUE_RIPPLE)) -> Figure | None:
     """Means with 95 % CIs of each controller, one column per condition, one row per metric."""
     conds = [c for c in conditions if c in f.pool.conditions()]
     if not conds:
@@ -107,34 +107,42 @@ def realistic(f: Findings, conditions: Sequence[str] = (NOMINAL, CG, WIND),
 
 
 def lambda1_figure(f: Findings) -> Figure | None:
-    """Attitude RMSE (95 % CI) against lambda1 under torque gusts, per controller kind, with I lambda1."""
-    kinds = list(dict.fromkeys(p.kind for p in f.lambda1))
-    if not kinds:
+    """Attitude RMSE (top) and rotor-speed ripple (bottom) against lambda1, one column per condition, one line per
+    controller kind (95 % CIs)."""
+    conds = list(dict.fromkeys(p.condition for p in f.lambda1))
+    if not conds:
         return None
-    fig = Figure(figsize=(7.4, 4.8), layout="constrained")
-    ax = fig.subplots()
+    fig = Figure(figsize=(3.6 * len(conds) + 0.6, 6.2), layout="constrained")
+    axes = fig.subplots(2, len(conds), squeeze=False)
     colours = {"sign": COLOURS["sign"], "sat, fixed w": COLOURS["sat"], "sat, fixed lambda": "tab:cyan"}
-    for kind in kinds:
-        pts = sorted((p for p in f.lambda1 if p.kind == kind and p.estimate is not None), key=lambda p: p.lambda1)
-        if kind == "sat, fixed lambda":  # lambda1 = 1 is the fixed-width run
-            one = next((p for p in f.lambda1 if p.kind == "sat, fixed w" and p.lambda1 == 1.0 and p.estimate), None)
-            pts = sorted(pts + ([one] if one else []), key=lambda p: p.lambda1)
-        e = [_err(p.estimate, DEG) for p in pts]
-        ax.errorbar([p.lambda1 for p in pts], [v[0] for v in e], yerr=np.array([v[1:] for v in e]).T if e else None,
-                    fmt="o-", capsize=3, color=colours.get(kind), label=kind)
-    ax.set(xscale="log", yscale="log", xlabel="lambda1 [rad/s^2]  (I lambda1 = 7.5e-3 lambda1 N m)",
-           ylabel="attitude RMSE [deg]", title="lambda1 under roll/pitch torque gusts of 1e-2 N m RMS (95 % CIs)")
-    ax.axvline(1e-2 / 7.5e-3, color="0.4", ls=":", lw=1.0)
-    ax.annotate("I lambda1 = gust RMS", (1e-2 / 7.5e-3, ax.get_ylim()[0]), fontsize=7, rotation=90,
-                textcoords="offset points", xytext=(3, 8))
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    for j, cond in enumerate(conds):
+        here = [p for p in f.lambda1 if p.condition == cond]
+        for kind in dict.fromkeys(p.kind for p in here):
+            pts = [p for p in here if p.kind == kind]
+            if kind == "sat, fixed lambda":  # lambda1 = 1 is the fixed-width run
+                pts += [p for p in here if p.kind == "sat, fixed w" and p.lambda1 == 1.0]
+            pts.sort(key=lambda p: p.lambda1)
+            for i, (key, scale) in enumerate((("attitude", DEG), ("rotor_ripple", 1.0))):
+                e = [_err(getattr(p, key), scale) for p in pts]
+                axes[i, j].errorbar([p.lambda1 for p in pts], [v[0] for v in e],
+                                    yerr=np.array([v[1:] for v in e]).T if e else None, fmt="o-", capsize=3,
+                                    color=colours.get(kind), label=kind)
+        axes[0, j].set_title(cond, fontsize=9)
+        for i, key in enumerate(("attitude", "rotor_ripple")):
+            positive = any(getattr(p, key) is not None and getattr(p, key).mean > 0.0 for p in here)
+            axes[i, j].set(xscale="log", yscale="log" if positive else "linear")
+            axes[i, j].grid(alpha=0.3, which="both")
+        axes[1, j].set_xlabel("lambda1 [rad/s^2] (I lambda1 = 7.5e-3 lambda1 N m)", fontsize=8)
+    axes[0, 0].set_ylabel("attitude RMSE [deg]")
+    axes[1, 0].set_ylabel("rotor-speed ripple [rad/s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("lambda1: the margin against the gain, and its cost at the rotors (95 % CIs)", fontsize=10)
     return fig
 
 
 def mismatch_figure(f: Findings) -> Figure | None:
     """Each mismatch's effect on the attitude RMSE, relative to nominal on the same seeds (95 % CI), per controller."""
-    effects = [e for e in f.effects if e.difference is not None]
+    effects = [e for e in f.effects if e.difference is not None and e.metric == ATTITUDE]
     if not effects:
         return None
     conds = list(dict.fromkeys(e.condition for e in effects))
@@ -148,30 +156,69 @@ def mismatch_figure(f: Findings) -> Figure | None:
             e = next((e for e in effects if e.condition == cond and e.controller == c), None)
             if e is None:
                 continue
-            d, nominal = e.difference.difference, e.difference.b_mean.mean
+            d, nominal = e.difference, e.difference.b_mean
             xs.append(i + (k - (len(ctrls) - 1) / 2) * width)
-            ys.append(100 * d.mean / nominal)
-            lo.append(100 * (d.mean - d.low) / nominal)
-            hi.append(100 * (d.high - d.mean) / nominal)
+            ys.append(100 * d.mean_difference / nominal)
+            ci = d.difference
+            lo.append(100 * (d.mean_difference - ci.low) / nominal if ci is not None else 0.0)
+            hi.append(100 * (ci.high - d.mean_difference) / nominal if ci is not None else 0.0)
         ax.bar(xs, ys, width=width, yerr=[lo, hi], capsize=2, color=CONTROLLER_COLOURS.get(c, "0.5"), label=c)
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xticks(range(len(conds)), conds, rotation=30, ha="right", fontsize=8)
     ax.set(ylabel="change of the attitude RMSE against nominal [%]",
-           title="Mismatches and the CG offset: paired against nominal on the same seeds (95 % CIs)")
+           title="One mismatch at a time, and the CG offset: paired against nominal (95 % CIs)")
     ax.set_yscale("symlog", linthresh=10.0)
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=7, ncol=3)
     return fig
 
 
+def noise_figure(f: Findings) -> Figure | None:
+    """The roll-torque ripple of each sensor case (95 % CIs), after the fix and before it, with the model's
+    predictions."""
+    n = f.noise
+    if n is None or not n.cases:
+        return None
+    sensors = list(dict.fromkeys(c.sensors for c in n.cases))
+    omegas = sorted({c.omega_f for c in n.cases}, reverse=True)
+    fig = Figure(figsize=(8.0, 4.8), layout="constrained")
+    ax = fig.subplots()
+    width = 0.8 / len(omegas)
+    for k, w in enumerate(omegas):
+        xs, ys, lo, hi, pred = [], [], [], [], []
+        for i, name in enumerate(sensors):
+            c = n.case(name, w)
+            e = c.estimates.get(TORQUE_RIPPLE) if c is not None else None
+            if e is None:
+                continue
+            x = i + (k - (len(omegas) - 1) / 2) * width
+            mean, low, high = _err(e, 1e3)
+            xs.append(x)
+            ys.append(mean)
+            lo.append(low)
+            hi.append(high)
+            if c.predicted is not None:
+                pred.append((x, 1e3 * c.predicted.torque_ripple_Nm))
+        ax.bar(xs, ys, width=width, yerr=[lo, hi], capsize=2, label=f"omega_f = {w:g} rad/s")
+        if pred:
+            ax.plot(*zip(*pred), "k_", ms=14, mew=2, label="predicted" if k == 0 else None)
+    ax.set_xticks(range(len(sensors)), sensors, rotation=30, ha="right", fontsize=8)
+    ax.set(ylabel="roll-torque ripple, RMS above 10 Hz [mN m]",
+           title="Where the noise enters: one sensor group off at a time (sat, w = 0.01)")
+    ax.grid(alpha=0.3, axis="y", which="both")
+    ax.legend(fontsize=7)
+    return fig
+
+
 def study_figures(f: Findings, out_dir: Path) -> dict[str, Path]:
     """Every figure of the report, by name (pareto_ideal, pareto_ideal_lambda1, pareto_realistic, realistic,
-    lambda1, mismatch), written to out_dir."""
+    lambda1, mismatch, noise_paths), written to out_dir."""
     out_dir = Path(out_dir)
     made = {}
     for name, fig in (("pareto_ideal", pareto_ideal(f)), ("pareto_ideal_lambda1", pareto_ideal_lambda1(f)),
                       ("pareto_realistic", pareto_realistic(f)), ("realistic", realistic(f)),
-                      ("lambda1", lambda1_figure(f)), ("mismatch", mismatch_figure(f))):
+                      ("lambda1", lambda1_figure(f)), ("mismatch", mismatch_figure(f)),
+                      ("noise_paths", noise_figure(f))):
         if fig is not None:
             made[name] = save(fig, out_dir / f"{name}.png", tight=False)
     return made

@@ -48,13 +48,17 @@ PAPER_LITERAL = {"AttitudeController.derivative_mode": 0, "AttitudeController.ya
 FIXED = {"Plant.internal_step": 1e-3}
 ERF_MATCHED = WIDTH * 2.0 / math.sqrt(math.pi)  # erf's width with sat's lambda at WIDTH
 
-#: what the realistic parts collect (SPEC §12 and §19)
+#: what the realistic parts collect (SPEC §12 and §19; the attitude against the noise-free command, the spread and the
+#: cycle of s, and the difference signals against a baseline run)
 REALISTIC_METRICS = (
     "rmse_attitude_rad", "rmse_phi_rad", "rmse_theta_rad", "rmse_psi_rad", "max_attitude_error_rad",
     "rmse_position_m", "rmse_x_m", "rmse_y_m", "rmse_z_m", "max_position_error_m", "rmse_z_last_quarter_m",
     "u2_tv_rate", "u2_rms_above_10hz", "u2_power_above_10hz", "u2_command_tv_rate", "u4_rms_above_10hz",
     "rotor_ripple_amplitude_rad_s", "rotor_ripple_frequency_hz", "rotor_tv_rate_rad_s2", "saturation_share",
     "max_abs_s_phi", "s_phi_ripple_amplitude_rad_s", "s_phi_ripple_frequency_hz",
+    "rmse_attitude_clean_rad", "rmse_phi_clean_rad", "rmse_theta_clean_rad", "s_phi_rms_rad_s", "s_phi_peak_rad_s",
+    "s_phi_fundamental_rad_s", "rms_attitude_difference_rad", "rms_phi_difference_rad", "rms_theta_difference_rad",
+    "rms_psi_difference_rad",
 )
 IDEAL_METRICS = REALISTIC_METRICS + (
     "u2_sign_changes_per_s", "u3_tv_rate", "u4_tv_rate", "u3_sign_changes_per_s", "u4_sign_changes_per_s",
@@ -87,45 +91,76 @@ ISMC_LEVELS[ABLATION] = ismc_level("sat", **{"AttitudeController.k2_*": 0.0})
 NOMINAL = "nominal"
 CG = "CG 3 mm"
 WIND = "wind"
-#: the true plant's mass and inertias against the controllers' nominal 0.65 kg, 7.5e-3, 7.5e-3, 1.3e-2 kg m^2:
-#: four corners that move them in opposite directions (each factor up in two, down in two), and the robustness
-#: study's two in one direction
-INERTIA_CORNERS: dict[str, tuple[int, int, int, int]] = {
-    "m+ I-": (1, -1, -1, -1), "m- I+": (-1, 1, 1, 1), "m+ Ix+ Iy- Iz+": (1, 1, -1, 1), "m- Ix- Iy+ Iz-": (-1, -1, 1, -1),
-    "all +20 %": (1, 1, 1, 1), "all -20 %": (-1, -1, -1, -1),
-}
-MISMATCH_SHARE = 0.2
 TABLE1 = {"m": 0.65, "Ix": 7.5e-3, "Iy": 7.5e-3, "Iz": 1.3e-2}
-#: the allocator's b-hat, d-hat, l-hat against the plant's: a balanced fraction of the corners (+-5 %, 10 %, 2 %)
-ALLOCATOR_CORNERS: dict[str, tuple[int, int, int]] = {
-    "b+ d+ l+": (1, 1, 1), "b+ d- l-": (1, -1, -1), "b- d+ l-": (-1, 1, -1), "b- d- l+": (-1, -1, 1),
-}
-ALLOCATOR_SHARES = {"b": 0.05, "d": 0.10, "l": 0.02}
 ALLOCATOR_NOMINAL = {"b": 3.13e-5, "d": 7.5e-7, "l": 0.23}
+#: one factor at a time: the true plant's inertias (all three, the mass unchanged, so m-hat = m and the altitude
+#: loop is untouched) or its mass, 20 % off the controllers' nominal values; the allocator's b-hat, d-hat, l-hat
+#: against the plant's by 5 %, 10 % and 2 %
+INERTIA_SHARE, MASS_SHARE = 0.2, 0.2
+ALLOCATOR_SHARES = {"b": 0.05, "d": 0.10, "l": 0.02}
 CG_OFFSET_M = 0.003
 #: the wind of the comparison: SPEC's moderate gusts, with roll and pitch torque gusts of a third of I lambda1
 WIND_LEVEL = {"Wind.Fx_level": 0.5, "Wind.Fx_gust": 0.25, "Wind.Fy_gust": 0.25, "Wind.tau_x_gust": 2.5e-3,
               "Wind.tau_y_gust": 2.5e-3}
+CALM = {"Wind.Fx_level": 0.0, "Wind.Fx_gust": 0.0, "Wind.Fy_gust": 0.0, "Wind.tau_x_gust": 0.0, "Wind.tau_y_gust": 0.0}
 #: the lambda1 sweep's disturbance: roll and pitch torque gusts of 1e-2 N m RMS, above I lambda1 = 7.5e-3 N m
 STRONG_TORQUE_GUST_NM = 1e-2
 LAMBDA1_GUSTS = {**WIND_LEVEL, "Wind.tau_x_gust": STRONG_TORQUE_GUST_NM, "Wind.tau_y_gust": STRONG_TORQUE_GUST_NM}
+#: every sensor exact: no noise and no bias walk (the sampling and the delays stay)
+NO_NOISE = {"Sensors.sigma_position": 0.0, "Sensors.sigma_velocity": 0.0, "Sensors.sigma_attitude": 0.0,
+            "Sensors.sigma_gyro": 0.0, "Sensors.bias_walk_gyro": 0.0}
+#: SPEC §8's filter bandwidth, which the realistic world replaces (REALISTIC_OMEGA_F, docs/model-changes-study.md)
+SPEC_OMEGA_F = 100.0
+#: the large-error and saturation cases (motors on): a 0.5 rad roll at the start, and a climb of 3 m in 1.5 s
+LARGE_ROLL_RAD = 0.5
+CLIMB = {"Reference.H": 3.0, "Reference.Tz": 1.5}
 
 
-def inertia_condition(signs: tuple[int, int, int, int]) -> dict[str, object]:
-    return {f"Plant.{k}": TABLE1[k] * (1.0 + MISMATCH_SHARE * s) for k, s in zip(("m", "Ix", "Iy", "Iz"), signs)}
-
-
-def allocator_condition(signs: tuple[int, int, int]) -> dict[str, object]:
-    return {f"Allocator.{k}": ALLOCATOR_NOMINAL[k] * (1.0 + ALLOCATOR_SHARES[k] * s) for k, s in zip("bdl", signs)}
+def mismatch_conditions(quick: bool) -> dict[str, dict[str, object]]:
+    """One factor at a time, by label: the inertias, the mass, b-hat, d-hat, l-hat (quick: a third of them)."""
+    out: dict[str, dict[str, object]] = {}
+    for sign in ("+", "-"):
+        k = INERTIA_SHARE if sign == "+" else -INERTIA_SHARE
+        out[f"inertia {sign}{100 * INERTIA_SHARE:g} %"] = {f"Plant.{n}": TABLE1[n] * (1.0 + k) for n in ("Ix", "Iy", "Iz")}
+    for sign in ("+", "-"):
+        k = MASS_SHARE if sign == "+" else -MASS_SHARE
+        out[f"mass {sign}{100 * MASS_SHARE:g} %"] = {"Plant.m": TABLE1["m"] * (1.0 + k)}
+    for n, share in ALLOCATOR_SHARES.items():
+        for sign in ("+", "-"):
+            k = share if sign == "+" else -share
+            out[f"{n}-hat {sign}{100 * share:g} %"] = {f"Allocator.{n}": ALLOCATOR_NOMINAL[n] * (1.0 + k)}
+    if quick:
+        out = {k: v for k, v in out.items() if k in ("inertia +20 %", "mass +20 %", "b-hat +5 %")}
+    return out
 
 
 def conditions(quick: bool) -> dict[str, dict[str, object]]:
     """The realistic conditions of the comparison (Realistic.ssd's components), by label."""
-    inertia = dict(list(INERTIA_CORNERS.items())[:2]) if quick else INERTIA_CORNERS
-    allocator = dict(list(ALLOCATOR_CORNERS.items())[:1]) if quick else ALLOCATOR_CORNERS
-    return {NOMINAL: {}, CG: {"Plant.cg_y": CG_OFFSET_M},
-            **{f"inertia {k}": inertia_condition(v) for k, v in inertia.items()},
-            **{f"allocator {k}": allocator_condition(v) for k, v in allocator.items()}}
+    return {NOMINAL: {}, CG: {"Plant.cg_y": CG_OFFSET_M}, **mismatch_conditions(quick)}
+
+
+#: the sensor groups switched off one at a time (noise, bias walk and delay apart), by label, for the noise paths
+SENSOR_CASES: dict[str, dict[str, object]] = {
+    "all sensors": {},
+    "no position noise": {"Sensors.sigma_position": 0.0},
+    "no velocity noise": {"Sensors.sigma_velocity": 0.0},
+    "no position or velocity noise": {"Sensors.sigma_position": 0.0, "Sensors.sigma_velocity": 0.0},
+    "no position or velocity delay": {"Sensors.delay_position": 0.0, "Sensors.delay_velocity": 0.0},
+    "no attitude noise": {"Sensors.sigma_attitude": 0.0},
+    "no gyro noise": {"Sensors.sigma_gyro": 0.0},
+    "no gyro bias walk": {"Sensors.bias_walk_gyro": 0.0},
+    "exact sensors": dict(NO_NOISE),
+}
+QUICK_SENSOR_CASES = ("all sensors", "no position or velocity noise", "no attitude noise", "exact sensors")
+#: the cases also flown with SPEC §8's omega_f = 100 rad/s (the feed-forward before the fix)
+BEFORE_CASES = ("all sensors", "no position or velocity noise", "no attitude noise", "no gyro noise", "exact sensors")
+#: the sample periods of the realistic world's sweep [s]: every block's period, the attitude and gyro sampled at it
+SAMPLE_PERIODS = (1e-3, 2e-3, 5e-3, 1e-2)
+
+
+def sample_period_level(period: float) -> dict[str, object]:
+    return {**{f"{c}.Tc": period for c in ("AttitudeController", "PositionController", "Motors", "Sensors")},
+            "Sensors.sample_period_attitude": period, "Sensors.sample_period_gyro": period}
 
 
 # ---- the parts -------------------------------------------------------------------------------------------------
@@ -142,6 +177,7 @@ class Part:
     metrics: tuple[str, ...] = REALISTIC_METRICS
     description: str = ""
     meaning: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # level label -> what it stands for
+    baseline: tuple[str, str] | None = None  # (axis, level): each case's difference metrics against that case
 
     @property
     def cases(self) -> int:
@@ -164,6 +200,8 @@ class Part:
             lines += ["", f"[grid.{_toml(axis)}]"]
             lines += [f"{_toml(label)} = {{ {', '.join(f'{_toml(k)} = {_toml(v)}' for k, v in values.items())} }}"
                       if values else f"{_toml(label)} = {{}}" for label, values in levels.items()]
+        if self.baseline is not None:
+            lines += ["", "[baseline]", f"axis = {_toml(self.baseline[0])}", f"level = {_toml(self.baseline[1])}"]
         return "\n".join(lines) + "\n"
 
 
@@ -206,7 +244,7 @@ REALISTIC_WIDTHS = (1e-3, 3e-3, 1e-2, 0.03, 0.1, 0.3, 1.0)
 #: the linear analysis' judge: widths around the critical one (5.0e-4 to 6.7e-4) and motor time constants
 CHECK_WIDTHS = (3e-4, 5e-4, 7e-4, 1e-3, 2e-3, 1e-2)
 CHECK_TAUS = (0.0, 0.01, 0.02, 0.05)
-LAMBDA1_LEVELS = (0.5, 1.0, 2.0, 4.0)
+LAMBDA1_LEVELS = (1.0, 2.0, 4.0)
 
 
 def _label_width(function: str, width: float) -> str:
@@ -230,13 +268,14 @@ def study_plan(quick: bool = False) -> StudyPlan:
         description="Fig. 3 with each switching function; tanh and erf also at the printed w = 1 and erf at sat's "
                     "effective gain (w = 1.128 x 0.01)."))
 
-    # the ideal world: is it the integral (k2) that absorbs the inertia error?
-    inertia = dict(list(INERTIA_CORNERS.items())[:2]) if quick else INERTIA_CORNERS
+    # the ideal world: what the integral k2 does to one mismatch at a time (the inertias alone, the mass alone)
+    single = {k: v for k, v in mismatch_conditions(quick).items() if k.startswith(("inertia", "mass"))}
     parts.append(Part(
-        "ideal_mismatch", "Inertia and mass mismatch in the ideal world, with and without the integral k2",
+        "ideal_mismatch", "One mismatch at a time in the ideal world, with and without the integral k2",
         "SystemStructure", 20.0 if not quick else ideal_s,
-        (("condition", {NOMINAL: {}, **{f"inertia {k}": inertia_condition(v) for k, v in inertia.items()}}),
-         ("controller", {"sat": ismc_level("sat"), ABLATION: ISMC_LEVELS[ABLATION]})), metrics=IDEAL_METRICS))
+        (("condition", {NOMINAL: {}, **single}),
+         ("controller", {"sat": ismc_level("sat"), ABLATION: ISMC_LEVELS[ABLATION]})), metrics=IDEAL_METRICS,
+        baseline=("condition", NOMINAL)))
 
     # the ideal world: Pareto fronts over the width and lambda1 (the smoothness-4 reference: no jerk steps)
     widths = (1e-3, 1e-2, 0.1) if quick else PARETO_WIDTHS
@@ -267,14 +306,29 @@ def study_plan(quick: bool = False) -> StudyPlan:
     parts.append(Part(
         "realistic", "The ISMC's switching functions under realistic conditions", "Realistic", real_s,
         (("condition", {k: conds[k] for k in (NOMINAL, CG)}), ("controller", ismc_controllers), seeds_axis(seeds))))
+
+    # where the noise enters: one sensor group off at a time, after the fix and (some) before it
+    cases = {k: v for k, v in SENSOR_CASES.items() if not quick or k in QUICK_SENSOR_CASES}
+    paths = {k: v for k, v in cases.items()}
+    paths.update({f"{k}, omega_f {SPEC_OMEGA_F:g}": {**v, "AttitudeController.omega_f": SPEC_OMEGA_F}
+                  for k, v in cases.items() if k in BEFORE_CASES})
     parts.append(Part(
-        "mismatch", "Mismatches under realistic conditions, with and without the integral k2", "Realistic", real_s,
-        (("condition", {k: v for k, v in conds.items() if k not in (NOMINAL, CG)}),
-         ("controller", {"sat": ISMC_LEVELS["sat"], ABLATION: ISMC_LEVELS[ABLATION]}), seeds_axis(seeds))))
+        "noise_paths", "Where the sensors' noise enters the loop: one sensor group off at a time", "Realistic", real_s,
+        (("sensors", paths), ("controller", {"sat": ISMC_LEVELS["sat"]}), seeds_axis(seeds)),
+        meaning={k: {"sensors": k.split(", omega_f")[0], "omega_f": SPEC_OMEGA_F if ", omega_f" in k else None}
+                 for k in paths}))
+
+    # one mismatch at a time, with and without k2, each against its own seed's nominal flight
+    mismatch = mismatch_conditions(quick)
+    parts.append(Part(
+        "mismatch", "One mismatch at a time under realistic conditions, with and without the integral k2", "Realistic",
+        real_s, (("condition", {NOMINAL: {}, **mismatch}),
+                 ("controller", {"sat": ISMC_LEVELS["sat"], ABLATION: ISMC_LEVELS[ABLATION]}), seeds_axis(seeds)),
+        baseline=("condition", NOMINAL)))
     for name, system, label in (("sta", "RealisticSta", STA), ("pid", "RealisticPidMatched", PID)):
         parts.append(Part(
             name, f"The {label} attitude controller under realistic conditions", system, real_s,
-            (("condition", conds), ("controller", {label: {}}), seeds_axis(seeds))))
+            (("condition", conds), ("controller", {label: {}}), seeds_axis(seeds)), baseline=("condition", NOMINAL)))
     for name, system, controllers in (("wind", "RealisticWind", {k: ISMC_LEVELS[k] for k in ISMC}),
                                       ("wind_sta", "RealisticWindSta", {STA: {}}),
                                       ("wind_pid", "RealisticWindPidMatched", {PID: {}})):
@@ -282,22 +336,17 @@ def study_plan(quick: bool = False) -> StudyPlan:
             name, "Gusty wind under realistic conditions", system, real_s,
             (("condition", {WIND: WIND_LEVEL}), ("controller", controllers), seeds_axis(seeds, wind=True))))
 
-    # lambda1 under torque gusts above the sliding margin: sign, sat at a fixed width, sat at a fixed lambda
-    levels: dict[str, dict[str, object]] = {}
-    meaning: dict[str, dict[str, Any]] = {}
-    lam = 5.0 + 1.0 / WIDTH  # sat's effective gain at Table 2 and w = 0.01
-    for l1 in ((1.0, 4.0) if quick else LAMBDA1_LEVELS):
-        for kind, function, width in (("sign", "sign", None), ("sat, fixed w", "sat", WIDTH),
-                                      ("sat, fixed lambda", "sat", l1 / (lam - 5.0))):
-            if kind == "sat, fixed lambda" and l1 == 1.0:
-                continue  # the same run as sat at a fixed width
-            label = f"{kind}, lambda1={l1:g}"
-            levels[label] = ismc_level(function, width, **{"AttitudeController.lambda1_*": l1})
-            meaning[label] = {"kind": kind, "function": function, "width": width, "lambda1": l1}
+    # lambda1 at a fixed width and at a fixed lambda, under torque gusts (noise on and off) and the CG offset
+    levels, meaning = lambda1_levels(LAMBDA1_QUICK if quick else LAMBDA1_LEVELS)
+    lambda1_conditions = {"torque gusts": LAMBDA1_GUSTS, "torque gusts, no noise": {**LAMBDA1_GUSTS, **NO_NOISE},
+                          CG: {**CALM, "Plant.cg_y": CG_OFFSET_M}}
     parts.append(Part(
-        "lambda1", "lambda1 under torque gusts above the sliding margin", "RealisticWind", real_s,
-        (("condition", {"torque gusts": LAMBDA1_GUSTS}), ("controller", levels), seeds_axis(seeds, wind=True)),
-        meaning=meaning))
+        "lambda1", "lambda1: the sliding margin against the linear gain", "RealisticWind", real_s,
+        (("condition", lambda1_conditions), ("controller", levels), seeds_axis(seeds, wind=True)), meaning=meaning))
+    parts.append(Part(
+        "lambda1_exact", "lambda1 under the CG offset without noise (deterministic: one flight each)", "RealisticWind",
+        real_s, (("condition", {f"{CG}, no noise": {**CALM, **NO_NOISE, "Plant.cg_y": CG_OFFSET_M}}),
+                 ("controller", levels)), meaning=meaning))
 
     # the width under noise and lag: a realistic Pareto front of sat
     rwidths = (1e-2, 0.2) if quick else REALISTIC_WIDTHS
@@ -305,7 +354,40 @@ def study_plan(quick: bool = False) -> StudyPlan:
         "pareto_realistic", "The boundary-layer width under realistic conditions", "Realistic", real_s,
         (("controller", {_label_width("sat", w): ismc_level("sat", w) for w in rwidths}), seeds_axis(seeds)),
         meaning={_label_width("sat", w): {"function": "sat", "width": w} for w in rwidths}))
+
+    # the sample period of every block, and the cases that leave the linear region (motors on)
+    periods = (1e-3, 1e-2) if quick else SAMPLE_PERIODS
+    parts.append(Part(
+        "sample_period", "The control period under realistic conditions", "Realistic", real_s,
+        (("Tc", {f"{1e3 * T:g} ms": sample_period_level(T) for T in periods}),
+         ("controller", {k: ISMC_LEVELS[k] for k in ("sign", "sat")}), seeds_axis(seeds)),
+        meaning={f"{1e3 * T:g} ms": {"period_s": T} for T in periods}))
+    parts.append(Part(
+        "large_error", "A large initial error and a climb that saturates the allocator", "Realistic", real_s,
+        (("condition", {f"roll {LARGE_ROLL_RAD:g} rad": {"Plant.phi0": LARGE_ROLL_RAD}, "aggressive climb": CLIMB}),
+         ("controller", {k: ISMC_LEVELS[k] for k in ("sign", "sat", "quasi")}), seeds_axis(seeds))))
     return StudyPlan(quick, seeds, tuple(parts))
+
+
+LAMBDA1_QUICK = (1.0, 4.0)
+
+
+def lambda1_levels(values: Sequence[float]) -> tuple[dict[str, dict[str, object]], dict[str, dict[str, Any]]]:
+    """The lambda1 sweep's controllers: sign, sat at the fixed width w = 0.01 (its linear gain grows with lambda1)
+    and sat at the fixed lambda of w = 0.01 and lambda1 = 1 (w = lambda1/100: the same linear law, a margin
+    I lambda1 that grows), by label, with what each stands for."""
+    levels: dict[str, dict[str, object]] = {}
+    meaning: dict[str, dict[str, Any]] = {}
+    lam = 5.0 + 1.0 / WIDTH  # sat's effective gain at Table 2 and w = 0.01
+    for l1 in values:
+        for kind, function, width in (("sign", "sign", None), ("sat, fixed w", "sat", WIDTH),
+                                      ("sat, fixed lambda", "sat", l1 / (lam - 5.0))):
+            if kind == "sat, fixed lambda" and l1 == 1.0:
+                continue  # the same run as sat at a fixed width
+            label = f"{kind}, lambda1={l1:g}"
+            levels[label] = ismc_level(function, width, **{"AttitudeController.lambda1_*": l1})
+            meaning[label] = {"kind": kind, "function": function, "width": width, "lambda1": l1}
+    return levels, meaning
 
 
 # ---- running it ---------------------------------------------------------------------------------------------------
