@@ -27,7 +27,9 @@ SSP = REPO / "ssp"
 GROUPS = ("position", "velocity", "attitude", "gyro")
 
 #: Realistic.ssd with every Part II effect at its ideal limit (SPEC §20 -> Part I)
-IDEAL = {"Motors.tau_m": 0.0, "Reference.smoothness": 2,
+#: the realistic loop at Fig. 3's limit: instant motors, exact sensors sampled at every step, SPEC §8's filter (the
+#: realistic world's 30 rad/s answers the sensed position loop's staircase, which this limit does not have)
+IDEAL = {"Motors.tau_m": 0.0, "Reference.smoothness": 2, "AttitudeController.omega_f": 100.0,
          **{f"Sensors.{kind}_{g}": 0.0 for g in GROUPS for kind in ("sigma", "bias_walk", "delay")},
          **{f"Sensors.sample_period_{g}": 1e-3 for g in GROUPS}}
 

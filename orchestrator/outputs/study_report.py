@@ -734,28 +734,34 @@ def feedforward_lines(f: Findings) -> list[str]:
 
 
 def cost_lines(run: Any) -> list[str]:
-    """What the flights cost, per part (the mean wall time of a flight, from results.csv), and the full study's
-    estimated wall time on two workers when this was the quick one (flights scaled by their simulated time)."""
+    """What the flights cost, per part (the mean wall time of a flight in its worker, from results.csv), and the
+    full study's estimated wall time on two workers: each part's flights scaled by their simulated time, and by the
+    CPU time the sessions measured over the workers' wall time (on a shared machine a flight waits for the CPU)."""
     from ..studies.study import study_plan
 
     full = study_plan(False)
-    total = 0.0
+    work = 0.0
+    walls_all = 0.0
     lines = []
     for name, r in run.results.items():
         walls = [float(row["wall_s"]) for row in r.text_rows if _finite_text(row.get("wall_s"))]
         if not walls:
             continue
         mean = sum(walls) / len(walls)
+        walls_all += sum(walls)
         part, big = run.plan.part(name), full.part(name)
-        per_flight = mean * big.stop_time / part.stop_time
-        total += per_flight * big.cases
+        work += mean * big.stop_time / part.stop_time * big.cases
         lines.append(f"{name} {mean:.2g} s")
     if not lines:
         return []
-    text = ["", "Mean wall time of one flight, per part (one worker each): " + "; ".join(lines) + "."]
-    text.append(f"The full study has {full.cases} runs; at these times it takes about {total / 2 / 60:.0f} min on two "
-                "workers (flights scaled by their simulated time; a baseline flown again by a second worker adds a few "
-                "per cent).")
+    cpu = sum(float(s.get("cpu_s", 0.0)) for s in run.sessions)
+    share = min(1.0, cpu / walls_all) if walls_all > 0.0 and cpu > 0.0 else 1.0
+    text = ["", "Mean wall time of one flight in its worker, per part: " + "; ".join(lines) + "."]
+    text.append(f"The workers' flights took {walls_all:.0f} s of wall time for {cpu:.0f} s of CPU "
+                f"({100 * share:.0f} %: the rest is waiting on a shared machine). The full study has {full.cases} runs; "
+                f"at this CPU time per flight it takes about {work * share / 2 / 60:.0f} min on two workers of their own "
+                f"({work / 2 / 60:.0f} min at these wall times; flights scaled by their simulated time, a baseline flown "
+                "again by a second worker adds a few per cent).")
     return text
 
 

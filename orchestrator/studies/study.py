@@ -111,9 +111,9 @@ NO_NOISE = {"Sensors.sigma_position": 0.0, "Sensors.sigma_velocity": 0.0, "Senso
             "Sensors.sigma_gyro": 0.0, "Sensors.bias_walk_gyro": 0.0}
 #: SPEC §8's filter bandwidth, which the realistic world replaces (REALISTIC_OMEGA_F, docs/model-changes-study.md)
 SPEC_OMEGA_F = 100.0
-#: the large-error and saturation cases (motors on): a 0.5 rad roll at the start, and a climb of 3 m in 1.5 s
+#: the large-error and saturation cases (motors on): a 0.5 rad roll at the start, and a climb of 4 m in 1 s
 LARGE_ROLL_RAD = 0.5
-CLIMB = {"Reference.H": 3.0, "Reference.Tz": 1.5}
+CLIMB = {"Reference.H": 4.0, "Reference.Tz": 1.0}
 
 
 def mismatch_conditions(quick: bool) -> dict[str, dict[str, object]]:
