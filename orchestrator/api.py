@@ -376,7 +376,8 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     default the cores; serial for one worker); `resume` keep the cases already in each part's results.csv;
     `report_only` write the report from the results already in `out` (nothing runs); `progress` a bar per
     part; `command` the command line the report shows; `on_part(part, sweep_result)` after each part.
-    Returns: a StudyResult (`findings` holds every number the report states).
+    Returns: a StudyResult (`findings` holds every number the report states; study.json gets the summary's data,
+    which `study_summary` words).
     Raises: InputError for bad options, or (`report_only`) missing results.
     """
     import json

@@ -12,16 +12,17 @@ from pathlib import Path
 from .. import api
 
 EXAMPLES = """examples:
-  quadcosim study --out docs/study                        the whole study (about 1800 runs; 2 cores: see the report)
+  quadcosim study --out docs/study                        the whole study (about 2700 runs; 2 cores: see the report)
   quadcosim study --quick --out results/study-quick       the same parts, 3 seeds and short flights (CI)
   quadcosim study --out docs/study --resume               continue after an interruption (finished cases are kept)
   quadcosim study --out docs/study --report-only          rewrite the report from the results already there
   quadcosim study --out docs/study --summary              print the summary (the README's block) of that study
   quadcosim study --scheduler tcp://10.0.0.5:8786 --out docs/study   on an existing Dask cluster
 
-outputs in --out: report.md (the conclusion, computed), margins.csv, realistic_summary.csv, paired.csv, the figures
-(pareto_ideal.png, pareto_ideal_lambda1.png, pareto_realistic.png, realistic.png, lambda1.png, mismatch.png,
-margins.png, bode.png, nyquist.png, limit_cycle.png), study.json (times), and one folder per part with its
+outputs in --out: report.md (the summary and the conclusion, computed), margins.csv, realistic_summary.csv,
+paired.csv (every comparison with its raw and Holm p), the figures (noise_paths.png, pareto_ideal.png,
+pareto_ideal_lambda1.png, pareto_realistic.png, realistic.png, lambda1.png, mismatch.png, margins.png, bode.png,
+nyquist.png, limit_cycle.png), study.json (times, and the summary's data), and one folder per part with its
 sweep.toml and results.csv.
 """
 
@@ -59,10 +60,11 @@ def add_parser(subparsers) -> None:
         "study", help="the paper's claims examined: ideal and realistic worlds, Monte Carlo, margins (issue 16)",
         description="Run the study of the paper's claims (SPEC §18-§20) through the sweep machinery: the comparison "
                     "in the ideal world (paper-literal and default, gain-matched, Pareto fronts), the linear analysis "
-                    "against flights with the motor block, and the realistic world (motors, sensor noise, gusts, "
-                    "mismatches, a CG offset, lambda1, the k2 = 0 ablation, STA and matched PID) with 20 seeds per "
-                    "condition, paired across controllers; then write report.md with a conclusion computed from the "
-                    "numbers (needs the `analysis` extra; `sweep` for --scheduler).",
+                    "against flights with the motor block, and the realistic world (motors, sensor noise and where it "
+                    "enters, gusts, one mismatch at a time, a CG offset, lambda1, the control period, large errors, "
+                    "the k2 = 0 ablation, STA and matched PID) with 20 seeds per condition, paired across "
+                    "controllers; then write report.md with a summary and a conclusion computed from the numbers "
+                    "(needs the `analysis` extra; `sweep` for --scheduler).",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="the same parts with 3 seeds, short flights and fewer levels")
     p.add_argument("--out", default="results/study", metavar="DIR", help="the study's folder (default results/study)")

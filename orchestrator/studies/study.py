@@ -1,4 +1,4 @@
-"""The study of issue 16: the paper's claims examined as a control engineer would (SPEC §18-§20).
+"""The study of issues 16 and 24: the paper's claims examined as a control engineer would (SPEC §18-§20).
 
 A study is a list of *parts*, each a sweep (orchestrator.studies.spec) over one system, generated here and
 written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs through the sweep machinery
@@ -7,18 +7,20 @@ written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs t
 
 * the ideal world (Fig. 3): the comparison in the paper-literal setting (our reproduction) and in the
   default one (our extension), each also gain-matched; the Pareto fronts of tracking against chattering
-  over the width and lambda1 per function; the mismatch ablation k2 = 0;
+  over the width and lambda1 per function; one mismatch at a time with and without k2 (difference signals
+  against the nominal flight);
 * the linear analysis' judge: the loop with the motor block (RealisticMotors) at widths around the
   critical one and at four motor time constants, and sign's limit cycle;
 * the realistic world (SPEC §20): the five switching functions, the k2 = 0 ablation, the super-twisting
   and the matched PID on the same seeds (sensor noise, gusts) in conditions: nominal, a centre-of-gravity
-  offset, inertia and mass mismatches at corners (not all in one direction), allocator coefficient
-  mismatches, gusty wind; a lambda1 sweep under torque gusts above the sliding margin I lambda1; the width
-  under noise (a Pareto front).
+  offset, one mismatch at a time (the inertias alone, the mass, b-hat, d-hat, l-hat), gusty wind; the noise
+  paths (one sensor group off at a time, before and after the filter fix); lambda1 at a fixed width and at a
+  fixed lambda, under torque gusts with and without noise and under the CG offset; the width under noise (a
+  Pareto front); the control period; a large initial error and a climb that saturates the allocator.
 
 Seeds are a grid axis (`seed`), the same levels for every controller and condition, so that every
-comparison is paired (SPEC §19). The findings are computed in orchestrator.studies.findings and written by
-orchestrator.outputs.study_report.
+comparison is paired (SPEC §19); they vary the sensor noise and the gusts, never the trajectory. The findings
+are computed in orchestrator.studies.findings and written by orchestrator.outputs.study_report.
 """
 
 from __future__ import annotations
