@@ -407,9 +407,10 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     attach_measurements(analysis.rows, measured)
     margins = write_margins(analysis.rows, out / "margins.csv")
     injected = []  # the loop gain measured by injection at half, once and twice the crossover, on the Bode diagram
-    for loop in loops_shown(analysis)[:1] if run.plan.quick else loops_shown(analysis):
+    shown = [lp for lp in loops_shown(analysis) if lp.width == analysis.setting.width and lp.switching != "sign"]
+    for loop in [lp for lp in shown if lp.tau_m > 0.0][:1] if run.plan.quick else shown:
         crossover = loop_margins(loop).crossover_rad_s
-        if loop.switching != "sign" and math.isfinite(crossover) and loop.tau_m > 0.0:
+        if math.isfinite(crossover):
             injected += [(loop, measure_loop_gain(loop, k * crossover, parameters=analysis.setting.nominal))
                          for k in (0.5, 1.0, 2.0)]
     figures = analysis_figures(analysis, out, injected)
@@ -417,12 +418,12 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
     figures.update(study_figures(numbers, out))
     tables = write_tables(numbers, out)
     ran = [s.get("command") for s in run.sessions if s.get("command")]
-    shown = (ran[0] if report_only and ran else command) or \
+    command_shown = (ran[0] if report_only and ran else command) or \
         ("quadcosim study" + (" --quick" if run.plan.quick else "") + f" --out {out}")
     summary = summary_data(numbers, analysis.rows)
     meta_path = out / "study.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     meta["summary"] = summary
     meta_path.write_text(json.dumps(meta, indent=2, allow_nan=False, default=_json_number) + "\n")
-    report = write_study_report(numbers, analysis.rows, out, figures, tables, shown, summary)
+    report = write_study_report(numbers, analysis.rows, out, figures, tables, command_shown, summary)
     return StudyResult(run, numbers, report, margins, figures, tables, study_conclusion(numbers, analysis.rows))
