@@ -53,7 +53,8 @@ def test_every_part_is_a_sweep_file_and_the_realistic_ones_pair(tmp_path, quick)
 @pytest.fixture(scope="module")
 def quick_study(built, tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "quick"
-    done = run_cli("study", "--quick", "--out", str(out), "--workers", "2", "--quiet", timeout=900)
+    # about 2 min alone on 2 cores; a shared machine can take ten times that
+    done = run_cli("study", "--quick", "--out", str(out), "--workers", "2", "--quiet", timeout=2700)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "Traceback" not in done.stderr
     return out, done.stdout
