@@ -36,6 +36,10 @@ A sweep file (TOML) names a base system, the run settings, the variables to vary
     series = "AttitudeController.switching"   # optional: one line per level (heatmap: y = ...)
     panels = "mismatch"                   # optional: one subplot per level
     where = { "outer loop" = "PD" }       # optional: only these levels; the rest is averaged
+
+    [baseline]                            # optional: each case is also compared with the case that has this
+    axis = "wind"                         # level of this axis (the rest the same): the difference metrics
+    level = "calm"                        # (rms_*_difference_*) of orchestrator.studies.metrics
 """
 
 from __future__ import annotations
@@ -89,6 +93,7 @@ class SweepSpec:
     isolate: bool | list[str] = False
     #: the longest one call into an isolated FMU may take [s] (None: the system file's, else 60; 0: no limit)
     step_timeout: float | None = None
+    baseline: tuple[str, str] | None = None  # (axis, level): the case each one's differences are taken against
 
     @property
     def label_columns(self) -> list[str]:
@@ -117,7 +122,7 @@ def _assignments(table: Any, where: str) -> dict[str, Any]:
 
 
 _TOP_KEYS = ("title", "description", "system", "stop_time", "step", "algorithm", "metrics", "set", "grid",
-             "random", "figure", "table_metrics", "isolate", "step_timeout")
+             "random", "figure", "table_metrics", "isolate", "step_timeout", "baseline")
 
 
 def read_spec(path: Path) -> SweepSpec:
@@ -261,10 +266,22 @@ def read_spec(path: Path) -> SweepSpec:
     if step_timeout is not None and (isinstance(step_timeout, bool) or not isinstance(step_timeout, (int, float))
                                      or not step_timeout >= 0):
         raise fail(f"must be a number of seconds >= 0 (0: no limit), got {step_timeout!r}", "step_timeout")
+    baseline = None
+    if "baseline" in doc:
+        b = doc["baseline"]
+        if not isinstance(b, dict) or set(b) != {"axis", "level"}:
+            raise fail('must be a table { axis = "an axis", level = "one of its levels" }', "baseline")
+        if b["axis"] not in levels:
+            raise fail(f"{b['axis']!r} is not an axis of the sweep (choose from {', '.join(levels) or 'none'})",
+                       "baseline")
+        if format_literal(b["level"]) not in levels[b["axis"]]:
+            raise fail(f"{b['axis']} has no level {format_literal(b['level'])!r} (its levels: "
+                       f"{', '.join(levels[b['axis']])})", "baseline")
+        baseline = (str(b["axis"]), format_literal(b["level"]))
     spec = SweepSpec(path, str(doc.get("title", path.stem)), str(doc.get("description", "")).strip(), system,
                      number("stop_time"), number("step"), algorithm, metrics, fixed, axes, random_spec, figures,
                      metric_list("table_metrics", metrics[:6]), isolate,
-                     None if step_timeout is None else float(step_timeout))
+                     None if step_timeout is None else float(step_timeout), baseline)
     for m in spec.table_metrics:
         if m not in metrics:
             raise fail(f"{m!r} is not among the collected metrics", "table_metrics")
