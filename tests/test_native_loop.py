@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-from orchestrator.engine import native
+from orchestrator.engine import ccompile, native
 from orchestrator.engine.settings import RunSettings
 from orchestrator.engine.simulation import Simulation
 from orchestrator.engine.system import load_system
@@ -125,7 +125,7 @@ def test_a_fault_in_the_c_loop_is_the_python_loops(faulty_system, fault, status)
 def test_without_a_compiler_the_python_loop_runs_and_the_cache_is_left_clean(built, monkeypatch, tmp_path):
     monkeypatch.setattr(native, "_library", None)  # restored afterwards: the next test has the compiled loop
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    monkeypatch.setattr(native, "cache_folder", lambda: tmp_path / "cache")
+    monkeypatch.setattr(ccompile, "cache_folder", lambda: tmp_path / "cache")
     (result,), used = run(SYSTEMS["default"], stop=0.2)
     assert not used and result.status == "ok" and result.rows == 201
     assert [p for p in (tmp_path / "cache").rglob("*") if p.is_file()] == []  # no half-built library
@@ -133,7 +133,7 @@ def test_without_a_compiler_the_python_loop_runs_and_the_cache_is_left_clean(bui
 
 def test_the_loop_is_compiled_once_into_the_cache(built, monkeypatch, tmp_path):
     monkeypatch.setattr(native, "_library", None)
-    monkeypatch.setattr(native, "cache_folder", lambda: tmp_path / "cache")
+    monkeypatch.setattr(ccompile, "cache_folder", lambda: tmp_path / "cache")
     (result,), used = run(SYSTEMS["default"], stop=0.2)
     built_files = sorted(p.relative_to(tmp_path) for p in (tmp_path / "cache").rglob("*") if p.is_file())
     assert used and len(built_files) == 1 and built_files[0].name == "stepper.so"

@@ -9,7 +9,7 @@ results are bit-identical to an in-process run.
 When the child ends during a call (a signal such as SIGSEGV, an abort(), an exit()) or a call takes longer
 than the step timeout (the child is then killed), the call returns Fatal and `fault_error` turns what the
 proxy recorded into an `FmuCrashError` or `FmuTimeoutError` naming the component, the FMU, the call and the
-time. Both programs are compiled on first use into the user cache (engine/native.py's `build_cached`) against
+time. Both programs are compiled on first use into the user cache (engine/ccompile.py's `build_cached`) against
 fmpy's copy of the FMI headers; Linux only (memfd, pidfd, posix_spawn).
 """
 
@@ -30,7 +30,7 @@ from typing import Mapping
 
 from ..errors import FmuCrashError, FmuError, FmuTimeoutError, InputError, did_you_mean
 from ..ssp.model import Component
-from .native import build_cached, c_compiler
+from .ccompile import build_cached, c_compiler
 
 log = logging.getLogger(__name__)
 
