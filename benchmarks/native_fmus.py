@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/native_fmus.py --quick               # a smoke test: it works, not the speed
     .venv/bin/python benchmarks/native_fmus.py --before /path/main   # first the same tables for another checkout
 
-The systems are the Modelica Reference FMUs (FMI 2.0, built from ../shared/third_party by tests/conftest.py's
+The systems are the Modelica Reference FMUs (FMI 2.0, built from the source that $QUADCOSIM_REFERENCE_FMUS names, by tests/conftest.py's
 builder, cached in build/reference-fmus):
   * four: VanDerPol, Dahlquist and Stair into Feedthrough (Real, Integer, Enumeration, Boolean and String
     outputs), 8 s at 80 us (100 000 steps; Stair ends the simulation at 9 s);

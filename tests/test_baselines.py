@@ -20,7 +20,7 @@ from fmus.core.ismc import IsmcInputs
 from fmus.core.linalg import dare, kalman_gain
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
 from fmus.core.pid_attitude import matched_gains
-from fmus.core.realistic_loop import RealisticConfig, run
+from fmus.core.realistic_loop import REALISTIC_OMEGA_F, RealisticConfig, run
 from fmus.core.sensors import REALISTIC_ROTOR_SENSORS, ROTOR_GROUPS, sensor_parameters
 from orchestrator.studies import baselines
 
@@ -252,8 +252,10 @@ def test_the_rotor_speed_sensors_are_off_by_default_and_noisy_and_late_when_set(
 
 ROTOR = sensor_parameters(REALISTIC_ROTOR_SENSORS, layout=ROTOR_GROUPS)
 CONFIGS = {
-    "RealisticLqg": lambda: RealisticConfig(attitude=lqg.lqg_parameters(gains=lqg.default_design().gains)),
-    "RealisticIndi": lambda: RealisticConfig(attitude=indi.indi_parameters(sync=TC), rotor_sensors=ROTOR),
+    "RealisticLqg": lambda: RealisticConfig(attitude=lqg.lqg_parameters(gains=lqg.default_design().gains,
+                                                                        omega_f=REALISTIC_OMEGA_F)),
+    "RealisticIndi": lambda: RealisticConfig(attitude=indi.indi_parameters(sync=TC, omega_f=REALISTIC_OMEGA_F),
+                                             rotor_sensors=ROTOR),
 }
 
 
@@ -311,10 +313,10 @@ def test_the_pid_family_is_the_ismcs_linear_law_at_each_lambda():
         kP, kD, kI = (level[f"AttitudeController.{k}_theta"] for k in ("kP", "kD", "kI"))
         # s^3 + kD s^2 + kP s + kI = (s + lambda)(s^2 + k1 s + k2): the poles -lambda and the sliding manifold's
         assert np.allclose(np.poly([-lam, *np.roots([1.0, g.k1, g.k2])]), [1.0, kD, kP, kI], rtol=1e-12)
-        # the drifts cancelled and the ISMC's desired-angle derivative filter, as in the matched PID
+        # the drifts cancelled and the realistic world's desired-angle derivative filter, as in the matched PID
         assert level["AttitudeController.drift_ff"] is True
         assert (level["AttitudeController.derivative_mode"], level["AttitudeController.omega_f"],
-                level["AttitudeController.zeta_f"]) == (dfilt.FILTER, 100.0, 1.0)
+                level["AttitudeController.zeta_f"]) == (dfilt.FILTER, REALISTIC_OMEGA_F, 1.0)
     assert baselines.matched_lambda() == 105.0
     matched = matched_gains(g)
     assert [family["PID lambda=105"][f"AttitudeController.{k}_phi"] for k in ("kP", "kD", "kI")] == list(matched)

@@ -8,6 +8,7 @@ from typing import Mapping
 from ..core.ismc import IsmcInputs
 from ..core.lqg import (AxisLqgGains, LqgDesign, LqgNoise, LqgParameters, LqgState, LqgWeights, default_design,
                         design, lqg_parameters, lqg_step)
+from ..core.derivative_filter import REALISTIC_OMEGA_F
 from ..core.parameters import QuadrotorParameters
 from ..fmi.slave import DefaultExperiment, SampledBlock
 from ..fmi.variables import output, parameter
@@ -61,10 +62,11 @@ def design_for(plant: Mapping[str, float], motors: Mapping[str, float] | None, s
 
 
 def parameter_values(d: LqgDesign) -> dict[str, float]:
-    """The block's parameters that a design sets: every gain, the inertias, tau_m, delay and Tc."""
+    """The block's parameters that a design sets: every gain, the inertias, tau_m, delay and Tc, and the desired-angle
+    filter at the sensed loop's REALISTIC_OMEGA_F (a design is for a loop with sensors: model §20)."""
     values = {f"{name}_{axis}": value for (axis, _), g in zip(_AXES, d.gains) for name, value in g._asdict().items()}
     values.update(zip(("Ix", "Iy", "Iz"), d.inertias))
-    values.update(tau_m=d.tau_m, delay=d.delay, Tc=d.Tc)
+    values.update(tau_m=d.tau_m, delay=d.delay, Tc=d.Tc, omega_f=REALISTIC_OMEGA_F)
     return values
 
 
@@ -79,7 +81,7 @@ def design_description(d: LqgDesign) -> str:
     return (f"model §21, quadcosim design lqg: Bryson tolerances {axes}; Kalman filter: sigma_angle {n.sigma_angle:g} "
             f"rad, sigma_rate {n.sigma_rate:g} rad/s, bias walk {n.bias_walk:g} rad/s/sqrt(s), disturbance "
             f"{n.disturbance:g} rad/s2, torque error {n.torque:g} rad/s2 per sample; tau_m {d.tau_m:g} s, Tc {d.Tc:g} s, "
-            f"delay {d.delay:g} s")
+            f"delay {d.delay:g} s; omega_f {REALISTIC_OMEGA_F:g} rad/s (model §20)")
 
 
 def _gain_parameters(axis: str, label: str):

@@ -17,6 +17,12 @@ FILTER_INSTANTANEOUS = 3  # second-order filter, instantaneous derivatives (bias
 
 MODE_NAMES = {ZERO: "zero", FILTER: "filter", DIFF: "diff", FILTER_INSTANTANEOUS: "inst"}
 
+#: the desired-angle filter's bandwidth where the position loop's samples are sensed (model §8 has 100 rad/s): the
+#: bandwidth of least predicted attitude error under model §15's sensors (orchestrator.studies.feedforward,
+#: model §8). At 100 rad/s the filter differentiates the 100 Hz staircase of phi_d twice
+#: into the torque: 15 mN m of roll-torque ripple against 3.4 mN m at 30 rad/s.
+REALISTIC_OMEGA_F = 30.0
+
 
 class FilterCoefficients(NamedTuple):
     """x[k+1] = Ad x[k] + Bd a_d[k] for the state x = (x1, x2)."""

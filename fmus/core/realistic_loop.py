@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Iterator, NamedTuple
 
+from .derivative_filter import REALISTIC_OMEGA_F
 from .allocation import Allocation, allocate
 from .indi import IndiInputs, IndiParameters, IndiState, indi_step
 from .ismc import IsmcInputs, IsmcParameters, IsmcState, ismc_parameters, ismc_step
@@ -30,11 +31,6 @@ from .sensors import (REALISTIC_SENSORS, ROTOR_GROUPS, ROTOR_SENSORS_OFF, ROTOR_
                       SensorStreams, initial_sensor_state, sensor_parameters, sensor_tick)
 
 
-#: the desired-angle filter's bandwidth where the position loop's samples are sensed (SPEC §8 has 100 rad/s): the
-#: bandwidth of least predicted attitude error under SPEC §15's sensors (orchestrator.studies.feedforward,
-#: model §8). At 100 rad/s the filter differentiates the 100 Hz staircase of phi_d twice
-#: into the torque: 15 mN m of roll-torque ripple against 3.4 mN m at 30 rad/s.
-REALISTIC_OMEGA_F = 30.0
 
 
 def realistic_ismc_parameters(**options) -> IsmcParameters:

@@ -45,7 +45,8 @@ class _Call(ctypes.Structure):
     _fields_ = [("kind", ctypes.c_int), ("fmi_version", ctypes.c_int), ("fn", ctypes.c_void_p),
                 ("instance", ctypes.c_void_p), ("vr", ctypes.c_void_p), ("n", ctypes.c_size_t),
                 ("buf", ctypes.c_void_p), ("sources", ctypes.c_void_p), ("factor", ctypes.c_void_p),
-                ("offset", ctypes.c_void_p), ("first", ctypes.c_size_t), ("booleans", ctypes.c_void_p)]
+                ("offset", ctypes.c_void_p), ("first", ctypes.c_size_t), ("booleans", ctypes.c_void_p),
+                ("wide", ctypes.c_void_p), ("fn64", ctypes.c_void_p), ("wide_buf", ctypes.c_void_p)]
 
 
 class _Step(ctypes.Structure):
@@ -146,14 +147,16 @@ class NativeLoop:
             if not inst.is_own_call(fn):
                 log.debug("the step loop runs in Python: %s's %s is wrapped in Python", stage.component, kind.name)
                 return None
-            if version == 3 and inst.fmi3_enumerations and kind.value_type == kind.value_type.INTEGER:
-                refs = (ctypes.c_uint * n).from_address(vrs if isinstance(vrs, int) else ctypes.addressof(vrs))
-                if any(vr in inst.fmi3_enumerations for vr in refs):  # fmi3Int64, not the Int32 call
-                    log.debug("the step loop runs in Python: %s's %s carries an FMI 3.0 Enumeration",
-                              stage.component, kind.name)
-                    return None
             name = kind.fmi_name
             c = c_calls[i]
+            if version == 3 and inst.fmi3_enumerations and kind.value_type == kind.value_type.INTEGER:
+                refs = (ctypes.c_uint * n).from_address(vrs if isinstance(vrs, int) else ctypes.addressof(vrs))
+                wide = [vr in inst.fmi3_enumerations for vr in refs]
+                if any(wide):  # an Enumeration travels as fmi3Int64, as FmuInstance's Python call makes it
+                    flags, values64 = (ctypes.c_ubyte * n)(*wide), (ctypes.c_int64 * n)()
+                    keep += [flags, values64]
+                    c.wide, c.wide_buf = ctypes.addressof(flags), ctypes.addressof(values64)
+                    c.fn64 = inst.function_address("fmi3GetInt64" if kind.is_get else "fmi3SetInt64")
             c.kind, c.fmi_version, c.instance, c.vr, c.n, c.buf = int(kind), version, inst.c, vrs, n, buf
             c.fn = inst.function_address(FMI3_CALLS[name] if version == 3 else name)
             c.first = max(first, 0)

@@ -51,6 +51,9 @@ typedef struct {
     const double *offset;
     size_t first;             /* a get: its first slot */
     bool *booleans;           /* an FMI 3.0 Boolean call: n C bools, converted from and to the int slots */
+    const unsigned char *wide;/* an FMI 3.0 Integer call: NULL, or per value 1 for an Enumeration (fmi3Int64) */
+    void *fn64;               /* then fmi3GetInt64 or fmi3SetInt64 */
+    long long *wide_buf;      /* and n int64 values, converted from and to the int slots */
 } Call;
 
 typedef struct {
@@ -97,6 +100,33 @@ static int fmi_call(const Call *c, void *values) {
     return ((call2)c->fn)(c->instance, c->vr, c->n, values);
 }
 
+/* An FMI 3.0 Integer call that carries Enumerations (fmi3Int64) as the Python loop makes it: one fmi3Get/SetInt64
+ * call when every value is one, else one call per value; the worst status. */
+static int wide_call(const Call *c, int *values) {
+    size_t i, n = c->n;
+    bool all = true;
+    int status = 0;
+    for (i = 0; i < n; i++) all = all && c->wide[i];
+    if (all) {
+        for (i = 0; i < n; i++) c->wide_buf[i] = values[i];
+        status = ((call3)c->fn64)(c->instance, c->vr, n, c->wide_buf, n);
+        for (i = 0; i < n; i++) values[i] = (int)c->wide_buf[i];
+        return status;
+    }
+    for (i = 0; i < n; i++) {
+        int one;
+        if (c->wide[i]) {
+            c->wide_buf[i] = values[i];
+            one = ((call3)c->fn64)(c->instance, c->vr + i, 1, c->wide_buf + i, 1);
+            values[i] = (int)c->wide_buf[i];
+        } else {
+            one = ((call3)c->fn)(c->instance, c->vr + i, 1, values + i, 1);
+        }
+        if (one > status) status = one;
+    }
+    return status;
+}
+
 /* Whether s is well-formed UTF-8 as Python's strict decoder takes it (no overlong form, no surrogate, at most
  * U+10FFFF). */
 static bool is_utf8(const unsigned char *s) {
@@ -141,8 +171,9 @@ static int exchange(const Plan *p, const Call *c, bool *changed) {
     int status;
     switch (c->kind) {
     case KIND_GET_REAL:
-    case KIND_GET_INTEGER:
         return fmi_call(c, c->buf);
+    case KIND_GET_INTEGER:
+        return c->wide == NULL ? fmi_call(c, c->buf) : wide_call(c, c->buf);
     case KIND_SET_REAL: {
         double *buf = c->buf;
         if (c->factor == NULL)
@@ -154,7 +185,7 @@ static int exchange(const Plan *p, const Call *c, bool *changed) {
     case KIND_SET_INTEGER: {
         int *buf = c->buf;
         for (i = 0; i < c->n; i++) buf[i] = p->ints[c->sources[i]];
-        return fmi_call(c, buf);
+        return c->wide == NULL ? fmi_call(c, buf) : wide_call(c, buf);
     }
     case KIND_GET_BOOLEAN:
         if (c->booleans == NULL) return fmi_call(c, c->buf);

@@ -91,9 +91,7 @@ def baseline_parameter_sets() -> dict[str, bytes]:
     sync = delay - float(sensor_values["delay_gyro"])  # type: ignore[arg-type]
     return {
         "parameters/Lqg.ssv": parameter_set("AttitudeController", block_class("LqgAttitudeController").VARIABLES,
-                                            {**parameter_values(design), "omega_f": REALISTIC_OMEGA_F},
-                                            description=design_description(design)
-                                            + f"; omega_f = {REALISTIC_OMEGA_F:g} rad/s as the other controllers'"),
+                                            parameter_values(design), description=design_description(design)),
         "parameters/Indi.ssv": parameter_set(
             "AttitudeController", block_class("IndiAttitudeController").VARIABLES,
             {"sync": sync, "omega_f": REALISTIC_OMEGA_F},

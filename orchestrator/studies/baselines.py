@@ -242,16 +242,18 @@ def pid_family(lambdas: Sequence[float], component: str = "AttitudeController",
     so the family passes through the matched PID at lambda = lambda2 + lambda1/w (105 1/s for Table 2, w = 0.01).
 
     Parameters: `surfaces` the (k1, k2) of roll, pitch and yaw (default: the ISMC block's); `derivative` the
-    derivative filter's parameters (default: the ISMC block's derivative_mode, omega_f, zeta_f, yaw_ff).
+    derivative filter's parameters (default: the ISMC block's derivative_mode, zeta_f and yaw_ff, and the realistic
+    world's omega_f, REALISTIC_OMEGA_F: the family flies in the sensed loop, model §20).
     Raises: InputError for a lambda <= 0.
     """
     from fmus.blocks import block_class
+    from fmus.core.derivative_filter import REALISTIC_OMEGA_F
 
     ismc = {v.name: v.start for v in block_class("IsmcAttitudeController").VARIABLES}
     if surfaces is None:
         surfaces = [AxisIsmcGains(float(ismc[f"k1_{a}"]), float(ismc[f"k2_{a}"])) for a in AXES]
     filter_values = dict(derivative) if derivative is not None else {
-        n: ismc[n] for n in ("derivative_mode", "omega_f", "zeta_f", "yaw_ff")}
+        **{n: ismc[n] for n in ("derivative_mode", "zeta_f", "yaw_ff")}, "omega_f": REALISTIC_OMEGA_F}
     levels: dict[str, dict[str, object]] = {}
     for lam in lambdas:
         try:

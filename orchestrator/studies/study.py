@@ -162,7 +162,8 @@ SAMPLE_PERIODS = (1e-3, 2e-3, 5e-3, 1e-2)
 
 def sample_period_level(period: float) -> dict[str, object]:
     return {**{f"{c}.Tc": period for c in ("AttitudeController", "PositionController", "Motors", "Sensors")},
-            "Sensors.sample_period_attitude": period, "Sensors.sample_period_gyro": period}
+            "Sensors.sample_period_attitude": period, "Sensors.sample_period_gyro": period,
+            "Sensors.sample_period_rotor": period}  # the rotor speeds (off here) must be on the sensor clock too
 
 
 # ---- the parts -------------------------------------------------------------------------------------------------
