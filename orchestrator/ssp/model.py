@@ -47,7 +47,7 @@ class Unit:
 @dataclass(frozen=True)
 class Connector:
     name: str
-    kind: str  # input, output, parameter, calculatedParameter, inout
+    kind: str | None  # input, output, parameter, calculatedParameter, inout; None when missing (an XSD problem)
     type: str | None  # Real, Integer, Boolean, String, ... or None when not given
     unit: str | None
     line: int | None = None

@@ -84,7 +84,7 @@ def _parameter_set(root: etree._Element, label: str, problems: ProblemList) -> l
     for p in root.iterfind(f"{_q('ssv', 'Parameters')}/{_q('ssv', 'Parameter')}"):
         name = p.get("name")
         type_, child = _typed_child(p, "ssv")
-        if name is None or type_ is None:
+        if name is None or type_ is None or child is None:  # type_ and child are None together
             problems.add(SspError("parameter without a name or a typed value", file=label, line=p.sourceline))
             continue
         try:
@@ -166,10 +166,10 @@ class SsdReader:
         return str(path)
 
     def _units(self, root: etree._Element, label: str) -> dict[str, Unit]:
-        units = {}
+        units: dict[str, Unit] = {}
         for u in root.iterfind(f"{_q('ssd', 'Units')}/{_q('ssc', 'Unit')}"):
             base = u.find(_q("ssc", "BaseUnit"))
-            attrs = base.attrib if base is not None else {}
+            attrs: etree._Attrib | dict[str, str] = base.attrib if base is not None else {}
             try:
                 exps = tuple(int(attrs.get(k, "0")) for k in BASE_UNITS)
                 factor = float(attrs.get("factor", "1"))
@@ -181,7 +181,8 @@ class SsdReader:
                 self.problems.add(SspError(f"unit {u.get('name')!r}: the BaseUnit factor must be finite and non-zero "
                                            "and the offset finite", file=label, line=u.sourceline))
                 continue
-            units[u.get("name")] = Unit(u.get("name"), exps, factor, offset)
+            name = u.get("name", "")  # required by the XSD, whose problems are reported
+            units[name] = Unit(name, exps, factor, offset)
         return units
 
     def _components(self, system: etree._Element, base: Path, label: str) -> dict[str, Component]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
+from typing import Iterable, Mapping, Protocol, Sequence
 
 from lxml import etree
 
@@ -76,10 +76,30 @@ def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] |
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 
+class VariableDeclaration(Protocol):
+    """What the writer reads of one declared variable (fmus.fmi.variables.Variable is one)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def causality(self) -> str: ...
+    @property
+    def type(self) -> str: ...
+    @property
+    def unit(self) -> str: ...
+
+
+class BlockDeclarations(Protocol):
+    """What the writer reads of a block class: its declared variables."""
+
+    @property
+    def VARIABLES(self) -> Sequence[VariableDeclaration]: ...
+
+
 @dataclass(frozen=True)
 class ComponentSpec:
     name: str
-    block: type  # the Block class (for connector types and units)
+    block: BlockDeclarations  # the Block class (for connector types and units)
     source: str  # FMU path relative to the .ssd
     parameters: str | None  # .ssv path relative to the .ssd
     inputs: tuple[str, ...]  # input connectors to declare
@@ -167,10 +187,10 @@ def pack(ssd_path: Path, out: Path, fmu_dir: Path | None = None) -> Path:
         return arc
 
     for comp in root.iter(f"{SSD}Component"):
-        comp.set("source", take(comp.get("source"), fmu=True))
+        comp.set("source", take(comp.get("source", ""), fmu=True))
     for binding in root.iter(f"{SSD}ParameterBinding"):
-        if binding.get("source"):
-            binding.set("source", take(binding.get("source")))
+        if source := binding.get("source"):
+            binding.set("source", take(source))
     files["SystemStructure.ssd"] = etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8")
     out = write_zip(Path(out), files)
     read_system(out)  # the packed archive must read back without problems (in a work folder it removes)
