@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import Any, Iterable
 
 
 class QuadcosimError(Exception):
@@ -60,6 +60,9 @@ class SimulationError(QuadcosimError):
     """A failure during a run: an FMU status, a non-finite output, a flight out of bounds."""
 
     exit_code = 1
+    #: with check=True, the run's SimulationResult up to the fault, set by the engine that raised this (an
+    #: annotation only: Any, since the result's class is in a layer above)
+    result: Any
 
     def __init__(self, message: str, *, component: str | None = None, variable: str | None = None,
                  time: float | None = None, **kw) -> None:

@@ -23,6 +23,7 @@ from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import fmpy
 from fmpy.fmi2 import (
@@ -349,7 +350,7 @@ class FmuInstance:
 
     def function_address(self, name: str) -> int:
         """The C address of the FMU's function `name` (fmi2DoStep, fmi3GetFloat64, ...), for a caller in C."""
-        return ctypes.cast(self.fmu._functions[name], ctypes.c_void_p).value
+        return ctypes.cast(self.fmu._functions[name], ctypes.c_void_p).value  # type: ignore[return-value]  # never NULL
 
     def _void_pointers(self, name: str, *argtypes):
         proto = ctypes.PYFUNCTYPE if self.runs_python else ctypes.CFUNCTYPE
@@ -561,6 +562,7 @@ class FmuInstance:
 
     def get_value(self, var: FmuVariable, time: float | None = None):
         vr = (ctypes.c_uint * 1)(var.vr)
+        out: ctypes.Array[Any]
         if var.type == "Real":
             out = (ctypes.c_double * 1)()
             status = self.get_real_fn(self.c, vr, 1, out)

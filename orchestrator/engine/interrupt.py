@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import signal
 import threading
+from types import FrameType
+from typing import Any, Callable
 
 
 class DeferredInterrupt:
@@ -19,7 +21,7 @@ class DeferredInterrupt:
     def __init__(self) -> None:
         self.requested = False
         self.time: float | None = None  # the last communication point checked
-        self._previous = None
+        self._previous: Callable[[int, FrameType | None], Any] | int | None = None  # as signal.signal returns
         self._installed = False
 
     def __enter__(self) -> "DeferredInterrupt":

@@ -45,7 +45,7 @@ class LimitChecker:
         At one row a non-finite value wins over a limit; among non-finite values the first column (in
         propagation order: the source, not what it fed).
         """
-        faults = []
+        faults: list[tuple[int, str, tuple[float, float] | None]] = []  # (row, column, limits; None: not finite)
         bad = ~np.isfinite(rows[:, 1:])
         if bad.any():
             r = int(np.argmax(bad.any(axis=1)))

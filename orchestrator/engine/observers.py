@@ -9,12 +9,16 @@ handed over every row computed before the fault.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable, Protocol, Sequence
+from typing import TYPE_CHECKING, Callable, Protocol, Sequence
 
 import numpy as np
 
 from ..errors import InputError
 from .recorder import BACKGROUND_MIN_ROWS, CsvRecorder
+
+if TYPE_CHECKING:
+    import pyarrow.parquet as pq
+
 
 #: numpy dtypes of the recorded columns in a structured array (fmpy's own choice for Real, Integer, Boolean)
 DTYPE = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_, "String": object}
@@ -59,6 +63,7 @@ class CsvObserver:
                                     background=expected_rows >= BACKGROUND_MIN_ROWS)
 
     def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
+        assert self.recorder is not None, "rows before start"
         self.recorder.write_block(block, texts)
 
     def close(self) -> None:
@@ -148,7 +153,7 @@ class ParquetObserver:
                              "pip install 'quadcosim[parquet]'") from None
         self.path = Path(path)
         self.provenance = provenance or {}
-        self.writer = None
+        self.writer: pq.ParquetWriter | None = None
 
     def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
         import json
@@ -159,7 +164,7 @@ class ParquetObserver:
         self.columns, self.types = list(columns), list(types)
         fields = [pa.field("time", pa.float64())] + [pa.field(n, getattr(pa, self.ARROW[t])()) for n, t in
                                                      zip(columns, types)]
-        meta = {b"quadcosim": json.dumps(self.provenance, sort_keys=True, default=str).encode()}
+        meta: dict[bytes | str, bytes | str] = {b"quadcosim": json.dumps(self.provenance, sort_keys=True, default=str).encode()}
         self.schema = pa.schema(fields, metadata=meta)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = pq.ParquetWriter(str(self.path), self.schema)
@@ -168,7 +173,8 @@ class ParquetObserver:
         import pyarrow as pa
 
         table = structured(block, texts, self.columns, self.types)
-        arrays = [pa.array(table[name], type=self.schema.field(name).type) for name in table.dtype.names]
+        arrays = [pa.array(table[name], type=self.schema.field(name).type) for name in table.dtype.names or ()]
+        assert self.writer is not None, "rows before start"
         self.writer.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
 
     def close(self) -> None:

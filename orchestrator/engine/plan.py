@@ -85,7 +85,7 @@ class Call(NamedTuple):
     instance: FmuInstance
     fn: Any  # the instance's entry point of this kind (void* arguments)
     vrs: int  # address of the value references
-    count: int
+    count: int  # type: ignore[assignment]  # a field named as tuple.count; the loops unpack, never call it
     buf: int  # address of the values: a get's own slots in the plan's buffer of its type, a set's staging buffer
     #: how the Python loop reaches `buf`: a set's numpy view (numbers) or pointer array (texts), a get of texts'
     #: array of the returned pointers; None for a get of numbers (they land in their slots)
@@ -150,8 +150,9 @@ class StepPlan:
         self.ints = (ctypes.c_int * max(ni, 1))()
         #: each String slot's bytes, as C sees them (const char *; never NULL)
         self.texts = (ctypes.c_char_p * max(ns, 1))()
-        self.reals_np = np.frombuffer(self.reals, dtype=np.float64)
-        self.ints_np = np.frombuffer(self.ints, dtype=np.intc)
+        # a ctypes array is a buffer, which numpy's stubs for Python 3.11 cannot say
+        self.reals_np = np.frombuffer(self.reals, dtype=np.float64)  # type: ignore[call-overload]
+        self.ints_np = np.frombuffer(self.ints, dtype=np.intc)  # type: ignore[call-overload]
         self._text_pointers = (ctypes.c_void_p * max(ns, 1)).from_buffer(self.texts)
         #: each String slot's bytes and their text (what the rows record)
         self.text_bytes: list[bytes] = [b""] * ns
@@ -205,9 +206,11 @@ class StepPlan:
         slot = layout.slots(value_type)
         sources = np.array([slot[c.start] for c in conns], dtype=np.intp)
         conversion = None
+        buf: ctypes.Array[Any]
+        view: Any
         if value_type == ValueType.REAL:
             buf = (ctypes.c_double * n)()
-            view: Any = np.frombuffer(buf, dtype=np.float64)
+            view = np.frombuffer(buf, dtype=np.float64)  # type: ignore[call-overload]  # a buffer, as above
             convs = [system.conversions[c] for c in conns]
             if not all(cv.identity for cv in convs):  # a unit conversion or a LinearTransformation
                 conversion = (np.array([cv.factor for cv in convs]), np.array([cv.offset for cv in convs]))
@@ -215,7 +218,7 @@ class StepPlan:
             buf = view = (ctypes.c_void_p * n)()  # pointers to the sources' bytes
         else:
             buf = (ctypes.c_int * n)()
-            view = np.frombuffer(buf, dtype=np.intc)
+            view = np.frombuffer(buf, dtype=np.intc)  # type: ignore[call-overload]  # a buffer, as above
         self._keep += [vrs, buf]
         self.calls.append(Call(int(kind), inst, self._entry(inst, kind), ctypes.addressof(vrs), n,
                                ctypes.addressof(buf), view, sources, conversion, -1, stage))
@@ -224,6 +227,9 @@ class StepPlan:
         layout = self.layout
         kind = CallKind.of(value_type, get=True)
         n = len(names)
+        refs: ctypes.Array[ctypes.c_uint]
+        values: ctypes.Array[Any] | None
+        ctype: Any  # c_double or c_int; None for texts, whose values are None too
         if value_type == ValueType.REAL:
             refs, values, ctype = self.real_refs, self.reals, ctypes.c_double
         elif value_type == ValueType.STRING:
@@ -235,6 +241,8 @@ class StepPlan:
         assert [slots[x] for x in names] == list(range(first, first + n))  # a stage's outputs of a type are adjacent
         size_u = ctypes.sizeof(ctypes.c_uint)
         vr_view = (ctypes.c_uint * n).from_buffer(refs, first * size_u)
+        buf: ctypes.Array[Any]
+        view: Any
         if values is None:  # texts: the FMU returns pointers to its own bytes, copied into the slots
             buf = view = (ctypes.c_char_p * n)()
         else:  # numbers: the FMU writes straight into the stage's slots
@@ -327,7 +335,7 @@ class StepPlan:
         for slot, value in enumerate(self.text_bytes):
             now = self.texts[slot]
             if now != value:
-                self._take_text(slot, now, t)
+                self._take_text(slot, now, t)  # type: ignore[arg-type]  # a String slot is never NULL
 
     # ---- state of the slots --------------------------------------------------------------------
     def outputs(self) -> dict[str, float | str]:

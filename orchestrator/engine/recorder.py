@@ -112,12 +112,15 @@ class CsvRecorder:
         self.rows += len(block)
         if self._proc is not None:
             try:
-                self._proc.stdin.write(np.ascontiguousarray(block, dtype=np.float64).tobytes())
-                self._proc.stdin.flush()
+                stdin = self._proc.stdin
+                assert stdin is not None  # Popen(stdin=PIPE)
+                stdin.write(np.ascontiguousarray(block, dtype=np.float64).tobytes())
+                stdin.flush()
             except BrokenPipeError:
                 raise SimulationError(f"the results writer for {self.path} stopped "
                                       f"(exit code {self._proc.poll()})") from None
         else:
+            assert self._file is not None, "write_block after close"
             self._file.write(format_rows(block, self.kinds, texts if self.text_columns else None))
             self._file.flush()
 
@@ -125,7 +128,8 @@ class CsvRecorder:
         if self._proc is not None:
             proc, self._proc = self._proc, None
             try:
-                proc.stdin.close()
+                if proc.stdin is not None:  # Popen(stdin=PIPE)
+                    proc.stdin.close()
             except BrokenPipeError:
                 pass
             if proc.wait() != 0:

@@ -68,7 +68,7 @@ class SimulationResult:
         """The kept rows as {'time': array, 'Component.variable': array, ...} (views, no copy)."""
         if self.values is None:
             raise ValueError("the rows of this run were not kept (run with keep=True)")
-        return {name: self.values[name] for name in self.values.dtype.names}
+        return {name: self.values[name] for name in self.values.dtype.names or ()}
 
     def __getitem__(self, name: str) -> np.ndarray:
         if self.values is None:

@@ -97,8 +97,8 @@ class Simulation:
         #: the slot of every output read at a communication point, by type (engine/plan.py)
         self.slot_layout = Layout(system, self.stages)
         self.instances: dict[str, FmuInstance] = {}
-        #: the step plan over the instances (laid out by instantiate)
-        self.plan: StepPlan | None = None
+        #: the step plan over the instances (laid out by instantiate, before any step: typed as it is then)
+        self.plan: StepPlan = None  # type: ignore[assignment]
         self._native: dict[bool, NativeLoop | None] = {}  # per algorithm (jacobi or not), built at the first run
         self._plan_ready = False
         #: False: the Python step loop, even where the C one (engine/native.py) applies (the same numbers)
@@ -465,7 +465,7 @@ class Simulation:
         if error is not None:
             log.debug("run stopped: %s", error.describe())
             if check:
-                error.result = result  # type: ignore[attr-defined]
+                error.result = result
                 raise error
         return result
 

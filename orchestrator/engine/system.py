@@ -241,8 +241,12 @@ def load_system(path: Path, work_dir: Path | None = None) -> System:
     Returns: the System (use it in a `with` block).
     Raises: SspError listing every problem found (nothing is left in the temporary directory).
     """
-    folder = WorkFolder("system") if work_dir is None else None
-    work = folder.path if folder is not None else Path(work_dir)
+    folder: WorkFolder | None = None
+    if work_dir is None:
+        folder = WorkFolder("system")
+        work = folder.path
+    else:
+        work = Path(work_dir)
     problems = ProblemList()
     try:
         reader = SsdReader(Path(path), work)
