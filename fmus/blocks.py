@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+from typing import Any, ClassVar, Protocol
 
 BLOCKS: dict[str, str] = {
     "QuadrotorPlant": "fmus.plant.quadrotor_plant",
@@ -21,7 +22,15 @@ BLOCKS: dict[str, str] = {
 }
 
 
-def block_class(name: str) -> type:
+class BlockClass(Protocol):
+    """What a block class offers its users, as fmus.fmi.slave.Block declares it (not imported: fmus.fmi
+    imports this registry, and the import contracts forbid the cycle)."""
+
+    #: the block's fmus.fmi.variables.Variable declarations
+    VARIABLES: ClassVar[tuple[Any, ...]]
+
+
+def block_class(name: str) -> type[BlockClass]:
     """The pythonfmu slave class of a registered block."""
     if name not in BLOCKS:
         raise KeyError(f"unknown block {name!r}; known blocks: {', '.join(BLOCKS)}")

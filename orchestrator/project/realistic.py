@@ -10,8 +10,13 @@ centre-of-gravity offset, and the attitude controller (super-twisting, bandwidth
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from .writers import ComponentSpec, parameter_set, system_structure
 from .wiring import FIG3_CONNECTIONS, WIND_CONNECTIONS
+
+if TYPE_CHECKING:
+    from fmus.blocks import BlockClass
 
 Connection = tuple[str, str, str, str]
 
@@ -70,7 +75,7 @@ ROTOR_SENSING: tuple[Connection, ...] = (
 )
 
 
-def _starts(block) -> dict[str, object]:
+def _starts(block: type[BlockClass]) -> dict[str, Any]:  # a float, int, bool or str by the variable's type
     return {v.name: v.start for v in block.VARIABLES}
 
 
@@ -88,7 +93,7 @@ def baseline_parameter_sets() -> dict[str, bytes]:
                         float(_starts(block_class("LqgAttitudeController"))["Tc"]))
     sigma, walk, delay, period = REALISTIC_ROTOR_SENSORS["rotor"]
     rotor = {"sigma_rotor": sigma, "bias_walk_rotor": walk, "delay_rotor": delay, "sample_period_rotor": period}
-    sync = delay - float(sensor_values["delay_gyro"])  # type: ignore[arg-type]
+    sync = delay - float(sensor_values["delay_gyro"])
     return {
         "parameters/Lqg.ssv": parameter_set("AttitudeController", block_class("LqgAttitudeController").VARIABLES,
                                             {**parameter_values(design), "omega_f": REALISTIC_OMEGA_F},
@@ -187,7 +192,7 @@ def realistic_files() -> dict[str, bytes]:
         connections += list(ACTUATION if motors else _IDEAL_ACTUATION)
         if wind:
             connections += list(WIND_CONNECTIONS)
-        connections = _unique(connections)
+        connections = list(_unique(connections))
         if (sensors or estimator) and controller in ("ismc", "pid"):  # the STA, LQG and INDI sets are the realistic world's own
             ssv += "-realistic"
         plant_ssv = plant_ssv or ("Plant-realistic" if motors else "Plant")

@@ -37,7 +37,7 @@ def _units_element(parent: etree._Element, tag: str, used: Iterable[str], units:
         etree.SubElement(u, f"{SSC}BaseUnit", {k: str(v) for k, v in units[name].items()})
 
 
-def parameter_set(name: str, variables: Sequence, overrides: dict[str, object] | None = None,
+def parameter_set(name: str, variables: Sequence, overrides: Mapping[str, object] | None = None,
                   description: str | None = None, *, units: UnitTable) -> bytes:
     """An .ssv with every parameter of a block (name, type, start value, unit); an Enumeration's value is its
     item's name (SSP 1.0: ssv:Enumeration value="sat"), found in the variable's `items` ((name, value) pairs).
