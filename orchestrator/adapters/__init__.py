@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Callable
 
 from ..errors import InputError, SimulationError
@@ -44,13 +45,14 @@ def run_engine(engine: str, path: Path, settings: RunSettings, *, output: Path |
         raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
     from .common import Rows, plan_run  # the engines' shared checks, imported when an engine runs
 
+    runner: ModuleType  # libcosim or fmpy_ssp: a refuse(plan) (optional) and a run(plan, rows)
     try:
         if engine == "libcosim":
             from . import libcosim as runner
         else:
             from . import fmpy_ssp as runner
-    except ModuleNotFoundError as error:
-        raise InputError(f"--engine {engine} needs {_PACKAGES[engine]} ({error.name} is missing): "
+    except ModuleNotFoundError as missing:
+        raise InputError(f"--engine {engine} needs {_PACKAGES[engine]} ({missing.name} is missing): "
                          "pip install 'quadcosim[interop]'") from None
     plan = plan_run(Path(path), settings)
     if hasattr(runner, "refuse"):  # what the engine cannot run as written, before results.csv is started
@@ -67,6 +69,6 @@ def run_engine(engine: str, path: Path, settings: RunSettings, *, output: Path |
         rows.close()
     result = rows.result(engine, wall0, error, notes)
     if error is not None and check:
-        error.result = result  # type: ignore[attr-defined]
+        error.result = result
         raise error
     return result

@@ -21,7 +21,7 @@ from ..engine.settings import RunSettings
 from ..engine.simulation import Simulation
 from ..engine.system import load_system
 from ..errors import InputError, SimulationError
-from ..ssp.model import NS
+from ..ssp.model import NS, ParameterValue
 from ..ssp.safety import parse_xml, safe_extract
 from ..ssp.writer import pack
 
@@ -43,7 +43,7 @@ class EnginePlan:
     observed_types: list[str]
     limits: list[tuple[str, float, float]]
     units: dict[str, str | None]
-    parameters: dict[str, list[tuple[str, str, object]]]  # component -> (name, type, value) from .ssv files
+    parameters: dict[str, list[tuple[str, str, ParameterValue]]]  # component -> (name, type, value) from .ssv files
     overrides: dict[str, list[tuple[str, int, str, object]]]  # component -> (name, vr, type, value) from --set
     scaled: list[str]  # connections with a LinearTransformation or a unit conversion
     unit_scaled: list[str]  # ... of which the unit conversion part (SSP §5.3.3)
@@ -94,7 +94,7 @@ def refuse_set_enumerations(plan: EnginePlan, engine: str) -> None:
     """For an engine that does not see FMI Enumeration variables (libcosim 0.11 and ecos leave them out of the
     model, so they run with the FMU's start value): raise InputError when the run's parameter sets or --set give
     one another value than that start."""
-    given = [(c, name, value, "its parameter set") for c, items in plan.parameters.items() for name, _, value in items]
+    given: list[tuple[str, str, object, str]] = [(c, name, value, "its parameter set") for c, items in plan.parameters.items() for name, _, value in items]
     given += [(c, name, value, "the run's values (--set)") for c, items in plan.overrides.items() for name, _, _, value in items]
     for component, name, value, where in given:
         var = plan.enumerations.get(component, {}).get(name)
@@ -121,10 +121,11 @@ def without_enumeration_parameters(path: Path, out_dir: Path) -> Path:
     ssv = f"{{{NS['ssv']}}}"
     for file in [folder / "SystemStructure.ssd", *sorted(folder.rglob("*.ssv"))]:
         tree = parse_xml(file)
-        parameters = [e.getparent() for e in tree.getroot().iter(f"{ssv}Enumeration")
-                      if e.getparent() is not None and e.getparent().tag == f"{ssv}Parameter"]
+        parameters = [parent for e in tree.getroot().iter(f"{ssv}Enumeration")
+                      if (parent := e.getparent()) is not None and parent.tag == f"{ssv}Parameter"]
         for parameter in parameters:
-            parameter.getparent().remove(parameter)
+            if (holder := parameter.getparent()) is not None:  # ssv:Parameters
+                holder.remove(parameter)
         if parameters:
             file.write_bytes(etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8"))
     return folder / "SystemStructure.ssd"
@@ -153,7 +154,7 @@ class Rows:
         for sink in self.sinks:
             sink.start(self.plan.columns, self.plan.steps + 1, self.plan.types)
 
-    def write(self, times: Sequence[float], values: np.ndarray) -> None:
+    def write(self, times: Sequence[float] | np.ndarray, values: np.ndarray) -> None:
         """Rows at `times` with `values` (shape (n, observed)); raises DivergedError after writing the faulty row."""
         if len(times) == 0:
             return
@@ -175,7 +176,7 @@ class Rows:
             self.last_time = float(out[-1, 0])
         if fault is not None:
             raise fault[1]
-        if self.progress is not None:
+        if self.progress is not None and self.last_time is not None:
             self.progress(self.last_time)
 
     def close(self) -> None:

@@ -142,12 +142,13 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
     root = etree.fromstring(files["modelDescription.xml"])
     fmi3 = root.get("fmiVersion", "").startswith("3.")
     variables = root.find("ModelVariables")
+    assert variables is not None  # the toolbox writes every element read here, and each variable's attributes
     index = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
-    vr_of = {sv.get("name"): sv.get("valueReference") for sv in variables}
+    vr_of = {sv.get("name"): sv.get("valueReference", "") for sv in variables}
     units: dict[str, dict[str, str]] = {}  # unit name -> its BaseUnit attributes, as the inner FMU defines it
     enumerations: dict[str, tuple[tuple[str, int], ...]] = {}  # declared type -> items
     for sv in variables:
-        comp, sep, var = sv.get("name").partition(".")
+        comp, sep, var = sv.get("name", "").partition(".")
         model = bound.models.get(comp)
         if not sep or model is None or var not in model.variables:
             continue  # the container's own variables (time, links)
@@ -169,6 +170,7 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
             continue
         real.set("unit", unit)
     after = root.find("CoSimulation")
+    assert after is not None
     if units:  # UnitDefinitions come right after CoSimulation (fmi2ModelDescription.xsd, fmi3ModelDescription.xsd)
         definitions = etree.Element("UnitDefinitions")
         for name in sorted(units):
@@ -186,7 +188,7 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
         after.addnext(types)
     # an output depends directly on a container input only through its own FMU's declared feedthrough
     if fmi3:
-        by_vr = {sv.get("valueReference"): sv.get("name") for sv in variables}
+        by_vr = {sv.get("valueReference"): sv.get("name", "") for sv in variables}
         for unknown in root.findall("ModelStructure/Output"):
             comp, _, var = by_vr[unknown.get("valueReference")].partition(".")
             deps = bound.models[comp].output_dependencies.get(var, ())
@@ -194,7 +196,7 @@ def _finish_container(built: Path, out: Path, bound, order: list[str], system_na
     outputs = root.find("ModelStructure/Outputs")
     if outputs is not None:
         for unknown in outputs:
-            comp, _, var = variables[int(unknown.get("index")) - 1].get("name").partition(".")
+            comp, _, var = variables[int(unknown.get("index", "")) - 1].get("name", "").partition(".")
             deps = bound.models[comp].output_dependencies.get(var, ())
             unknown.set("dependencies", " ".join(str(index[f"{comp}.{d}"]) for d in deps if f"{comp}.{d}" in index))
     root.set("author", "quadcosim")

@@ -45,7 +45,7 @@ def tbb_library() -> str | None:
         return None
     for file in dist.files or ():
         if file.name == TBB_SONAME:
-            path = Path(dist.locate_file(file)).resolve()
+            path = Path(str(dist.locate_file(file))).resolve()
             if path.exists():
                 return str(path)
     return None

@@ -47,9 +47,9 @@ def run(plan: EnginePlan, rows: Rows) -> list[str]:
     for comp, items in plan.parameters.items():
         for name, type_, value in items:
             values[(comp, name)] = (type_, value)
-    for comp, items in plan.overrides.items():
-        for name, _vr, type_, value in items:
-            values[(comp, name)] = (type_, value)
+    for comp, set_items in plan.overrides.items():
+        for name, _vr, type_, set_value in set_items:
+            values[(comp, name)] = (type_, set_value)
     # typed Python values: fmpy converts Booleans with `value != 0.0`, which makes the string 'false' true
     parameter_set = ParameterSet(name="quadcosim", parameters=[
         Parameter(name=f"{comp}.{name}", type=type_, value=value) for (comp, name), (type_, value) in values.items()])

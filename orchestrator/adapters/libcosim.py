@@ -24,9 +24,10 @@ from .common import EnginePlan, Rows, refuse_set_enumerations, without_enumerati
 
 _LIBCOSIM_CHUNK = 500  # steps per libcosim call; rows are read and written after each chunk
 #: what libcosim's time-series observer records: the C function and the sample type, per FMI type
-_SAMPLES = {"Real": ("cosim_observer_slave_get_real_samples", ctypes.c_double),
-            "Integer": ("cosim_observer_slave_get_integer_samples", ctypes.c_int),
-            "Enumeration": ("cosim_observer_slave_get_integer_samples", ctypes.c_int)}
+_SAMPLES: dict[str, tuple[str, type[ctypes.c_double] | type[ctypes.c_int]]] = {
+    "Real": ("cosim_observer_slave_get_real_samples", ctypes.c_double),
+    "Integer": ("cosim_observer_slave_get_integer_samples", ctypes.c_int),
+    "Enumeration": ("cosim_observer_slave_get_integer_samples", ctypes.c_int)}
 
 
 class _ObserverGap(Exception):
