@@ -90,7 +90,7 @@ def _value(system: System, typed: dict[str, object], component: str, name: str) 
     for p in reversed(system.components[component].parameters):
         if p.name == name:
             return float(parse_value(variable, p.value, f"{system.origin.name}: {key}"))  # type: ignore[arg-type]
-    return float(variable.start) if variable.start is not None else None  # type: ignore[arg-type]
+    return float(variable.start) if variable.start is not None else None
 
 
 def _component_with(system: System, *names: str) -> str | None:

@@ -83,8 +83,10 @@ def design_lqg(path: Path | None, parameters: Mapping[str, object] | None = None
     Returns: the LqgDesignResult. Raises: InputError for a system without a QuadrotorPlant or a SensorModel, or
     a design that cannot be made (a bad tolerance, delays that differ, sensors slower than Tc), naming why.
     """
-    per_axis = weights if isinstance(weights[0], lqg.LqgWeights) else (weights,) * 3  # type: ignore[index]
+    per_axis = weights if isinstance(weights[0], lqg.LqgWeights) else (weights,) * 3
     notes: list[str] = []
+    motors: dict[str, float] | None
+    sensors: dict[str, float] | None
     if path is None:
         from fmus.blocks import block_class
 
@@ -117,7 +119,7 @@ def design_lqg(path: Path | None, parameters: Mapping[str, object] | None = None
     if sensors and sensors.get("bias_walk_attitude", 0.0):
         notes.append("the attitude sensor's bias walk is not modelled by the filter")
     try:
-        d = design_for(plant, motors, sensors, Tc, per_axis, noise)  # type: ignore[arg-type]
+        d = design_for(plant, motors, sensors, Tc, per_axis, noise)
     except ValueError as error:
         raise InputError(f"{path or 'the default blocks'}: cannot design the LQG: {error}") from None
     lqr_poles, filter_poles = zip(*(design_poles(d, i) for i in range(3)))
@@ -173,7 +175,8 @@ def axis_controller(d: lqg.LqgDesign, axis: int) -> tuple[np.ndarray, np.ndarray
     delay = round(d.delay / d.Tc)
 
     def step(z: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        s = lqg.AxisFilterState(*(float(v) for v in z[:5]), tuple(float(v) for v in z[5:]))
+        a, w, m, b, integral = (float(v) for v in z[:5])
+        s = lqg.AxisFilterState(a, w, m, b, integral, tuple(float(v) for v in z[5:]))
         filtered, present = lqg.axis_update(s, float(y[0]), float(y[1]), g, model)
         u = lqg.axis_command(present[0], present[1], present[2], 0.0, s.integral, g)
         nxt = lqg.axis_next(s, filtered, u, present[0], model, d.Tc)

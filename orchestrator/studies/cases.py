@@ -64,7 +64,8 @@ def cases_of(spec: SweepSpec) -> list[dict[str, Any]]:
         labels.update(sample)
         return assignments, labels
 
-    cases, seen = [], {}
+    cases: list[dict[str, Any]] = []
+    seen: dict[str, int] = {}  # case id -> the index of the case that has it
     for levels in itertools.product(*(axis.levels for axis in spec.axes)):
         for sample in samples:
             assignments, labels = assignments_of(levels, sample)

@@ -71,9 +71,9 @@ def outer_loop_of(system: System, overrides: Mapping[str, Any] | None = None) ->
     def value(name: str, default: float, comp: str = pd) -> float:
         return number(system, overrides, comp, name, default)
 
-    axes = [AxisPdGains(value(f"kP_{a}", 2.0), value(f"kD_{a}", 1.0), value(f"kI_{a}", 0.0)) for a in "xyz"]
+    x, y, z = (AxisPdGains(value(f"kP_{a}", 2.0), value(f"kD_{a}", 1.0), value(f"kI_{a}", 0.0)) for a in "xyz")
     Tc = value("Tc", 1e-3)
-    position = position_parameters(*axes, m=value("m", 0.65), g=value("g", 9.81), c_ff=value("c_ff", 1.0),
+    position = position_parameters(x, y, z, m=value("m", 0.65), g=value("g", 9.81), c_ff=value("c_ff", 1.0),
                                    tilt_max=value("tilt_max", math.radians(35.0)), Tc=Tc,
                                    guards=bool(value("guards", 1.0)))
     sensors = component_with(system, "delay_position", "sample_period_position", "delay_velocity")
@@ -102,10 +102,12 @@ def noise_free_command(results: Mapping[str, np.ndarray], loop: OuterLoop) -> tu
         ValueError: when the recorded instants are not a whole multiple of the sensors' clock.
     """
     t = np.asarray(results["time"], dtype=float)
-    true = [_column(results, v, ("Plant",)) for v in STATES]
-    ref = [_column(results, v, ("Reference",)) for v in REFERENCE]
-    if len(t) == 0 or any(c is None for c in true + ref):
+    columns = [_column(results, v, ("Plant",)) for v in STATES] + [_column(results, v, ("Reference",))
+                                                                     for v in REFERENCE]
+    if len(t) == 0 or any(c is None for c in columns):
         return None
+    found = [c for c in columns if c is not None]  # every one
+    true, ref = found[:len(STATES)], found[len(STATES):]
     step = float(np.median(np.diff(t))) if len(t) > 1 else loop.position.Tc
     per_tick = loop.clock_s / step
     if abs(per_tick - round(per_tick)) > 1e-6 or round(per_tick) < 1:

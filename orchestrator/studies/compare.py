@@ -227,7 +227,7 @@ def _functions(items: Sequence[str], switching: FmuVariable) -> list[str]:
     return sorted(chosen, key=FUNCTIONS.index)
 
 
-def _numbers(items: Iterable[str], option: str) -> list[float]:
+def _numbers(items: Iterable[str | float], option: str) -> list[float]:
     """'1e-4,1e-3 1e-2' -> [1e-4, 1e-3, 1e-2]: commas and spaces both separate values."""
     values = []
     for item in items:

@@ -31,6 +31,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from scipy import optimize
@@ -72,8 +73,9 @@ class NoiseSources:
         unknown = set(sources) - set(SOURCES)
         if unknown:
             raise ValueError(f"unknown noise source {sorted(unknown)}: choose from {', '.join(SOURCES)}")
-        return replace(self, **{f: 0.0 for s, f in (("command", "command_std_rad"), ("attitude", "attitude_std_rad"),
-                                                    ("gyro", "gyro_std_rad_s")) if s in sources})
+        off: dict[str, Any] = {f: 0.0 for s, f in (("command", "command_std_rad"), ("attitude", "attitude_std_rad"),
+                                                   ("gyro", "gyro_std_rad_s")) if s in sources}
+        return replace(self, **off)
 
 
 def noise_sources(sensors: Mapping[str, tuple[float, float, float, float]] = REALISTIC_SENSORS,

@@ -413,7 +413,7 @@ def realistic_front(run: StudyRun, family: list[Comparison]) -> WidthFront:
                          pool.estimate(NOMINAL, label, TORQUE_RIPPLE), len(pool.failures(NOMINAL, label)))
               for label, m in sorted(part.meaning.items(), key=lambda kv: kv[1]["width"])]
     done = [p for p in points if p.attitude is not None]
-    best = min(done, key=lambda p: p.attitude.mean) if done else None
+    best = min(done, key=lambda p: p.attitude.mean if p.attitude is not None else math.inf) if done else None
     against = {}
     if best is not None:
         for p in done:
@@ -631,7 +631,8 @@ class IdealFronts:
 
 def ideal_fronts(run: StudyRun) -> IdealFronts:
     part = run.plan.part("pareto_ideal")
-    points, sign = [], {}
+    points: list[FrontPoint] = []
+    sign: dict[float, FrontPoint] = {}  # lambda1 -> sign's point
     for r in run.rows("pareto_ideal"):
         l1 = float(r["lambda1"])
         label = r["controller"]

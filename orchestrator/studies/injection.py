@@ -167,7 +167,7 @@ def _fly(loop: AxisLoop, omega_rad_s: float, amplitude: float, first: int, n: in
         pipeline.append((torques[0], torques[1], torques[2]))
         u2, u3, u4 = pipeline.popleft()
         _, ends, rms = actuate(speeds, thrust, u2, u3, u4, nominal, motors)
-        delivered = speeds if (loop.motor_held and loop.tau_m > 0.0) else rms
+        delivered: tuple[float, float, float, float] = speeds if (loop.motor_held and loop.tau_m > 0.0) else rms
         rotor = from_speeds(*delivered, true.b, true.d, true.l, true.Omega_max)
         x = advance(x, Tc, Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d), plant, internal_step_s)
         speeds, held = ends, rotor

@@ -219,8 +219,9 @@ def loop_metrics(results: Mapping[str, np.ndarray]) -> LoopMetrics:
     nan = float("nan")
     pos = [column(results, a, ("Plant",)) for a in ("x", "y", "z")]
     ref = [column(results, a + "_d", ("Reference",)) for a in ("x", "y", "z")]
-    if all(v is not None for v in pos + ref):
-        errors = [p - r for p, r in zip(pos, ref)]
+    found = [v for v in pos + ref if v is not None]
+    if len(found) == 6:  # every position and reference
+        errors = [p - r for p, r in zip(found[:3], found[3:])]
         rmse_xyz = [_rmse(e) for e in errors]
         max_pos = float(np.max(np.sqrt(sum(e * e for e in errors)))) if len(t) else nan
     else:
@@ -240,7 +241,9 @@ def loop_metrics(results: Mapping[str, np.ndarray]) -> LoopMetrics:
             u = realised(results, name)
             if u is not None:
                 chat[name] = chattering(u, dt)
-    return LoopMetrics(float(t[-1] - t[0]) if len(t) else 0.0, *rmse_xyz, max_pos, *rmse_att, max_att, chat)
+    (rmse_x, rmse_y, rmse_z), (rmse_phi, rmse_theta, rmse_psi) = rmse_xyz, rmse_att
+    return LoopMetrics(float(t[-1] - t[0]) if len(t) else 0.0, rmse_x, rmse_y, rmse_z, max_pos, rmse_phi, rmse_theta,
+                       rmse_psi, max_att, chat)
 
 
 def summary_text(m: LoopMetrics) -> str:
@@ -363,10 +366,11 @@ def metrics_row(results: Mapping[str, np.ndarray], outer: OuterLoop | None = Non
     for axis in ("x", "y", "z"):
         actual, desired = column(results, axis, ("Plant",)), column(results, axis + "_d", ("Reference",))
         errors.append(None if actual is None or desired is None else (actual - desired)[late])
-    known = all(e is not None for e in errors) and late.any()
-    row["rmse_position_last_quarter_m"] = (float(np.sqrt(np.mean(sum(e * e for e in errors)))) if known
+    present = [e for e in errors if e is not None]
+    known = len(present) == 3 and late.any()
+    row["rmse_position_last_quarter_m"] = (float(np.sqrt(np.mean(sum(e * e for e in present)))) if known
                                            else float("nan"))
-    row["rmse_z_last_quarter_m"] = float(np.sqrt(np.mean(errors[2] ** 2))) if known else float("nan")
+    row["rmse_z_last_quarter_m"] = float(np.sqrt(np.mean(present[2] ** 2))) if known else float("nan")
     s_phi = column(results, "s_phi")
     row["max_abs_s_phi"] = float(np.max(np.abs(s_phi))) if s_phi is not None and len(s_phi) else float("nan")
     nan = float("nan")

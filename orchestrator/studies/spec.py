@@ -187,17 +187,17 @@ def read_spec(path: Path) -> SweepSpec:
                 raise fail(f"{name!r}: a list axis is keyed by \"Component.variable\" (a named axis is a table)", "grid")
             if not value:
                 raise fail(f"{name}: no values", "grid")
-            levels = [(format_literal(_check_value(v, where)), {name: v}) for v in value]
+            axis_levels = [(format_literal(_check_value(v, where)), {name: v}) for v in value]
         elif isinstance(value, dict):
             if not value:
                 raise fail(f"{name}: a named axis needs at least one level", "grid")
-            levels = [(label, _assignments(level, f"[grid.{name}] {label}")) for label, level in value.items()]
+            axis_levels = [(label, _assignments(level, f"[grid.{name}] {label}")) for label, level in value.items()]
         else:
             raise fail(f"{name}: expected a list of values or a table of named levels", "grid")
-        labels = [label for label, _ in levels]
+        labels = [label for label, _ in axis_levels]
         if len(set(labels)) != len(labels):
             raise fail(f"{name}: the same level appears twice", "grid")
-        axes.append(Axis(name, levels))
+        axes.append(Axis(name, axis_levels))
 
     reserved = set(FIXED_COLUMNS) | {"set"} | set(known)
     for axis in axes:

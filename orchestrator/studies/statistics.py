@@ -153,8 +153,8 @@ def pair_by_seed(rows: Iterable[Mapping[str, object]], metric: str, controller_k
     for i, row in enumerate(rows):
         try:
             ctrl, seed, value = row[controller_key], row[seed_key], row[metric]
-        except KeyError as missing:
-            raise ValueError(f"row {i} has no {missing} column") from None
+        except KeyError as absent:
+            raise ValueError(f"row {i} has no {absent} column") from None
         per = table.setdefault(str(ctrl), {})
         if seed in per:
             raise ValueError(f"row {i}: {controller_key} {ctrl!r} has seed {seed!r} twice")
