@@ -32,7 +32,7 @@ try:
 except ImportError as error:  # pragma: no cover - the message is the point
     raise ImportError("orchestrator.rl needs gymnasium: pip install \"quadcosim[rl]\"") from error
 
-from .api import RunOptions, Simulation, load_system, named_parameters
+from .api import RunOptions, Simulation, load_system
 from .engine.overrides import parameter_value
 from .engine.state import SavedState
 from .engine.system import Conversion, System
@@ -100,6 +100,8 @@ class BlockEnv(gymnasium.Env):
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
+    action_space: spaces.Box  # bounded by the agent's actions (set in _setup)
+    observation_space: spaces.Box
 
     def __init__(self, system: System | str | Path | None = None, agent: str = "AttitudeController", *,
                  observations: Sequence[str] | None = None,
@@ -136,7 +138,7 @@ class BlockEnv(gymnasium.Env):
         self.agent = agent
         self.system = full
         self._reward, self._diverged_reward = reward, diverged_reward
-        parameters = named_parameters(options.parameters)
+        parameters = dict(options.parameters or {})  # an Enumeration by its item's name, as the API takes it
         own = {name: value for name, value in parameters.items() if name.partition(".")[0] == agent}
         rest = {name: value for name, value in parameters.items() if name not in own}
         t0 = options.start_time if options.start_time is not None else full.structure.start_time
@@ -312,7 +314,7 @@ class BlockEnv(gymnasium.Env):
         return observation, reward, ended, not ended and k >= self._k_end, info
 
     def _observation(self) -> np.ndarray:
-        return self._sim.values_np.take(self._observed)
+        return self._sim.plan.reals_np.take(self._observed)
 
     def close(self) -> None:
         """Free every FMU instance and, when the environment loaded the system, its work folder."""
