@@ -554,7 +554,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
                         progress=progress, command=command, on_part=on_part,
                         isolate=None if isolate is None else (isolate if isinstance(isolate, bool) else list(isolate)),
                         step_timeout=step_timeout)
-    grid = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
+    grid: dict[str, Any] = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
     analysis = analyze_loop(project.system_path("RealisticMotors"), flights=False, **grid)
     measured = [Flight("sign", None, float(r["tau_m"]), metrics=r) for r in run.rows("motor_check")
                 if r["controller"] == "sign"]

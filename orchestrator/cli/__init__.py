@@ -60,8 +60,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
                 importlib.import_module(f"{__name__}.{module}").add_parsers(sub)
         else:
             sub.add_parser(verb, help=help_text)
-    for verb in sub.choices.values():  # every verb takes the log options
-        add_log_options(verb)
+    for verb_parser in sub.choices.values():  # every verb takes the log options
+        add_log_options(verb_parser)
     return parser
 
 

@@ -46,6 +46,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print()
         print("\n".join(grid_findings(plan, outcomes)))
     n = len(result.figures)
+    assert result.report is not None  # compare always writes it
     print(f"\nwrote {result.report}, {result.summary} and {n} figure{'s' if n != 1 else ''} in "
           f"{result.report.parent}/; each run's results.csv is in {out}/")
     return 0

@@ -297,7 +297,7 @@ def pareto(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None
     return None if fig is None else save(fig, path, tight=False)
 
 
-def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: dict[str, Series],
+def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: Mapping[str, Series],
                        out_dir: Path) -> dict[str, Path]:
     """Every figure the runs allow, by name: tracking, controls, summary and (with a grid) sensitivity."""
     out_dir = Path(out_dir)
