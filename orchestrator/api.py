@@ -389,7 +389,8 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
     summary = write_summary(report_dir / "summary.csv", outcomes.values(), plan)
     figures: dict[str, Path] = {}
     if plots:
-        series = {c.function: read_results(Path(outcomes[c].csv)) for c in plan.comparison if Path(outcomes[c].csv).exists()}
+        series: dict[str, compare_figures.Series] = {c.function: read_results(Path(outcomes[c].csv)) for c in plan.comparison
+                                                     if Path(outcomes[c].csv).exists()}
         figures = compare_figures.comparison_figures(plan, outcomes, series, report_dir)
     report = write_compare_report(plan, outcomes, report_dir, figures)
     return CompareResult(plan, outcomes, report, summary, figures)

@@ -55,11 +55,17 @@ class Flight:
         missing = [n for n, v in zip(("x", "y", "z", "phi", "theta", "psi"), pos + att) if v is None]
         if missing:
             raise ValueError(f"the results have no {', '.join(missing)} of a vehicle: nothing to animate")
+        position, attitude = _stacked(pos), _stacked(att)
+        assert position is not None and attitude is not None  # none is missing
         ref = [column(results, a + "_d", ("Reference",)) for a in ("x", "y", "z")]
         speeds = [column(results, f"Omega{i}", ("Plant", "Motors")) for i in range(1, 5)]
-        return cls(np.asarray(results["time"], dtype=float), np.column_stack(pos), np.column_stack(att),
-                   np.column_stack(ref) if all(r is not None for r in ref) else None,
-                   np.column_stack(speeds) if all(s is not None for s in speeds) else None)
+        return cls(np.asarray(results["time"], dtype=float), position, attitude, _stacked(ref), _stacked(speeds))
+
+
+def _stacked(columns: list[np.ndarray | None]) -> np.ndarray | None:
+    """The columns side by side, or None when one of them is missing."""
+    present = [c for c in columns if c is not None]
+    return np.column_stack(present) if len(present) == len(columns) else None
 
 
 def body_points(position: np.ndarray, attitude: np.ndarray, arm: float) -> np.ndarray:
@@ -110,8 +116,8 @@ class Renderer:
         self.discs = [ax.plot([], [], [], color="#333333", lw=1.5)[0] for _ in range(4)]
         ax.legend(loc="upper left", fontsize=8)
         self.text = self.fig.text(0.02, 0.02, "", family="monospace", fontsize=8)
-        top = np.nanmax(flight.rotors) if flight.rotors is not None and flight.rotors.size else None
-        self.speed_range = (np.nanmin(flight.rotors), top) if top is not None else None
+        rotors = flight.rotors if flight.rotors is not None and flight.rotors.size else None
+        self.speed_range = (np.nanmin(rotors), np.nanmax(rotors)) if rotors is not None else None
         self.colours = colormaps["viridis"]  # a rotor's disc: slow dark blue, fast yellow
 
     def pixel(self, point: np.ndarray) -> tuple[int, int]:

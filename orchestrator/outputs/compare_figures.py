@@ -59,8 +59,8 @@ def tracking(series: dict[str, Series], path: Path) -> Path | None:
 def controls(series: dict[str, Series], outcomes: dict[str, Outcome], path: Path,
              zoom_s: float = 0.1) -> Path | None:
     """The realised roll torque of each function: the whole run and a zoom of zoom_s in the middle (Figs 10-14)."""
-    rows = [(f, r, realised(r, CHATTERING_SIGNAL)) for f, r in series.items()]
-    rows = [(f, r, u) for f, r, u in rows if u is not None and len(u) > 1]
+    torques = {f: realised(r, CHATTERING_SIGNAL) for f, r in series.items()}
+    rows = [(f, series[f], u) for f, u in torques.items() if u is not None and len(u) > 1]
     if not rows:
         return None
     fig = Figure(figsize=(11.5, 1.9 * len(rows) + 0.6))
@@ -211,11 +211,11 @@ def sensitivity(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path |
         for i, p in enumerate(plan.grid_periods):
             colour = PERIOD_COLOURS[i % len(PERIOD_COLOURS)]
             cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p),
-                           key=lambda o: o.case.width)
+                           key=lambda o: o.case.smooth_width)
             ok = [o for o in cells if o.ok]
             label = f"Tc = {1e3 * p:g} ms"
-            top.plot([o.case.width for o in ok], [o.tv_rate() for o in ok], "o-", ms=4, color=colour, label=label)
-            bottom.plot([o.case.width for o in ok], [1e3 * o.position_rmse_m() for o in ok], "o-", ms=4, color=colour,
+            top.plot([o.case.smooth_width for o in ok], [o.tv_rate() for o in ok], "o-", ms=4, color=colour, label=label)
+            bottom.plot([o.case.smooth_width for o in ok], [1e3 * o.position_rmse_m() for o in ok], "o-", ms=4, color=colour,
                         label=label)
             w_onset = onset_width(p, plan.lambda1, plan.lambda2)
             if math.isfinite(w_onset):
@@ -225,7 +225,7 @@ def sensitivity(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path |
             if sign is not None and sign.ok:
                 top.axhline(sign.tv_rate(), color=colour, ls="--", lw=0.8)
                 bottom.axhline(1e3 * sign.position_rmse_m(), color=colour, ls="--", lw=0.8)
-            failed = [o.case.width for o in cells if not o.ok]
+            failed = [o.case.smooth_width for o in cells if not o.ok]
             for ax in (top, bottom) if failed else ():  # at the top edge: a diverged run has no value
                 (marks,) = ax.plot(failed, [0.96] * len(failed), "x", ms=8, mew=2, color=colour,
                                    transform=blended_transform_factory(ax.transData, ax.transAxes))
@@ -286,8 +286,8 @@ def pareto(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None
     for p in (period,):
         for f in smooth:
             cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p and outcomes[c].ok),
-                           key=lambda o: o.case.width)
-            curves[f"{f}, Tc = {1e3 * p:g} ms"] = [(o.tv_rate(), math.degrees(o.attitude_rmse_rad()), f"{o.case.width:g}")
+                           key=lambda o: o.case.smooth_width)
+            curves[f"{f}, Tc = {1e3 * p:g} ms"] = [(o.tv_rate(), math.degrees(o.attitude_rmse_rad()), f"{o.case.smooth_width:g}")
                                                    for o in cells]
         sign = outcomes.get(Case(SIGN, None, p))
         if sign is not None and sign.ok:
@@ -297,7 +297,7 @@ def pareto(plan: Plan, outcomes: dict[Case, Outcome], path: Path) -> Path | None
     return None if fig is None else save(fig, path, tight=False)
 
 
-def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: Mapping[str, Series],
+def comparison_figures(plan: Plan, outcomes: dict[Case, Outcome], series: dict[str, Series],
                        out_dir: Path) -> dict[str, Path]:
     """Every figure the runs allow, by name: tracking, controls, summary and (with a grid) sensitivity."""
     out_dir = Path(out_dir)

@@ -96,7 +96,7 @@ def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: b
         if not all(math.isfinite(v) for v in values.values()):
             return f"**{what}**: not measured in every run."
         best = best_group(values)
-        rest = sorted((f for f in values if f not in best), key=values.get)
+        rest = sorted((f for f in values if f not in best), key=values.__getitem__)
         text = (f"{_names(best)} {'is' if len(best) == 1 else 'are'} best "
                 f"({_span([values[f] for f in best], scale, unit)}{', equal within 5 %' if len(best) > 1 else ''})")
         if rest:
@@ -113,10 +113,10 @@ def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: b
     note = gain_note({f: g for f, g in gains.items() if f in ok}, attitude)
     if note:
         lines.append(note)
-    inside = [f for f in smooth if math.isfinite(ok[f].max_abs_s_phi) and ok[f].case.width
-              and ok[f].max_abs_s_phi < ok[f].case.width]
+    inside = [f for f in smooth if math.isfinite(ok[f].max_abs_s_phi) and (w := ok[f].case.width)
+              and ok[f].max_abs_s_phi < w]
     if len(smooth) > 1 and inside == smooth and len({ok[f].case.width for f in smooth}) == 1:
-        ratios = [ok[f].max_abs_s_phi / ok[f].case.width for f in smooth]
+        ratios = [ok[f].max_abs_s_phi / ok[f].case.smooth_width for f in smooth]
         lines.append(f"Why the approximations are alike here: the roll sliding variable never left the boundary "
                      f"layer (max |s_phi|/w = {_span(ratios)}), where each of them is close to its linear part "
                      f"(slope 1/w, erf 1.128/w), so they act as nearly the same linear law.")
@@ -224,10 +224,10 @@ def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
     for f in (f for f in plan.functions if f != SIGN):
         for p in plan.grid_periods:
             cells = sorted((outcomes[c] for c in plan.grid if c.function == f and c.period == p),
-                           key=lambda o: o.case.width)
+                           key=lambda o: o.case.smooth_width)
             estimate = onset_width(p, plan.lambda1, plan.lambda2)
-            chat = [o.case.width for o in cells if o.regime() == "chatters"]
-            smooth = [o.case.width for o in cells if o.regime() == "smooth"]
+            chat = [o.case.smooth_width for o in cells if o.regime() == "chatters"]
+            smooth = [o.case.smooth_width for o in cells if o.regime() == "smooth"]
             bad = [o for o in cells if not o.ok]
             text = f"**{f}, Tc = {ms(p)}** (onset estimate {estimate:.3g} rad/s): "
             if chat and smooth:
@@ -251,18 +251,18 @@ def grid_findings(plan: Plan, outcomes: dict[Case, Outcome]) -> list[str]:
                 text += "no run finished"
             calm = [o for o in cells if o.regime() == "smooth"]
             if len(calm) > 1:
-                widest = max(calm, key=lambda o: o.case.width)
+                widest = max(calm, key=lambda o: o.case.smooth_width)
                 for what, value, scale, unit in (("attitude", Outcome.attitude_rmse_rad, DEG, "deg"),
                                                  ("position", Outcome.position_rmse_m, 1e3, "mm")):
                     best = min(calm, key=value)
                     if widest is not best:
-                        text += (f"; among the smooth runs {what} tracking is best at w = {best.case.width:g} "
+                        text += (f"; among the smooth runs {what} tracking is best at w = {best.case.smooth_width:g} "
                                  f"({scale * value(best):.4g} {unit}) and {value(widest) / value(best):.3g}x "
-                                 f"worse at w = {widest.case.width:g}")
+                                 f"worse at w = {widest.case.smooth_width:g}")
                     else:
-                        text += f"; among the smooth runs {what} tracking is best at the widest, w = {widest.case.width:g}"
+                        text += f"; among the smooth runs {what} tracking is best at the widest, w = {widest.case.smooth_width:g}"
             for o in bad:
-                text += f"; w = {o.case.width:g} {o.describe()}"
+                text += f"; w = {o.case.smooth_width:g} {o.describe()}"
             lines.append(text + ".")
     for p in plan.grid_periods:
         case = Case(SIGN, None, p)

@@ -145,8 +145,8 @@ def controls(results: Mapping[str, np.ndarray], title: str = "control signals",
 def rotor_speeds(results: Mapping[str, np.ndarray]) -> Figure | None:
     """The four rotor speeds (the plant's, after the motors where there are motors), with a 0.1 s zoom."""
     t = results["time"]
-    speeds = [column(results, f"Omega{i}", ("Plant", "Motors")) for i in range(1, 5)]
-    if any(s is None for s in speeds) or len(t) < 2:
+    speeds = [s for i in range(1, 5) if (s := column(results, f"Omega{i}", ("Plant", "Motors"))) is not None]
+    if len(speeds) < 4 or len(t) < 2:
         return None
     commanded = [column(results, f"Omega{i}_cmd", ("Allocator",)) for i in range(1, 5)]
     fig = Figure(figsize=(11, 4.2))
@@ -171,9 +171,9 @@ def rotor_speeds(results: Mapping[str, np.ndarray]) -> Figure | None:
 def measured_against_true(results: Mapping[str, np.ndarray]) -> Figure | None:
     """What the sensors measured against the plant's true state (position and attitude), when there are sensors."""
     t = results["time"]
-    pairs = [(a, column(results, a, ("Sensors",)) if f"Sensors.{a}" in results else None, column(results, a, ("Plant",)))
-             for a in ("x", "y", "z", "phi", "theta", "psi")]
-    pairs = [(a, meas, true) for a, meas, true in pairs if meas is not None and true is not None]
+    candidates = [(a, column(results, a, ("Sensors",)) if f"Sensors.{a}" in results else None,
+                   column(results, a, ("Plant",))) for a in ("x", "y", "z", "phi", "theta", "psi")]
+    pairs = [(a, meas, true) for a, meas, true in candidates if meas is not None and true is not None]
     if not pairs or len(t) < 2:
         return None
     fig = Figure(figsize=(11, 2.0 * len(pairs) + 0.6))

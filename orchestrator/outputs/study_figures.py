@@ -156,7 +156,9 @@ def mismatch_figure(f: Findings) -> Figure | None:
             e = next((e for e in effects if e.condition == cond and e.controller == c), None)
             if e is None:
                 continue
-            d, nominal = e.difference, e.difference.b_mean
+            d = e.difference
+            assert d is not None  # an effect is its comparison with the nominal condition
+            nominal = d.b_mean
             xs.append(i + (k - (len(ctrls) - 1) / 2) * width)
             ys.append(100 * d.mean_difference / nominal)
             ci = d.difference
@@ -189,7 +191,7 @@ def noise_figure(f: Findings) -> Figure | None:
         for i, name in enumerate(sensors):
             c = n.case(name, w)
             e = c.estimates.get(TORQUE_RIPPLE) if c is not None else None
-            if e is None:
+            if c is None or e is None:
                 continue
             x = i + (k - (len(omegas) - 1) / 2) * width
             mean, low, high = _err(e, 1e3)

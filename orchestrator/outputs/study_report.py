@@ -232,7 +232,7 @@ def claim_sentence(row: ClaimRow) -> str:
     """'**claim**: holds in part. nominal: ... *Why*: ...' from the contexts' verdicts."""
     head = OUTCOME_WORDS[row.verdict]
     if row.verdict == "depends on the conditions":
-        by = {}
+        by: dict[str, list[str]] = {}  # verdict -> where
         for c in row.contexts:
             if c.verdict not in ("not checked", "missing"):
                 by.setdefault(c.verdict, []).append(c.where)
@@ -410,8 +410,9 @@ def why_lambda1(points: Sequence[Lambda1Point], gust_nm: float = STRONG_TORQUE_G
                   key=lambda p: p.lambda1)
     cost = ""
     if len(sign) >= 2:
-        cost = (f" The cost is at the rotors: sign's rotor-speed ripple goes from {num(sign[0].rotor_ripple.mean)} to "
-                f"{num(sign[-1].rotor_ripple.mean)} rad/s from lambda1 = {sign[0].lambda1:g} to {sign[-1].lambda1:g}.")
+        ripples = [p.rotor_ripple.mean for p in sign if p.rotor_ripple is not None]  # every one
+        cost = (f" The cost is at the rotors: sign's rotor-speed ripple goes from {num(ripples[0])} to "
+                f"{num(ripples[-1])} rad/s from lambda1 = {sign[0].lambda1:g} to {sign[-1].lambda1:g}.")
     return (f"the switching term rejects a matched torque up to I lambda1 = {INERTIA_NM:g} lambda1 N m; the gusts have "
             f"{gust_nm:g} N m RMS, the CG offset {CG_TORQUE_NM:.3g} N m. At a fixed lambda (w = lambda1/100) the law "
             f"inside the layer stays the same, but only while s stays inside: at lambda1 = {top:g}, "
@@ -645,13 +646,15 @@ def noise_findings(noise: NoisePaths) -> list[str]:
                 parts.append(f"{m.label} {num(m.scale * b.mean)} -> {num(m.scale * a.mean)} {m.unit}")
         out.append(f"The fix (omega_f {SPEC_OMEGA_F:g} -> {noise.omega_f:g} rad/s), all sensors: " + "; ".join(parts) + ".")
     exact = noise.case("exact sensors", noise.omega_f)
-    if exact is not None and exact.estimates.get(TORQUE_RIPPLE) is not None:
+    exact_ripple = exact.estimates.get(TORQUE_RIPPLE) if exact is not None else None
+    if exact_ripple is not None:
         out.append(f"With every sensor exact (the sampling and the delays kept) the ripple is "
-                   f"{num(1e3 * exact.estimates[TORQUE_RIPPLE].mean)} mN m: the 100 Hz staircase of the noise-free "
+                   f"{num(1e3 * exact_ripple.mean)} mN m: the 100 Hz staircase of the noise-free "
                    "command itself, which the filter differentiates too.")
-    pred = [c for c in noise.cases if c.predicted is not None and c.estimates.get(TORQUE_RIPPLE) is not None]
+    pred = [(c.predicted.torque_ripple_Nm, ripple_estimate.mean) for c in noise.cases if c.predicted is not None
+            and (ripple_estimate := c.estimates.get(TORQUE_RIPPLE)) is not None]  # (predicted, measured)
     if pred:
-        ratios = [c.predicted.torque_ripple_Nm / c.estimates[TORQUE_RIPPLE].mean for c in pred]
+        ratios = [predicted / measured for predicted, measured in pred]
         out.append(f"The feed-forward model (orchestrator.studies.feedforward: one axis, linear, the random-input gain "
                    f"of sat) predicts the ripple of {len(pred)} of these cases at {span(ratios, 2)} times the measured.")
     return out
@@ -680,13 +683,12 @@ def large_lines(f: Findings) -> list[str]:
     for c in f.large:
         lines.append(f"| {c.condition} | {c.controller} | {c.failed} | " + " | ".join(
             ci_cell(c.estimates[k], METRICS[k]) for k in metrics) + " |")
-    saturated = [c for c in f.large if c.estimates["saturation_share"] is not None
-                 and c.estimates["saturation_share"].mean > 0.0]
+    saturated = [(c, saturation.mean) for c in f.large
+                 if (saturation := c.estimates["saturation_share"]) is not None and saturation.mean > 0.0]
     lines.append("")
     if saturated:
-        lines.append(f"The allocator saturates in {names(sorted({c.condition for c in saturated}))}: "
-                     + "; ".join(f"{c.controller} {num(100 * c.estimates['saturation_share'].mean)} % of the samples"
-                                 for c in saturated) + ".")
+        lines.append(f"The allocator saturates in {names(sorted({c.condition for c, _ in saturated}))}: "
+                     + "; ".join(f"{c.controller} {num(100 * share)} % of the samples" for c, share in saturated) + ".")
     else:
         lines.append("The allocator never saturates in these cases.")
     return lines
@@ -1102,15 +1104,15 @@ def _paired_rows(f: Findings) -> list[list[Any]]:
     for e in f.effects:
         if e.difference is not None:
             add("realistic", e.condition, "against nominal", e.metric, e.difference)
-    for p in f.lambda1:
-        if p.versus_one is not None:
-            add("realistic", p.condition, f"{p.kind} against lambda1 = 1", ATTITUDE, p.versus_one)
+    for point in f.lambda1:
+        if point.versus_one is not None:
+            add("realistic", point.condition, f"{point.kind} against lambda1 = 1", ATTITUDE, point.versus_one)
     for d in f.width_front.against_best.values():
         add("realistic", NOMINAL, "the width against the best", ATTITUDE, d)
     if f.noise is not None:
-        for c in f.noise.cases:
-            for m, d in c.against_all.items():
-                add("realistic", c.label, "sensors against all sensors", m, d)
+        for noise_case in f.noise.cases:
+            for m, d in noise_case.against_all.items():
+                add("realistic", noise_case.label, "sensors against all sensors", m, d)
     return rows
 
 

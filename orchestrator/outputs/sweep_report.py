@@ -51,7 +51,7 @@ class Table:
 
     def __init__(self, spec: SweepSpec, rows: list[dict[str, str]]) -> None:
         self.spec = spec
-        self.rows = sorted(rows, key=lambda r: int(r["case"]))
+        self.rows: list[dict[str, Any]] = sorted(rows, key=lambda r: int(r["case"]))  # and each row's _ok
         self.levels = {a.name: [label for label, _ in a.levels] for a in spec.axes}
         for r in self.rows:
             r["_ok"] = r["status"] == "ok"
@@ -79,7 +79,7 @@ def _metric_label(metric: str, fig: dict) -> str:
     return metric
 
 
-def _averaged_over(spec: SweepSpec, shown: list[str], where: dict) -> str:
+def _averaged_over(spec: SweepSpec, shown: list[str | None], where: dict) -> str:  # None: a figure's unset role
     others = [a.name for a in spec.axes if a.name not in shown and a.name not in where]
     if spec.random:
         others.append(f"{spec.random.samples} random samples")

@@ -70,6 +70,15 @@ class Case:
     def key(self) -> tuple:
         return (FUNCTIONS.index(self.function), self.period, self.width or 0.0)
 
+    @property
+    def smooth_width(self) -> float:
+        """The width of a smooth function's case (every case of the grid) [rad/s].
+
+        Raises: ValueError for sign's, which has none."""
+        if self.width is None:
+            raise ValueError(f"{self.label()}: {self.function} has no width")
+        return self.width
+
     def label(self) -> str:
         width = "" if self.width is None else f" w {self.width:g}"
         return f"{self.function}{width} Tc {ms(self.period)}"
