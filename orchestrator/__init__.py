@@ -13,7 +13,16 @@ The names below are imported on first use, so that `import orchestrator.engine` 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # what __getattr__ imports on first use, for type checkers and IDEs
+    from .api import (AnalyzeResult, CompareResult, RunOptions, Simulation, StudyResult, analyze, compare, design_lqg,
+                      load_system, run_sweep, simulate, study, validate)
+    from .engine.result import SimulationResult
+    from .engine.state import SavedState
+    from .errors import DivergedError, FmuError, InputError, QuadcosimError, SimulationError
+    from .studies.baselines import LqgDesignResult
+    from .studies.sweep import SweepResult
 
 __all__ = ["simulate", "RunOptions", "load_system", "Simulation", "SimulationResult", "SavedState", "run_sweep", "SweepResult",
            "validate",

@@ -104,6 +104,15 @@ def test_ruff_finds_nothing():
     assert done.returncode == 0, done.stdout[-3000:]
 
 
+def test_mypy_finds_nothing(tmp_path):
+    """mypy over orchestrator/ as [tool.mypy] says (check_untyped_defs), every module of it read."""
+    done = subprocess.run([_tool("mypy"), "--cache-dir", str(tmp_path / "cache")], cwd=REPO, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    checked = int(done.stdout.rsplit(" in ", 1)[1].split()[0])  # "Success: no issues found in 85 source files"
+    assert checked >= len(list((REPO / "orchestrator").rglob("*.py"))), done.stdout
+
+
 def test_every_public_name_is_there_and_documented():
     for name in orchestrator.__all__:
         value = getattr(orchestrator, name)
