@@ -134,6 +134,7 @@ def test_the_wheel_carries_the_systems_parameter_sets_sweeps_and_every_module(di
     modules = sorted(p.relative_to(REPO).as_posix() for package in ("fmus", "orchestrator")
                      for p in [*(REPO / package).rglob("*.py"), *(REPO / package).rglob("*.pxd")])  # and the laws' types
     assert [m for m in modules if m not in names] == []
+    assert "orchestrator/py.typed" in names  # PEP 561: users' type checkers read the annotations
     assert not [n for n in names if n.startswith(("tests/", "ssp/", "benchmarks/", "docs/")) or n.endswith(".fmu")]
     assert f"\nVersion: {VERSION}\n" in metadata and "\nRequires-Dist: platformdirs" in metadata
     assert "Description-Content-Type: text/markdown" in metadata and "## Things to try" in metadata  # the README
