@@ -390,7 +390,8 @@ def compare(path: str | Path | None = None, *, out: str | Path = "results/compar
     summary = write_summary(report_dir / "summary.csv", outcomes.values(), plan)
     figures: dict[str, Path] = {}
     if plots:
-        series = {c.function: read_results(Path(outcomes[c].csv)) for c in plan.comparison if Path(outcomes[c].csv).exists()}
+        series: dict[str, compare_figures.Series] = {c.function: read_results(Path(outcomes[c].csv)) for c in plan.comparison
+                                                     if Path(outcomes[c].csv).exists()}
         figures = compare_figures.comparison_figures(plan, outcomes, series, report_dir)
     report = write_compare_report(plan, outcomes, report_dir, figures)
     return CompareResult(plan, outcomes, report, summary, figures)
@@ -556,7 +557,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
                         progress=progress, command=command, on_part=on_part,
                         isolate=None if isolate is None else (isolate if isinstance(isolate, bool) else list(isolate)),
                         step_timeout=step_timeout)
-    grid = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
+    grid: dict[str, Any] = {"widths": [5e-4, 1e-3, 1e-2], "motor_time_constants": [0.0, 0.02]} if run.plan.quick else {}
     analysis = analyze_loop(project.system_path("RealisticMotors"), flights=False, **grid)
     measured = [Flight("sign", None, float(r["tau_m"]), metrics=r) for r in run.rows("motor_check")
                 if r["controller"] == "sign"]
