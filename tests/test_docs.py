@@ -189,16 +189,12 @@ def test_the_laws_reference_shows_every_module_of_fmus_core():
     assert shown == modules
 
 
-# files that another branch adds, linked from the README already; remove a name when its file lands
-LANDING_ELSEWHERE = {"LICENSE"}
-
-
 def test_the_readme_links_resolve():
     """The README is not part of the site (GitHub and the package index show it): its relative links are
     checked here, since the docs moved under docs/ and docs/results/."""
     targets = [t.split("#", 1)[0] for t in re.findall(r"\]\(([^)\s]+)\)", README) if "://" not in t]
     assert len(targets) > 15
-    missing = [t for t in targets if t and not (REPO / t).exists() and t not in LANDING_ELSEWHERE]
+    missing = [t for t in targets if t and not (REPO / t).exists()]
     assert missing == []
 
 
