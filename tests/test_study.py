@@ -220,7 +220,9 @@ def test_every_paired_decision_follows_the_rule(quick_study):
     the side of the 5 % margin the estimate is on."""
     out, _ = quick_study
     rows = _csv(out / "paired.csv")
-    realistic = [r for r in rows if r["world"] == "realistic"]
+    exact = [r for r in rows if r["n"] == "1"]  # one run per side (the ideal world, the noise-free lambda1 flights)
+    assert all(r["p_holm"] == "" and r["decision"] == r["tested"] for r in exact)  # decided exactly, not tested
+    realistic = [r for r in rows if r["world"] == "realistic" and r["n"] != "1"]
     assert realistic and any(r["world"] == "ideal" for r in rows)
     part_of = {"STA": "sta", "PID matched": "pid"}
     checked = 0
