@@ -25,7 +25,6 @@ from .engine.result import SimulationResult
 from .engine.simulation import Simulation as EngineSimulation
 from .engine.state import SavedState
 from .engine.system import System
-from .engine.system import load_system as _load_system
 from .engine.validate import problems_of
 from .engine.settings import RunSettings
 from .errors import InputError, did_you_mean
@@ -62,7 +61,7 @@ def load_system(path: str | Path | None = None) -> System:
         SspError: listing every problem of the file and its FMUs (a missing FMU names the command that builds it).
         InputError: for an unknown name.
     """
-    return _load_system(system_path(path))
+    return project.load_system(system_path(path))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -294,7 +293,7 @@ def validate(path: str | Path | None = None) -> list[str]:
         resolved = system_path(path)
     except InputError as error:
         return [error.describe()]
-    return problems_of(resolved)
+    return problems_of(resolved, project.RENAMED_VARIABLES)
 
 
 def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", workers: int | None = None,

@@ -282,6 +282,16 @@ def test_ssv_value_of_the_wrong_type_names_the_ssv_file_and_line(built, tmp_path
     box.run("run", str(path), "--out", "out", "--quiet").refused(2, f"{ssv}:{line}: {message}")
 
 
+def test_a_parameter_set_with_the_plants_old_name_model_names_the_new_one(built, tmp_path, capsys, monkeypatch):
+    # the plant's `model` became `dynamics` (OMSimulator drops path elements named `model`): an old .ssv
+    ssv = _edited_ssv(tmp_path, "Plant.ssv", [('name="dynamics"', 'name="model"')])
+    line = 1 + next(i for i, text in enumerate(ssv.read_text().splitlines(), 1) if 'name="model"' in text)
+    path = _with_ssv(tmp_path, "Plant", ssv)
+    Sandbox(tmp_path).main("validate", str(path), capsys=capsys, monkeypatch=monkeypatch).refused(
+        2, f"{ssv}:{line}: component 'Plant', parameter 'model': QuadrotorPlant.fmu has no variable of that name "
+           "(renamed: it is now 'dynamics')")
+
+
 def test_missing_parameter_file(built, tmp_path, capsys, monkeypatch):
     path = _with_ssv(tmp_path, "Plant", tmp_path / "gone.ssv")
     Sandbox(tmp_path).main("validate", str(path), capsys=capsys, monkeypatch=monkeypatch).refused(

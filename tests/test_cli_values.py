@@ -27,6 +27,9 @@ CASES = {
     "unknown variable": (["--set", "Plant.Omega_mx=300"],
                          "--set: component 'Plant' (QuadrotorPlant.fmu) has no variable 'Omega_mx' "
                          '(did you mean "Omega_max"'),
+    "renamed variable": (["--set", "Plant.model=1"],
+                         "--set: component 'Plant' (QuadrotorPlant.fmu) has no variable 'model' (renamed: it is now "
+                         "'dynamics')"),
     "unknown component": (["--set", "Plnt.m=1"], "--set: no component 'Plnt' (did you mean \"Plant\"?)"),
     "not a name": (["--set", "mass=1"], "--set: 'mass' must be 'Component.variable'"),
     "no value": (["--set", "Plant.m"], "--set 'Plant.m': expected NAME=VALUE"),

@@ -33,10 +33,10 @@ def test_hover_through_the_mixer_holds_the_altitude():
     assert abs(x[2]) < 1e-9
 
 
-@pytest.mark.parametrize("model", [PAPER_MODEL, RIGID_MODEL])
-def test_free_fall_is_minus_g_t_squared_over_two(model):
-    c = plant_model(P, model)
-    x = initial_state(vx=0.3, model=model)
+@pytest.mark.parametrize("dynamics", [PAPER_MODEL, RIGID_MODEL])
+def test_free_fall_is_minus_g_t_squared_over_two(dynamics):
+    c = plant_model(P, dynamics)
+    x = initial_state(vx=0.3, dynamics=dynamics)
     t = 2.5
     x = advance(x, t, Forcing(0.0, 0.0, 0.0, 0.0, 0.0), c, 1e-3)
     assert x[2] == pytest.approx(-P.g * t * t / 2, rel=1e-12)
@@ -126,14 +126,14 @@ def test_rigid_body_and_paper_model_agree_for_small_angles():
     f = Forcing(P.m * P.g, 1e-5, -1e-5, 1e-5, 0.0)
     xp = advance(initial_state(), 0.5, f, plant_model(P, PAPER_MODEL), 1e-3)
     cr = plant_model(P, RIGID_MODEL)
-    xr = advance(initial_state(model=RIGID_MODEL), 0.5, f, cr, 1e-3)
+    xr = advance(initial_state(dynamics=RIGID_MODEL), 0.5, f, cr, 1e-3)
     assert np.allclose(xp[6:9], xr[6:9], atol=1e-7)
     assert np.allclose(xp[9:], euler_rates(xr, cr), atol=1e-6)
 
 
 def test_body_rates_and_euler_rates_are_inverse_maps():
     c = plant_model(P, RIGID_MODEL)
-    x = initial_state(phi=0.4, theta=-0.6, phi_dot=0.2, theta_dot=-0.7, psi_dot=1.3, model=RIGID_MODEL)
+    x = initial_state(phi=0.4, theta=-0.6, phi_dot=0.2, theta_dot=-0.7, psi_dot=1.3, dynamics=RIGID_MODEL)
     assert np.allclose(euler_rates(x, c), (0.2, -0.7, 1.3), rtol=1e-13)
     xp = initial_state(phi=0.4, theta=-0.6, phi_dot=0.2, theta_dot=-0.7, psi_dot=1.3)
     assert np.allclose(body_rates(xp, C), x[9:], rtol=1e-13)

@@ -264,7 +264,7 @@ def test_plant_alone_turns_under_a_pure_torque(fmu_paths):
 
 
 def test_rigid_model_option_runs(fmu_paths):
-    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"model": 1, "u4": 1e-4}, stop_time=1.0,
+    r = simulate_fmu(fmu_paths["QuadrotorPlant"], start_values={"dynamics": 1, "u4": 1e-4}, stop_time=1.0,
                      output_interval=0.01)
     assert np.allclose(r["psi"], 0.5 * (1e-4 / P.Iz) * r["time"] ** 2, rtol=1e-9)
 

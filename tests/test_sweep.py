@@ -127,6 +127,18 @@ heavy = { "Plant.m" = 0.7 }
     assert "## Failed cases" in report and "m must be > 0" in report
 
 
+def test_a_sweep_file_with_the_plants_old_name_model_names_the_new_one(built, tmp_path, capsys):
+    spec = sweep_file(tmp_path, """
+stop_time = 0.1
+metrics = ["rmse_position_m"]
+[grid.plant]
+"rigid body" = { "Plant.model" = 1 }
+""")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--serial", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no case can run" in err and "has no variable 'model' (renamed: it is now 'dynamics')" in err, err
+
+
 def test_resume_skips_the_cases_already_done_and_drops_a_row_cut_short(serial_quick, tmp_path):
     serial_dir, _ = serial_quick
     full = (serial_dir / "results.csv").read_text().splitlines()

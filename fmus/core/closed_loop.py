@@ -37,7 +37,7 @@ class LoopConfig:
     """Everything that defines one closed-loop run; the defaults are the SPEC defaults (ISMC with sat)."""
 
     plant: QuadrotorParameters = QuadrotorParameters()
-    model: int = PAPER_MODEL
+    dynamics: int = PAPER_MODEL
     plant_gyro: int = 0
     ismc: IsmcParameters = field(default_factory=ismc_parameters)
     position: PositionParameters = field(default_factory=position_parameters)
@@ -69,9 +69,9 @@ def run(config: LoopConfig, stop_time: float, Tc: float | None = None) -> Iterat
     if abs(config.position.Tc - Tc) > 1e-12 or abs(config.ismc.Tc - Tc) > 1e-12:
         raise ValueError("the controllers' sample periods must equal the loop period Tc")
     p = config.plant
-    c: PlantModel = plant_model(p, config.model, config.plant_gyro)
+    c: PlantModel = plant_model(p, config.dynamics, config.plant_gyro)
     dist = config.disturbance
-    x = config.x0 if config.model == PAPER_MODEL else initial_state(*config.x0[:9], *config.x0[9:], model=config.model)
+    x = config.x0 if config.dynamics == PAPER_MODEL else initial_state(*config.x0[:9], *config.x0[9:], dynamics=config.dynamics)
     outer_state, inner_state = PositionState(), IsmcState()
     last_rotor = hover_rotor(p)
     n_steps = int(math.floor(stop_time / Tc + 1e-9))

@@ -37,12 +37,12 @@ class PlantModel(NamedTuple):
     a3: float  # (Iz - Ix) / Iy
     a4: float  # Jr / Iy, with the sign of the pitch gyroscopic term folded in
     a5: float  # (Ix - Iy) / Iz
-    model: int  # PAPER_MODEL or RIGID_MODEL
+    dynamics: int  # PAPER_MODEL or RIGID_MODEL
 
 
-def plant_model(p: QuadrotorParameters, model: int = PAPER_MODEL, gyro: int = GYRO_CORRECTED) -> PlantModel:
-    if model not in MODEL_NAMES:
-        raise ValueError(f"unknown plant model {model!r}: use 0 (paper, eq. 8) or 1 (rigid body)")
+def plant_model(p: QuadrotorParameters, dynamics: int = PAPER_MODEL, gyro: int = GYRO_CORRECTED) -> PlantModel:
+    if dynamics not in MODEL_NAMES:
+        raise ValueError(f"unknown plant dynamics {dynamics!r}: use 0 (paper, eq. 8) or 1 (rigid body)")
     gyro_sign = 1.0 if gyro == GYRO_CORRECTED else -1.0  # a4 enters as -a4 * phi_dot * Omega_d
     return PlantModel(
         m=p.m, Ix=p.Ix, Iy=p.Iy, Iz=p.Iz, Jr=p.Jr, g=p.g,
@@ -51,7 +51,7 @@ def plant_model(p: QuadrotorParameters, model: int = PAPER_MODEL, gyro: int = GY
         a3=(p.Iz - p.Ix) / p.Iy,
         a4=gyro_sign * p.Jr / p.Iy,
         a5=(p.Ix - p.Iy) / p.Iz,
-        model=model,
+        dynamics=dynamics,
     )
 
 
@@ -82,7 +82,7 @@ def derivatives(x: State, f: Forcing, c: PlantModel) -> State:
     ay = (cphi * sth * spsi - sphi * cpsi) * thrust_per_mass + f.Fy / c.m  # FIX 1
     az = -c.g + cphi * cth * thrust_per_mass + f.Fz / c.m
     Od = f.Omega_d
-    if c.model == PAPER_MODEL:
+    if c.dynamics == PAPER_MODEL:
         # w = Euler rates (phi', theta', psi')
         return (
             vx, vy, vz, ax, ay, az, w1, w2, w3,
@@ -124,7 +124,7 @@ def advance(x: State, h: float, f: Forcing, c: PlantModel, h_max: float) -> Stat
     """Integrate over a communication step h with equal RK4 sub-steps no longer than h_max."""
     n = substeps(h, h_max)
     hs = h / n
-    if c.model == PAPER_MODEL:
+    if c.dynamics == PAPER_MODEL:
         return _advance_paper(x, n, hs, f, c)
     for _ in range(n):
         x = rk4_step(x, hs, f, c)
@@ -226,14 +226,14 @@ def euler_rates_from_body(phi: float, theta: float, p: float, q: float, r: float
 
 def euler_rates(x: State, c: PlantModel) -> tuple[float, float, float]:
     """(phi', theta', psi') of a state, whichever model it belongs to."""
-    if c.model == PAPER_MODEL:
+    if c.dynamics == PAPER_MODEL:
         return x[9], x[10], x[11]
     return euler_rates_from_body(x[6], x[7], x[9], x[10], x[11])
 
 
 def body_rates(x: State, c: PlantModel) -> tuple[float, float, float]:
     """(p, q, r) of a state: for the 'paper' model the exact inverse of eq. (7) applied to the Euler rates."""
-    if c.model == RIGID_MODEL:
+    if c.dynamics == RIGID_MODEL:
         return x[9], x[10], x[11]
     phi, theta = x[6], x[7]
     dphi, dth, dpsi = x[9], x[10], x[11]
@@ -247,10 +247,10 @@ def initial_state(
     vx: float = 0.0, vy: float = 0.0, vz: float = 0.0,
     phi: float = 0.0, theta: float = 0.0, psi: float = 0.0,
     phi_dot: float = 0.0, theta_dot: float = 0.0, psi_dot: float = 0.0,
-    model: int = PAPER_MODEL,
+    dynamics: int = PAPER_MODEL,
 ) -> State:
     """Plant state from initial position, velocity, attitude and Euler-angle rates (either model)."""
-    if model == PAPER_MODEL:
+    if dynamics == PAPER_MODEL:
         return (x, y, z, vx, vy, vz, phi, theta, psi, phi_dot, theta_dot, psi_dot)
     sphi, cphi = math.sin(phi), math.cos(phi)
     sth, cth = math.sin(theta), math.cos(theta)

@@ -54,7 +54,7 @@ class QuadrotorPlant(Block):
         parameter("l", _P.l, "m", "arm length, centre to rotor axis"),
         parameter("g", _P.g, "m/s2", "gravitational acceleration"),
         parameter("Omega_max", _P.Omega_max, "rad/s", "rotor speed limit: Omega_i^2 is clamped to [0, Omega_max^2]"),
-        integer_parameter("model", 0, "dynamics: 0 = eq. (8) with Euler-rate states (paper), 1 = rigid body with body-rate states", 0, 1),
+        integer_parameter("dynamics", 0, "0 = eq. (8) with Euler-rate states (paper), 1 = rigid body with body-rate states", 0, 1),
         integer_parameter("gyro", 0, "sign of the pitch gyroscopic term: 0 = -a4 phi' Omega_d (corrected), 1 = +a4 (as printed)", 0, 1),
         parameter("internal_step", 1e-4, "s", "maximum RK4 step; each communication step is split into equal sub-steps"),
         integer_parameter("input_mode", 0, "0 = commanded u1..u4, mixed here (SPEC Part I); 1 = rotor speeds "
@@ -127,7 +127,7 @@ class QuadrotorPlant(Block):
     l: float
     g: float
     Omega_max: float
-    model: int
+    dynamics: int
     gyro: int
     internal_step: float
     input_mode: int
@@ -202,12 +202,12 @@ class QuadrotorPlant(Block):
             raise ValueError(f"gyro must be 0 or 1 (got {self.gyro!r})")
         if self.input_mode not in (0, 1):
             raise ValueError(f"input_mode must be 0 (u1..u4) or 1 (rotor speeds) (got {self.input_mode!r})")
-        config = PlantConfig(physical, plant_model(physical, self.model, self.gyro), self.internal_step,
+        config = PlantConfig(physical, plant_model(physical, self.dynamics, self.gyro), self.internal_step,
                              self.input_mode, (self.cg_x, self.cg_y))
         if not self._initialized:  # the initial state follows the parameters until initialization ends
             self._state = initial_state(self.x0, self.y0, self.z0, self.vx0, self.vy0, self.vz0,
                                         self.phi0, self.theta0, self.psi0,
-                                        self.phi_dot0, self.theta_dot0, self.psi_dot0, model=self.model)
+                                        self.phi_dot0, self.theta_dot0, self.psi_dot0, dynamics=self.dynamics)
             p = physical
             self._rotor = mixer.realise(p.m * p.g, 0.0, 0.0, 0.0, p.b, p.d, p.l, p.Omega_max)
         return config

@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..errors import InputError, a_or_an, did_you_mean
 from ..ssp.literals import LiteralError, parse_literal
 from .fmu import FmuVariable
-from .system import System
+from .system import System, missing_variable_hint
 
 Resolved = dict[str, list[tuple[FmuVariable, object]]]  # component -> [(variable, typed value)]
 
@@ -45,7 +45,7 @@ def split_name(system: System, name: str, what: str) -> tuple[str, FmuVariable]:
     model = system.models[comp]
     if var not in model.variables:
         raise InputError(f"{what}: component {comp!r} ({model.path.name}) has no variable {var!r}"
-                         f"{did_you_mean(var, model.variables)}")
+                         f"{missing_variable_hint(model, var, system.renamed)}")
     return comp, model.variables[var]
 
 

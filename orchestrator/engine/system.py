@@ -5,6 +5,7 @@ extracted into."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,6 +43,8 @@ class System:
     conversions: dict[Connection, Conversion] = field(default_factory=dict)
     work_dir: Path | None = None
     work_folder: WorkFolder | None = None  # owned: removed by close()
+    #: model name -> {old variable name: new name}: what the caller knows of renamed variables (for messages)
+    renamed: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
 
     @property
     def components(self) -> dict[str, Component]:
@@ -51,7 +54,7 @@ class System:
         model = self.models[component]
         if name not in model.variables:
             raise SspError(f"component {component!r} ({model.path.name}) has no variable {name!r}"
-                           f"{did_you_mean(name, model.variables)}", file=self.structure.origin)
+                           f"{missing_variable_hint(model, name, self.renamed)}", file=self.structure.origin)
         return model.variables[name]
 
     def outputs(self, component: str) -> list[str]:
@@ -105,6 +108,15 @@ def _unit_of(system: SystemStructure, model: FmuModel, unit: str | None):
     return (dim, 1.0, 0.0) if dim is not None else None
 
 
+def missing_variable_hint(model: FmuModel, name: str, renamed: Mapping[str, Mapping[str, str]]) -> str:
+    """The end of a message about a variable `name` that `model` lacks: the name it was renamed to, when
+    `renamed` (model name -> {old: new}) says so and the FMU has the new name; else a close name, or ''."""
+    new = renamed.get(model.name, {}).get(name)
+    if new is not None and new in model.variables:
+        return f" (renamed: it is now {new!r})"
+    return did_you_mean(name, model.variables)
+
+
 def _check_value_type(var: FmuVariable, value, type_: str) -> str | None:
     fmu_type = "Integer" if var.type == "Enumeration" else var.type
     given = "Integer" if type_ == "Enumeration" else type_
@@ -113,8 +125,10 @@ def _check_value_type(var: FmuVariable, value, type_: str) -> str | None:
     return None
 
 
-def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> System:
-    """Load every component's FMU (once per file) and check the system against them, collecting problems."""
+def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList,
+         renamed: Mapping[str, Mapping[str, str]] | None = None) -> System:
+    """Load every component's FMU (once per file) and check the system against them, collecting problems;
+    `renamed` as for `load_system`."""
     models: dict[str, FmuModel] = {}
     loaded: dict[Path, FmuModel] = {}
     for i, comp in enumerate(structure.components.values()):
@@ -127,7 +141,7 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
                                       line=comp.line))
                 continue
         models[comp.name] = loaded[key]
-    bound = System(structure, models, work_dir=work_dir)
+    bound = System(structure, models, work_dir=work_dir, renamed=dict(renamed or {}))
     label = str(structure.file if structure.origin.suffix.lower() != ".ssp" else structure.origin)
 
     for comp in structure.components.values():
@@ -139,7 +153,8 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
             where = f"component {comp.name!r}, connector {conn.name!r}"
             if var is None:
                 problems.add(SspError(f"{where}: {model.path.name} has no variable of that name"
-                                      f"{did_you_mean(conn.name, model.variables)}", file=label, line=conn.line))
+                                      f"{missing_variable_hint(model, conn.name, bound.renamed)}", file=label,
+                                      line=conn.line))
                 continue
             if not var.supported:
                 problems.add(SspError(f"{where}: {var.unsupported_reason()}", file=label, line=conn.line))
@@ -164,7 +179,8 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
             where = f"component {comp.name!r}, parameter {p.name!r}"
             if var is None:
                 problems.add(SspError(f"{where}: {model.path.name} has no variable of that name"
-                                      f"{did_you_mean(p.name, model.variables)}", file=p.file, line=p.line))
+                                      f"{missing_variable_hint(model, p.name, bound.renamed)}", file=p.file,
+                                      line=p.line))
                 continue
             if not var.supported:
                 problems.add(SspError(f"{where}: {var.unsupported_reason()}", file=p.file, line=p.line))
@@ -233,11 +249,14 @@ def bind(structure: SystemStructure, work_dir: Path, problems: ProblemList) -> S
     return bound
 
 
-def load_system(path: Path, work_dir: Path | None = None) -> System:
+def load_system(path: Path, work_dir: Path | None = None,
+                renamed: Mapping[str, Mapping[str, str]] | None = None) -> System:
     """Read an .ssd/.ssp and load its FMUs, every name, type and unit checked against them.
 
     Parameters: `path` an .ssd, an .ssp or a folder with a SystemStructure.ssd; `work_dir` a folder to
-    extract into (kept), else a work folder that the returned System owns and removes when closed.
+    extract into (kept), else a work folder that the returned System owns and removes when closed;
+    `renamed` model name -> {old variable name: new name}, so that a message about an old name names the new
+    one (the System keeps it for the messages of --set and the like).
     Returns: the System (use it in a `with` block).
     Raises: SspError listing every problem found (nothing is left in the temporary directory).
     """
@@ -250,7 +269,7 @@ def load_system(path: Path, work_dir: Path | None = None) -> System:
         problems.extend(reader.problems)
         if structure is None or problems:
             raise SspError(problems.joined())
-        bound = bind(structure, work, problems)
+        bound = bind(structure, work, problems, renamed)
         if problems:
             raise SspError(problems.joined())
     except BaseException:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from ..errors import ProblemList, QuadcosimError
@@ -11,11 +12,11 @@ from .schedule import schedule
 from .system import bind
 
 
-def problems_of(path: Path) -> list[str]:
+def problems_of(path: Path, renamed: Mapping[str, Mapping[str, str]] | None = None) -> list[str]:
     """The problems of a system file: XSD and structure, each FMU (exists, safe, fmpy-valid), connectors,
     units, parameter names and types, and algebraic loops.
 
-    Parameters: `path` an .ssd, .ssp or a folder with a SystemStructure.ssd.
+    Parameters: `path` an .ssd, .ssp or a folder with a SystemStructure.ssd; `renamed` as for load_system.
     Returns: one message per problem (empty when there are none).
     """
     problems = ProblemList()
@@ -25,7 +26,7 @@ def problems_of(path: Path) -> list[str]:
         problems.extend(reader.problems)
         if structure is None:
             return list(problems)
-        bound = bind(structure, work.path, problems)
+        bound = bind(structure, work.path, problems, renamed)
         seen = set()
         for model in bound.models.values():
             if model.path.resolve() in seen:

@@ -32,6 +32,7 @@ from fmus import __version__
 
 from ..engine.settings import RunSettings
 from ..engine.system import System
+from ..engine.system import load_system as _load_system
 from ..errors import InputError, did_you_mean
 from ..ssp.model import NS
 from ..ssp.safety import parse_xml
@@ -64,6 +65,11 @@ CONTAINER_FMU3 = "QuadrotorClosedLoop3.fmu"
 FMI3_SYSTEM = "SystemStructure-fmi3.ssd"
 #: that system packed with the FMI 3.0 FMUs by `quadcosim build` (under its --out-dir)
 FMI3_ARCHIVE = "quadrotor-fmi3.ssp"
+
+#: variables of our FMUs that a release renamed: model name -> {old name: new name}. A .ssv, a sweep file or
+#: a --set with an old name is refused with a message naming the new one. `model` -> `dynamics`: OMSimulator's
+#: path helper drops every path element named `model` (docs/interop.md).
+RENAMED_VARIABLES: dict[str, dict[str, str]] = {"QuadrotorPlant": {"model": "dynamics"}}
 
 #: our sampled blocks' sample period: a Real parameter `Tc` in seconds (the step must divide it)
 SAMPLE_PERIOD_PARAMETER = "Tc"
@@ -219,6 +225,16 @@ def init_folder(dest: Path, *, force: bool = False) -> list[Path]:
 
 #: how the generationTool of the FMUs `quadcosim build` makes begins (fmus/fmi/build.py)
 OWN_GENERATION_TOOL = "quadcosim "
+
+
+def load_system(path: Path, work_dir: Path | None = None) -> System:
+    """orchestrator.engine.system.load_system with this project's renamed variables (RENAMED_VARIABLES), so
+    that an old name gets a message naming the new one.
+
+    Parameters: `path` an .ssd, an .ssp or a folder with a SystemStructure.ssd; `work_dir` as for the engine's.
+    Returns: the System (use it in a `with` block).
+    Raises: SspError listing every problem found."""
+    return _load_system(Path(path), work_dir, RENAMED_VARIABLES)
 
 
 def third_party_components(system: System) -> tuple[str, ...]:

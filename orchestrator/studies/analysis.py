@@ -27,7 +27,8 @@ from typing import Any, Callable, Iterable, Sequence
 from fmus.core.parameters import AxisIsmcGains, QuadrotorParameters
 
 from ..engine.overrides import parse_value, resolve_overrides
-from ..engine.system import System, load_system
+from ..engine.system import System
+from ..project import load_system
 from ..errors import InputError
 from .executors import execute
 from .injection import measure_loop_gain, measured_crossover

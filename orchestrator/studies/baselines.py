@@ -24,7 +24,8 @@ from fmus.core import lqg
 from fmus.core.parameters import AxisIsmcGains
 from fmus.core.pid_attitude import lambda_gains
 
-from ..engine.system import System, load_system
+from ..engine.system import System
+from ..project import load_system
 from ..errors import InputError
 from .analysis import _component_with, _typed, _value
 from .linear import LoopMargins, system_margins

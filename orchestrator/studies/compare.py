@@ -22,9 +22,9 @@ from ..engine.fmu import FmuVariable
 from ..engine.overrides import expand_shortcuts, parameter_value
 from ..engine.settings import DEFAULT_STEP, DEFAULT_STOP_TIME
 from ..engine.simulation import Simulation
-from ..engine.system import System, load_system
+from ..engine.system import System
 from ..errors import InputError
-from ..project import run_settings
+from ..project import load_system, run_settings
 from .executors import cores, execute
 from .metrics import metric_names
 from .session import pack_system

@@ -20,9 +20,8 @@ from typing import Any
 
 from ..engine.result import SimulationResult, status_of
 from ..engine.simulation import Simulation
-from ..engine.system import load_system
 from ..errors import QuadcosimError, SimulationError
-from ..project import run_settings
+from ..project import load_system, run_settings
 from ..ssp.writer import pack
 from ..workfolder import WorkFolder
 from .cases import case_id, resolve_assignments

@@ -26,8 +26,8 @@ from typing import Any
 
 from ..engine.progress import Progress
 from ..engine.simulation import Simulation
-from ..engine.system import load_system
 from ..errors import InputError
+from ..project import load_system
 from ..project import run_settings as project_settings
 from .cases import cases_of, resolve_assignments, run_settings
 from .executors import execute
