@@ -51,12 +51,16 @@ def fmu_paths(built: Path) -> dict[str, Path]:
 REQUIRE_ALL_VARIABLE = "QUADCOSIM_TEST_REQUIRE_ALL"
 
 
-def need(what: str, present: bool, how: str) -> None:
+def need(what: str, present: bool, how: str, *, ci_provides: bool = True) -> None:
     """Go on only with an optional outside resource (a third-party source, valgrind, cmake): without it the
-    calling test skips with `how` to provide it, or fails where REQUIRE_ALL_VARIABLE is set (CI)."""
+    calling test skips with `how` to provide it, or fails where REQUIRE_ALL_VARIABLE is set (CI). A resource
+    our CI cannot provide (`ci_provides=False`: OMSimulator, built from source on a developer's machine) always
+    skips, saying so."""
     if present:
         return
     message = f"{what} is not available: {how}"
+    if not ci_provides:
+        pytest.skip(f"{message} (our CI does not provide it, so this test skips there too)")
     if os.environ.get(REQUIRE_ALL_VARIABLE, "") not in ("", "0"):
         pytest.fail(f"{message} ({REQUIRE_ALL_VARIABLE} is set, so a missing resource is a failure)", pytrace=False)
     pytest.skip(message)

@@ -1,6 +1,7 @@
 """A test whose optional outside resource is missing (the Reference FMUs' source, valgrind, cmake) skips on a
 user's clone, saying how to provide it, and fails under CI, which sets QUADCOSIM_TEST_REQUIRE_ALL (.ci/run):
-shown on a real third-party test, run in a pytest of its own with the source pointed at a missing folder."""
+shown on a real third-party test, run in a pytest of its own with the source pointed at a missing folder. A
+resource CI cannot provide (OMSimulator) skips even there."""
 
 from __future__ import annotations
 
@@ -13,11 +14,11 @@ from .conftest import REFERENCE_FMUS_VARIABLE, REPO, REQUIRE_ALL_VARIABLE
 THIRD_PARTY_TEST = "tests/test_fmi3.py::test_each_fmi3_reference_fmu_alone_equals_fmpy[Dahlquist]"
 
 
-def _pytest(tmp_path, **env: str) -> subprocess.CompletedProcess:
+def _pytest(tmp_path, test: str = THIRD_PARTY_TEST, **env: str) -> subprocess.CompletedProcess:
     environment = {k: v for k, v in os.environ.items() if k not in (REQUIRE_ALL_VARIABLE, "PYTEST_XDIST_WORKER")}
     environment.update({REFERENCE_FMUS_VARIABLE: str(tmp_path / "no-such-folder"), **env})
     return subprocess.run([sys.executable, "-m", "pytest", "-q", "-rsE", "-p", "no:cacheprovider", "-p", "no:xdist",
-                           "-o", "addopts=", THIRD_PARTY_TEST], cwd=REPO, env=environment, capture_output=True,
+                           "-o", "addopts=", test], cwd=REPO, env=environment, capture_output=True,
                           text=True, timeout=300)
 
 
@@ -39,3 +40,13 @@ def test_ci_requires_every_resource():
     """.ci/run turns the skips into failures and names the source our CI keeps."""
     ci = (REPO / ".ci" / "run").read_text()
     assert f"export {REQUIRE_ALL_VARIABLE}=1" in ci and REFERENCE_FMUS_VARIABLE in ci
+
+
+def test_a_resource_ci_cannot_provide_skips_even_under_ci(tmp_path):
+    from .test_omsimulator import OMSIMULATOR_VARIABLE
+
+    done = _pytest(tmp_path, "tests/test_omsimulator.py", **{REQUIRE_ALL_VARIABLE: "1",
+                                                             OMSIMULATOR_VARIABLE: str(tmp_path / "no-such-folder")})
+    assert done.returncode == 0, done.stdout[-2000:]
+    assert "1 skipped" in done.stdout and "passed" not in done.stdout and "error" not in done.stdout, done.stdout
+    assert "our CI does not provide it" in done.stdout and OMSIMULATOR_VARIABLE in done.stdout, done.stdout[-2000:]
