@@ -102,6 +102,11 @@ def _module_path(module: str) -> Path:
     return package_init if package_init.exists() else (PACKAGE_ROOT / rel).with_suffix(".py")
 
 
+def package_module_exists(module: str) -> bool:
+    """Whether `module` (fmus.core.plant) is a module or a package of the `fmus` package."""
+    return module.split(".")[0] == PACKAGE_NAME and _module_path(module).exists()
+
+
 def _resolve(module: str, node: ast.ImportFrom) -> list[str]:
     """Modules of the `fmus` package that one `from ... import ...` statement needs."""
     if node.level == 0:
@@ -559,14 +564,14 @@ def _pythonfmu_runtime(runtime: FmiRuntime) -> dict[str, bytes]:
     return files
 
 
-def _entry_module(runtime: FmiRuntime, name: str, bundle: str) -> bytes:
+def _entry_module(runtime: FmiRuntime, name: str, bundle: str, module: str) -> bytes:
     """The module slavemodule.txt names: the block class put together with its FMI binding.
 
     pythonfmu 0.7 finds the class among the names the module defines (it re-executes the file on every
     instantiation and then releases the module's dict once too often: compensated each time); pythonfmu3 by
     a `class <name>(... Fmi3Slave ...):` line. Modules are imported, not names, so that the only class the
     module defines is the FMU's."""
-    block_module = ".".join([bundle] + BLOCKS[name].split(".")[1:])
+    block_module = ".".join([bundle] + module.split(".")[1:])
     doc = f"The FMI {runtime.version}.0 FMU of {name}."
     if runtime.version == 2:
         return ("# Entry module named by slavemodule.txt (pythonfmu 0.7).\n"
@@ -605,27 +610,42 @@ def fmu_contents(name: str, fmi_version: int = 2, compiled: bool | None = None) 
     Raises: BuildError on a machine other than Linux x86_64 or without a C compiler; ValueError for
     inconsistent declarations; KeyError for an unknown block."""
     check_build_platform()
-    runtime = RUNTIMES[fmi_version]
     cls = block_class(name)
+    modules = sorted(set(import_closure(BLOCKS[name])) | set(import_closure(RUNTIMES[fmi_version].binding)))
+    return block_fmu_contents(cls, BLOCKS[name], package_sources(modules), fmi_version, modules, compiled)
+
+
+def package_sources(modules: list[str]) -> dict[str, tuple[bytes, bool]]:
+    """Module of the `fmus` package -> (its source, whether it is a package's __init__.py)."""
+    return {m: (_module_path(m).read_bytes(), _module_path(m).name == "__init__.py") for m in modules}
+
+
+def block_fmu_contents(cls: type, module: str, sources: dict[str, tuple[bytes, bool]], fmi_version: int,
+                       compilable: list[str], compiled: bool | None = None) -> dict[str, bytes]:
+    """Archive name -> bytes of the FMU of block class `cls`, defined in `module`, with `sources` (module of the
+    `fmus` package, or a name under it, -> (source, is a package)) bundled under a content-addressed package
+    name; `compilable` the modules whose compiled twins it may carry, `compiled` as for `fmu_contents`.
+
+    Raises: BuildError without a C compiler; ValueError for inconsistent declarations."""
+    runtime = RUNTIMES[fmi_version]
     check_declarations(cls, fmi_version)
-    modules = sorted(set(import_closure(BLOCKS[name])) | set(import_closure(runtime.binding)))
-    sources = {m: _module_path(m).read_bytes() for m in modules}
-    pure = _contents(name, runtime, cls, sources, {})
+    name = cls.__name__
+    pure = _contents(name, runtime, cls, sources, {}, module)
     # the GUID is the pure-Python FMU's: a compiled FMU is the same model, and a state saved by one restores
     # into the other (the launcher checks the GUID)
     content_hash = hashlib.sha256()
     for arc in sorted(pure):
         content_hash.update(arc.encode() + b"\0" + pure[arc] + b"\0")
     guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, content_hash.hexdigest())) + "}"
-    binaries = law_compiler.compiled_files(modules, compiled)  # module -> its compiled module's bytes
-    files = _contents(name, runtime, cls, sources, binaries) if binaries else pure
+    binaries = law_compiler.compiled_files(compilable, compiled)  # module -> its compiled module's bytes
+    files = _contents(name, runtime, cls, sources, binaries, module) if binaries else pure
     files["modelDescription.xml"] = (model_description(cls, guid) if fmi_version == 2
                                      else model_description3(cls, guid))
     return files
 
 
-def _contents(name: str, runtime: FmiRuntime, cls: type, sources: dict[str, bytes],
-              binaries: dict[str, bytes]) -> dict[str, bytes]:
+def _contents(name: str, runtime: FmiRuntime, cls: type, sources: dict[str, tuple[bytes, bool]],
+              binaries: dict[str, bytes], module: str) -> dict[str, bytes]:
     """The FMU's files but the model description: the modules (and their compiled twins) under a package name
     derived from their content, the entry module, pythonfmu's runtime and the documentation."""
     packages = set()
@@ -635,7 +655,7 @@ def _contents(name: str, runtime: FmiRuntime, cls: type, sources: dict[str, byte
             packages.add(".".join(parts[:i]))
     digest = hashlib.sha256()
     for m in sorted(sources):
-        digest.update(m.encode() + b"\0" + sources[m] + b"\0")
+        digest.update(m.encode() + b"\0" + sources[m][0] + b"\0")
     for m in sorted(binaries):
         digest.update(m.encode() + b"\0" + binaries[m] + b"\0")
     tag = digest.hexdigest()[:12]
@@ -650,12 +670,12 @@ def _contents(name: str, runtime: FmiRuntime, cls: type, sources: dict[str, byte
         files[arcname(pkg, True)] = b"# bundled by quadcosim build\n"
     if binaries:  # the package's own __init__ puts the compiled modules first (fmus/fmi/compiled_modules.py)
         files[arcname(PACKAGE_NAME, True)] = law_compiler.BUNDLE_INIT
-    for m, src in sources.items():
-        files[arcname(m, _module_path(m).name == "__init__.py")] = src
+    for m, (src, is_package) in sources.items():
+        files[arcname(m, is_package)] = src
     for m, binary in binaries.items():
         files[arcname(m, False)[: -len(".py")] + law_compiler.SUFFIX] = binary
     entry = f"quadcosim_{name}_{tag}"
-    files[f"resources/{entry}.py"] = _entry_module(runtime, name, bundle)
+    files[f"resources/{entry}.py"] = _entry_module(runtime, name, bundle, module)
     files["resources/slavemodule.txt"] = entry.encode()
     for arc, data in _pythonfmu_runtime(runtime).items():
         files[arc.replace("{model}", name)] = data

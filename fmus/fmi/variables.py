@@ -69,7 +69,8 @@ class Variable:
 
     def __post_init__(self) -> None:
         if self.unit not in UNITS:
-            raise ValueError(f"variable {self.name}: unit {self.unit!r} is not in fmus.fmi.variables.UNITS")
+            raise ValueError(f"variable {self.name}: unit {self.unit!r} is not in fmus.fmi.variables.UNITS (the "
+                             f"units: {', '.join(UNITS)})")
         if self.depends_on and self.causality != "output":
             raise ValueError(f"variable {self.name}: only outputs declare dependencies")
         if (self.type == "Enumeration") != bool(self.items) or (self.type == "Enumeration") != bool(self.declared_type):
