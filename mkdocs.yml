@@ -64,6 +64,7 @@ nav:
       - The command line: cli.md
       - The Python API: python.md
       - The blocks as FMUs: fmus.md
+      - Your own block: own-block.md
       - Comparing the switching functions: compare.md
       - Parameter sweeps on Dask: sweeps.md
       - Reinforcement learning: rl.md

@@ -35,6 +35,8 @@ def documented_commands() -> list:
     commands, seen = [], set()
     for page in GUIDES:
         name = page.relative_to(REPO).as_posix()
+        if page.name == "own-block.md":  # a tutorial run in its order by tests/test_own_block.py
+            continue
         for number, block in enumerate(_blocks(page, "sh")):
             for line in block.splitlines():
                 line = line.strip()
@@ -102,8 +104,9 @@ def test_documented_command_runs(built, command):
 
 def _flight_blocks(page: Path) -> list[str]:
     """The Python blocks of a page that fly a system (`r = simulate(...)`); the reinforcement-learning ones (docs/rl.md
-    and the README's 'Reinforcement learning' section) are tests/test_rl.py's."""
-    if page.name == "rl.md":
+    and the README's 'Reinforcement learning' section) are tests/test_rl.py's, the block tutorial's (docs/own-block.md)
+    tests/test_own_block.py's."""
+    if page.name in ("rl.md", "own-block.md"):
         return []
     text = page.read_text(encoding="utf-8")
     text = re.sub(r"^## Reinforcement learning\n.*?(?=^## |\Z)", "", text, flags=re.S | re.M)

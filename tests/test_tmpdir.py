@@ -35,6 +35,8 @@ VERBS = {
     "sweep serially": ["sweep", QUICK, "--stop-time", "0.2", "--serial", "--out", "out", "--quiet", "--no-report"],
     "sweep by name": ["sweep", "quick", "--stop-time", "0.2", "--serial", "--out", "out", "--quiet", "--no-report"],
     "design lqg": ["design", "lqg", "--out", "out/Lqg.ssv"],
+    "block new": ["block", "new", "Mine", "--interface", "attitude-controller", "--out", "out/mine.py"],
+    "block build": ["block", "build", str(REPO / "docs" / "my_pd_attitude.py"), "--out", "out/blocks"],
     "a run that diverges": ["run", "--stop-time", "2", "--limit", "Plant.z=-1:0.1", "--out", "out", "--quiet"],
     "a run of an .ssp that fails": ["run", SSP, "--stop-time", "1", "--set", "Plant.m=-1", "--out", "out", "--quiet"],
     "a run on fmpy-ssp that fails": ["run", SSP, "--engine", "fmpy-ssp", "--stop-time", "1", "--set", "Plant.m=-1",
