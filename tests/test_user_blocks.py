@@ -7,6 +7,7 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
@@ -16,25 +17,26 @@ from fmus.core.parameters import QuadrotorParameters
 from fmus.user_blocks import INTERFACES, build_user_block
 from orchestrator.cli import main
 
-KP, KD = 81.0, 18.0  # 1/s2, 1/s: the test block's gains, in its own module
+KP, KD, KI = 81.0, 18.0, 50.0  # 1/s2, 1/s, 1/s3: the test block's gains, in its own module
 
 USER_FILES = {
     "roll_pd.py": '''"""A roll PD block whose gains and law live in the user's own modules."""
 from fmus.kit import SampledBlock, input, output, parameter
 from fmus.core.parameters import QuadrotorParameters
 import roll_law
-from gains import KD, KP
+from gains import KD, KI, KP
 
 _P = QuadrotorParameters()
 
 
 class RollPd(SampledBlock):
-    """Roll PD: u2 = Ix (kP (phi_d - phi) - kD phi_dot)."""
+    """Roll PID: u2 = Ix (kP e + kI int(e) - kD phi_dot), e = phi_d - phi; the integral is its state."""
 
     OUTPUT_NAMES = ("u2",)
     VARIABLES = (
         parameter("kP", KP, "1/s2", "proportional gain"),
         parameter("kD", KD, "1/s", "derivative gain"),
+        parameter("kI", KI, "1/s3", "integral gain"),
         parameter("Tc", 1e-3, "s", "sample period"),
         input("phi", 0.02, "rad", "measured roll angle"),
         input("phi_dot", -0.1, "rad/s", "measured roll rate"),
@@ -42,13 +44,18 @@ class RollPd(SampledBlock):
         output("u2", "N.m", "commanded roll torque", ("phi", "phi_dot", "phi_d"), "discrete"),
     )
 
-    def sample(self, state):
-        return (roll_law.torque(_P.Ix, self.kP, self.kD, self.phi_d - self.phi, self.phi_dot),), state
+    def initial_state(self):
+        return 0.0
+
+    def sample(self, integral):
+        error = self.phi_d - self.phi
+        u2 = roll_law.torque(_P.Ix, self.kP, self.kD, error, self.phi_dot) + _P.Ix * self.kI * integral
+        return (u2,), integral + self.Tc * error
 ''',
     "roll_law.py": '''def torque(inertia, kp, kd, error, rate):
     return inertia * (kp * error - kd * rate)
 ''',
-    "gains.py": "KP = 81.0\nKD = 18.0\n",
+    "gains.py": "KP = 81.0\nKD = 18.0\nKI = 50.0\n",
     "unrelated.py": "raise RuntimeError('not imported by the block: not bundled')\n",
 }
 
@@ -64,7 +71,9 @@ def test_a_users_block_with_its_own_modules_builds_both_fmi_versions_and_compute
     src = _write(tmp_path / "src", USER_FILES)
     fmu2, fmu3 = build_user_block(src / "roll_pd.py", tmp_path / "out")
     assert fmu2 == tmp_path / "out" / "fmus" / "RollPd.fmu" and fmu3 == tmp_path / "out" / "fmus3" / "RollPd.fmu"
-    expected = QuadrotorParameters().Ix * (KP * (0.1 - 0.02) - KD * -0.1)
+    ix, error = QuadrotorParameters().Ix, 0.1 - 0.02
+    samples = np.arange(6)  # u2 at t = k Tc: the PD part, plus the integral of k samples of the error
+    expected = ix * (KP * error - KD * -0.1 + KI * samples * 1e-3 * error)
     for fmu in (fmu2, fmu3):
         assert validate_fmu(str(fmu)) == []
         names = zipfile.ZipFile(fmu).namelist()
@@ -75,10 +84,31 @@ def test_a_users_block_with_its_own_modules_builds_both_fmi_versions_and_compute
         units = {v.name: v.unit or (v.declaredType.unit if v.declaredType else None) for v in md.modelVariables}
         assert units["u2"] == "N.m" and units["kP"] == "1/s2"
         result = simulate_fmu(str(fmu), stop_time=0.005, output_interval=1e-3, output=["u2"])
-        assert result["u2"][0] == pytest.approx(expected, rel=1e-12)  # the law of the user's modules, sampled
+        assert result["u2"] == pytest.approx(expected, rel=1e-12)  # the law of the user's modules, sampled
         result = simulate_fmu(str(fmu), stop_time=0.005, output_interval=1e-3, output=["u2"],
                               start_values={"kP": 2 * KP, "phi": 0.1})
-        assert result["u2"][-1] == pytest.approx(QuadrotorParameters().Ix * KD * 0.1, rel=1e-12)
+        assert result["u2"] == pytest.approx(np.full(6, ix * KD * 0.1), rel=1e-12)  # no error, no integral
+
+
+def test_a_users_block_saves_and_restores_its_state(tmp_path):
+    """The integral (the block's own state) and the sampling are in the FMU state: a state taken between samples
+    and set again replays the run bit for bit, FMI 2.0 and 3.0."""
+    from orchestrator.engine.fmu import FmuModel
+
+    from .test_fmu_state import T1_STEPS, T2_STEPS, Driven
+
+    src = _write(tmp_path / "src", USER_FILES)
+    for fmu in build_user_block(src / "roll_pd.py", tmp_path / "out"):
+        driven = Driven(FmuModel.load(fmu, tmp_path / fmu.parent.name), "a")
+        try:
+            driven.run(0, T1_STEPS)
+            state = driven.fmu.getFMUstate()
+            first = driven.run(T1_STEPS, T2_STEPS)
+            driven.fmu.setFMUstate(state)
+            again = driven.run(T1_STEPS, T2_STEPS)
+        finally:
+            driven.close()
+        assert again == first and first[0] != first[-1]  # replayed exactly, and the output did evolve
 
 
 def test_a_users_build_is_byte_reproducible(tmp_path):
@@ -86,7 +116,7 @@ def test_a_users_build_is_byte_reproducible(tmp_path):
     first = [p.read_bytes() for p in build_user_block(src / "roll_pd.py", tmp_path / "a")]
     second = [p.read_bytes() for p in build_user_block(src / "roll_pd.py", tmp_path / "b")]
     assert first == second
-    (src / "gains.py").write_text("KP = 64.0\nKD = 16.0\n")  # a change in a bundled module makes another FMU
+    (src / "gains.py").write_text("KP = 64.0\nKD = 16.0\nKI = 50.0\n")  # a change in a bundled module makes another FMU
     third = [p.read_bytes() for p in build_user_block(src / "roll_pd.py", tmp_path / "c")]
     assert third[0] != first[0]
 
@@ -116,7 +146,7 @@ BAD = {
     "unknown unit": ('parameter("kD", KD, "1/s", ', 'parameter("kD", KD, "1/sec", ', "unit '1/sec'", "UNITS"),
     "unknown dependency": ('("phi", "phi_dot", "phi_d")', '("phi", "phi_dott", "phi_d")',
                            "output 'u2' depends on 'phi_dott', which is not an input of RollPd", "phi_dot"),
-    "syntax error": ("    def sample(self, state):\n", "    def sample(self, state)\n", "syntax error", ""),
+    "syntax error": ("    def sample(self, integral):\n", "    def sample(self, integral)\n", "syntax error", ""),
 }
 
 

@@ -96,10 +96,13 @@ class Variable:
 
 
 def parameter(name: str, start: Value, unit: str, description: str, **kw) -> Variable:
+    """A Real parameter (fixed after initialization): its name, start value, unit (a key of UNITS) and
+    description; `kw` any other Variable field (min, max). Raises ValueError for an unknown unit."""
     return Variable(name, "parameter", start, unit, description, **kw)
 
 
 def integer_parameter(name: str, start: int, description: str, min: int, max: int) -> Variable:
+    """An Integer parameter with its range [min, max] (unit 1)."""
     return Variable(name, "parameter", start, "1", description, type="Integer", min=min, max=max)
 
 
@@ -112,12 +115,18 @@ def enumeration_parameter(name: str, start: int, description: str, declared_type
 
 
 def boolean_parameter(name: str, start: bool, description: str) -> Variable:
+    """A Boolean parameter."""
     return Variable(name, "parameter", start, "1", description, type="Boolean")
 
 
 def input(name: str, start: float, unit: str, description: str) -> Variable:  # noqa: A001 - FMI term
+    """A Real input: its name, the value it has until something sets it, its unit (a key of UNITS) and
+    description. Raises ValueError for an unknown unit."""
     return Variable(name, "input", start, unit, description)
 
 
 def output(name: str, unit: str, description: str, depends_on: tuple[str, ...] = (), variability: str = "continuous") -> Variable:
+    """A Real output: its name, unit (a key of UNITS), description, the inputs it depends on directly within a
+    step (`depends_on`, the model description's dependencies; () for none) and its variability ('discrete'
+    for a sampled block's held outputs). Raises ValueError for an unknown unit."""
     return Variable(name, "output", 0.0, unit, description, depends_on=depends_on, variability=variability)

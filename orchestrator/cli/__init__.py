@@ -1,4 +1,5 @@
-"""The `quadcosim` command: build | init | run | validate | pack | diagram | compare | sweep | analyze | study | design.
+"""The `quadcosim` command: build | init | run | validate | pack | diagram | compare | sweep | analyze | study | design
+| block.
 
 argparse only: each verb parses its options, calls the Python API (orchestrator.api) and prints. Bad input
 is one message naming the file, element and time, with exit code 2 (1 for a run that fails, 130 when
