@@ -196,6 +196,9 @@ def _rewrite(module: UserModule, root: Path, tree: ast.Module) -> tuple[bytes, l
                 raise UserBlockError(module.path, line, f"no module {name!r} in {root}")
             local.append(name)
             return "." * (package_depth + 1) + name
+        if top not in sys.stdlib_module_names and top not in ("pythonfmu", "pythonfmu3"):
+            log.warning("%s:%d: imports %s, which the FMU does not bundle: the Python of every host that runs it "
+                        "needs it installed", module.path, line, top)
         return None
 
     for node in ast.walk(tree):
@@ -362,8 +365,10 @@ def check_user_block(cls: type, path: Path) -> None:
             raise UserBlockError(path, None, str(error)) from None
 
 
-def user_block_contents(path: Path, fmi_version: int = 2, compiled: bool | None = None) -> tuple[str, dict[str, bytes]]:
-    """(the block's name, archive name -> bytes of its FMU for FMI 2.0 or 3.0) of the user's block file `path`.
+def user_block_contents(path: Path, fmi_versions: tuple[int, ...] = (2,),
+                        compiled: bool | None = None) -> tuple[str, dict[int, dict[str, bytes]]]:
+    """(the block's name, FMI version -> archive name -> bytes of its FMU) of the user's block file `path`, read
+    and checked once for every version of `fmi_versions`.
 
     Raises: UserBlockError for a mistake in the user's files; BuildError on a machine where we cannot build."""
     check_build_platform()
@@ -373,15 +378,17 @@ def user_block_contents(path: Path, fmi_version: int = 2, compiled: bool | None 
     modules, ours = user_modules(path)
     cls = load_block_class(path, modules)
     check_user_block(cls, path)
-    fmus_modules = set(import_closure(RUNTIMES[fmi_version].binding))
-    for name in ours | {KIT_MODULE}:
-        fmus_modules |= set(import_closure(_closest_module(name)))
-    sources = package_sources(sorted(fmus_modules))
-    for m in modules.values():
-        sources[f"{USER_PACKAGE}.{m.name}"] = (m.source, m.is_package)
-    contents = block_fmu_contents(cls, f"{USER_PACKAGE}.{path.stem}", sources, fmi_version, sorted(fmus_modules),
-                                  compiled)
-    return cls.__name__, contents
+    archives = {}
+    for version in fmi_versions:
+        fmus_modules = set(import_closure(RUNTIMES[version].binding))
+        for name in ours | {KIT_MODULE}:
+            fmus_modules |= set(import_closure(_closest_module(name)))
+        sources = package_sources(sorted(fmus_modules))
+        for m in modules.values():
+            sources[f"{USER_PACKAGE}.{m.name}"] = (m.source, m.is_package)
+        archives[version] = block_fmu_contents(cls, f"{USER_PACKAGE}.{path.stem}", sources, version,
+                                               sorted(fmus_modules), compiled)
+    return cls.__name__, archives
 
 
 def _closest_module(name: str) -> str:
@@ -398,11 +405,9 @@ def build_user_block(path: Path, out_dir: Path, compiled: bool | None = None) ->
     Raises: UserBlockError naming the file and line of a mistake; BuildError without a C compiler."""
     from orchestrator.archive import write_zip
 
-    written = []
-    for version, folder in ((2, "fmus"), (3, "fmus3")):
-        name, contents = user_block_contents(path, version, compiled)
-        written.append(write_zip(Path(out_dir) / folder / f"{name}.fmu", contents))
-    return written
+    folders = {2: "fmus", 3: "fmus3"}
+    name, archives = user_block_contents(path, tuple(folders), compiled)
+    return [write_zip(Path(out_dir) / folders[v] / f"{name}.fmu", files) for v, files in archives.items()]
 
 
 __all__ = ["INTERFACES", "UNITS", "BuildError", "UserBlockError", "build_user_block", "template",
