@@ -12,7 +12,7 @@ _AXES = ("phi", "theta", "psi")
 
 
 class PdAttitudeController(SampledBlock):
-    """PD attitude controller: u = I (psi_d'' - kP e - kD e') per axis, e = measured - desired."""
+    """PD attitude controller: u = I (a_ff - kP e - kD w) per axis, e = measured - desired angle."""
 
     OUTPUT_NAMES = ("u2", "u3", "u4", "e_phi", "e_theta", "e_psi")
     VARIABLES = (

@@ -24,10 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .blocks import block_class
-from .fmi.build import (PACKAGE_NAME, RUNTIMES, BuildError, block_fmu_contents, check_build_platform,
-                        import_closure, package_module_exists, package_sources)
 from .fmi.slave import Block, SampledBlock
 from .fmi.variables import UNITS, Variable
+
+# the builder (fmpy, lxml, pythonfmu) is imported where a build needs it: `quadcosim block --help` and `block new`
+# start quickly (orchestrator/cli/verbs.py)
+PACKAGE_NAME = "fmus"  # = fmus.fmi.build.PACKAGE_NAME
 
 log = logging.getLogger(__name__)
 
@@ -179,6 +181,8 @@ def _parse(path: Path, source: bytes) -> ast.Module:
 def _rewrite(module: UserModule, root: Path, tree: ast.Module) -> tuple[bytes, list[str], list[str]]:
     """The module's source with its imports of `fmus` and of the user's modules made relative (on the
     statement's first line), the user's modules it imports and the `fmus` modules it imports."""
+    from .fmi.build import package_module_exists
+
     lines = module.source.decode("utf-8").splitlines(keepends=True)
     parts = module.name.split(".")
     package_depth = len(parts) if module.is_package else len(parts) - 1  # packages below the user's folder
@@ -337,7 +341,7 @@ def _declaration_line(tree: ast.Module, variable: str) -> int | None:
 def check_user_block(cls: type, path: Path) -> None:
     """The checks our builder makes (fmus.fmi.build.check_declarations) and those of a sampled block, with the
     line of the declaration at fault. Raises UserBlockError."""
-    from .fmi.build import check_declarations
+    from .fmi.build import RUNTIMES, check_declarations
 
     tree = ast.parse(Path(path).read_bytes())
     variables = {v.name: v for v in cls.VARIABLES}
@@ -371,6 +375,8 @@ def user_block_contents(path: Path, fmi_versions: tuple[int, ...] = (2,),
     and checked once for every version of `fmi_versions`.
 
     Raises: UserBlockError for a mistake in the user's files; BuildError on a machine where we cannot build."""
+    from .fmi.build import RUNTIMES, block_fmu_contents, check_build_platform, import_closure, package_sources
+
     check_build_platform()
     path = Path(path).resolve()
     if not path.is_file():
@@ -393,6 +399,8 @@ def user_block_contents(path: Path, fmi_versions: tuple[int, ...] = (2,),
 
 def _closest_module(name: str) -> str:
     """`name` if it is a module of fmus, else its parent (`fmus.kit.SampledBlock` -> `fmus.kit`)."""
+    from .fmi.build import package_module_exists
+
     while not package_module_exists(name) and "." in name:
         name = name.rsplit(".", 1)[0]
     return name
@@ -410,5 +418,4 @@ def build_user_block(path: Path, out_dir: Path, compiled: bool | None = None) ->
     return [write_zip(Path(out_dir) / folders[v] / f"{name}.fmu", files) for v, files in archives.items()]
 
 
-__all__ = ["INTERFACES", "UNITS", "BuildError", "UserBlockError", "build_user_block", "template",
-           "user_block_contents"]
+__all__ = ["INTERFACES", "UNITS", "UserBlockError", "build_user_block", "template", "user_block_contents"]

@@ -111,6 +111,13 @@ def test_a_users_block_saves_and_restores_its_state(tmp_path):
         assert again == first and first[0] != first[-1]  # replayed exactly, and the output did evolve
 
 
+def test_the_kit_tooling_names_the_package_the_builder_renames():
+    from fmus.fmi import build
+    from fmus.user_blocks import PACKAGE_NAME
+
+    assert PACKAGE_NAME == build.PACKAGE_NAME  # the tooling does not import the builder until it builds
+
+
 def test_a_users_build_is_byte_reproducible(tmp_path):
     src = _write(tmp_path / "src", USER_FILES)
     first = [p.read_bytes() for p in build_user_block(src / "roll_pd.py", tmp_path / "a")]
