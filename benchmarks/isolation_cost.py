@@ -140,8 +140,8 @@ def measure(ssd: Path, steps: int, rounds: int) -> dict:
                                  min(best[isolate][1], (c1 - c0) / steps * 1e6)]
         sim = sims[True][1]
         instances = list(sim.instances.values())
-        calls = len(instances) + len(sim.plan)
-        prefetched = len(prefetch_rules(instances, sim.plan))
+        calls = len(instances) + len(sim.plan.calls)
+        prefetched = len(prefetch_rules(instances, sim.plan.calls))
         native = sim._native_loop(False) is not None
     finally:
         for system, sim in sims.values():
