@@ -25,7 +25,6 @@ from .engine.result import SimulationResult
 from .engine.simulation import Simulation as EngineSimulation
 from .engine.state import SavedState
 from .engine.system import System
-from .engine.system import load_system as _load_system
 from .engine.validate import problems_of
 from .engine.settings import RunSettings
 from .errors import InputError, did_you_mean
@@ -62,7 +61,7 @@ def load_system(path: str | Path | None = None) -> System:
         SspError: listing every problem of the file and its FMUs (a missing FMU names the command that builds it).
         InputError: for an unknown name.
     """
-    return _load_system(system_path(path))
+    return project.load_system(system_path(path))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -294,7 +293,7 @@ def validate(path: str | Path | None = None) -> list[str]:
         resolved = system_path(path)
     except InputError as error:
         return [error.describe()]
-    return problems_of(resolved)
+    return problems_of(resolved, project.RENAMED_VARIABLES)
 
 
 def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", workers: int | None = None,
@@ -317,9 +316,9 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
         report: write out_dir/report.md and its figures.
         progress: a progress bar over the cases on stderr.
         command: the command line recorded in sweep.json.
-        isolate: FMUs each in a process of its own, as simulate's (None: the sweep file's), so that a case whose
-            FMU crashes or hangs is recorded as crashed or timed out.
-        step_timeout: the longest one call into an isolated FMU may take [s] (None: the sweep file's).
+        isolate: FMUs each in a process of its own, as simulate's (None: the sweep file's), so that a case
+            whose FMU crashes or hangs is recorded as crashed or timed out.
+        step_timeout: the longest an isolated FMU's call may take [s], as simulate's (None: the sweep file's).
 
     Returns:
         A SweepResult whose `rows` have typed metrics.
@@ -526,7 +525,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
         command: the command line the report shows.
         on_part: called as on_part(part, sweep_result) after each part.
         isolate: FMUs each in a process of its own (written into every part's sweep.toml).
-        step_timeout: the longest one call into an isolated FMU may take [s].
+        step_timeout: the longest an isolated FMU's call may take [s] (written into every part's sweep.toml).
 
     Returns:
         A StudyResult (`findings` holds every number the report states; study.json gets the summary's

@@ -138,7 +138,7 @@ class BlockEnv(gymnasium.Env):
         self.agent = agent
         self.system = full
         self._reward, self._diverged_reward = reward, diverged_reward
-        parameters = dict(options.parameters or {})  # an Enumeration by its item's name, as the API takes it
+        parameters = dict(options.parameters or {})  # an Enumeration by its item name: the engine types it
         own = {name: value for name, value in parameters.items() if name.partition(".")[0] == agent}
         rest = {name: value for name, value in parameters.items() if name not in own}
         t0 = options.start_time if options.start_time is not None else full.structure.start_time
@@ -314,7 +314,7 @@ class BlockEnv(gymnasium.Env):
         return observation, reward, ended, not ended and k >= self._k_end, info
 
     def _observation(self) -> np.ndarray:
-        return self._sim.plan.reals_np.take(self._observed)
+        return self._sim.plan.reals_np.take(self._observed)  # the Real slots, in sim.layout order
 
     def close(self) -> None:
         """Free every FMU instance and, when the environment loaded the system, its work folder."""
