@@ -12,7 +12,8 @@ FMU. Its parameters say where it fails and how:
     status      the status returned: 2 Discard, 3 Error, 4 Fatal
     fault_time  from this time on [s] (doStep from t >= fault_time; y at t >= fault_time)
 
-Its output y is the time [s]. It is strict the way real FMUs are: a call it may not receive after
+Its output y is the time [s]. With logging on it says what it does at OK status (a debug line per call, as many
+tools' FMUs do), which a failure's message must not repeat as its cause. It is strict the way real FMUs are: a call it may not receive after
 an Error (anything but fmi2FreeInstance/fmi2Reset) or a Fatal (anything at all) aborts the process.
 """
 
@@ -61,7 +62,15 @@ typedef struct {
     int fault, status;
     double fault_time, time, y;
     int failed; /* worst status returned so far */
+    int logging; /* loggingOn: the OK-level debug lines */
 } Instance;
+
+static void debug(Instance* m, const char* what, double t) {
+    char text[512];
+    if (!m->logging || !m->logger) return;
+    snprintf(text, sizeof text, "%s from t = %g s", what, t);
+    m->logger(m->env, m->name, fmi2OK, "logEvents", text);
+}
 
 static void say(Instance* m, fmi2Status status, const char* what) {
     char text[512];
@@ -105,6 +114,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     m->env = cb ? cb->componentEnvironment : NULL;
     m->status = fmi2Error;
     m->fault_time = 0.05;
+    m->logging = logging;
     return m;
 }
 
@@ -202,12 +212,13 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     allowed(m, "fmi2DoStep", 0);
     if (m->fault == 1 && t >= m->fault_time - 1e-12) return fail(m, "fmi2DoStep");
     if (m->fault >= 7 && m->fault <= 10 && t >= m->fault_time - 1e-12) {
-        say(m, fmi2OK, "fmi2DoStep"); /* a last message, delivered before the end */
+        say(m, fmi2Warning, "fmi2DoStep"); /* a last message, delivered before the end */
         if (m->fault == 7) *(volatile int*)0 = 1;
         if (m->fault == 8) abort();
         if (m->fault == 9) exit(3);
         for (;;) sleep(1);
     }
+    debug(m, "fmi2DoStep", t);
     m->time = t + h;
     return fmi2OK;
 }
@@ -243,6 +254,7 @@ MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
     <Unit name="s"><BaseUnit s="1"/></Unit>
   </UnitDefinitions>
   <LogCategories>
+    <Category name="logEvents"/>
     <Category name="logStatusError"/>
   </LogCategories>
   <ModelVariables>

@@ -82,6 +82,17 @@ def test_an_fmu_fault_stops_the_run_and_keeps_the_rows_before_it(faulty_system, 
     assert len(good) == 0 or np.allclose(good["Faulty.y"], good["time"])
 
 
+def test_an_errors_fmu_says_part_carries_no_ok_level_lines(faulty_system, tmp_path):
+    """The FMU logs a debug line per doStep at OK status: the error names only what it said at Warning or worse,
+    and the debug lines stay in the run's fmu.log."""
+    box = Sandbox(tmp_path)
+    done = box.run("run", str(faulty_system), "--stop-time", "0.1", "--out", "out", "--quiet", "--no-plots",
+                   "--set", "Faulty.fault=1")
+    done.refused(1, "Faulty: fmi2DoStep returned Error (FMU says: injected fault in fmi2DoStep at t = 0.05 s)")
+    assert "fmi2DoStep from t =" not in done.err
+    assert "DEBUG Faulty [logEvents] OK: fmi2DoStep from t = 0.049 s" in (box.out / "fmu.log").read_text()
+
+
 def test_the_same_system_runs_when_nothing_fails(faulty_system, tmp_path):
     box = Sandbox(tmp_path)
     box.run("run", str(faulty_system), "--stop-time", "0.1", "--out", "out", "--quiet", "--no-plots").refused(0)

@@ -46,6 +46,7 @@ from ..ssp.safety import parse_xml, safe_extract
 from .isolation import Isolation, child_pid, fault_of, prefetch, prepare, runs_python
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+WARNING = 1  # the least status of a message that can explain a failure
 #: the FMUs' own messages (FMI logger) go to this logger, at the level of their status
 fmu_log = logging.getLogger("orchestrator.fmu")
 log = logging.getLogger(__name__)
@@ -460,7 +461,10 @@ class FmuInstance:
         return error
 
     def last_messages(self) -> str:
-        text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())
+        """' (FMU says: ...)' with the FMU's last three messages of Warning status or worse ('' if none): its OK
+        messages are debug lines (a call log, progress), not the cause of a failure; they stay in the log."""
+        said = [m for status, m in self.messages if status >= WARNING and m.strip()]
+        text = "; ".join(" ".join(m.split()) for m in said[-3:])
         return f" (FMU says: {text})" if text else ""
 
     def _named(self, what: str) -> str:
