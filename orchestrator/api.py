@@ -219,9 +219,18 @@ def prepare(system: System, options: RunOptions) -> Simulation:
         The Simulation, to hand to `execute` (for another engine it only checked the inputs).
 
     Raises:
-        InputError: for a bad option, value or saved state.
+        InputError: for a bad option, value or saved state, or `save_state` with an FMU that cannot save its
+            state (refused here, not at the stop time).
     """
     sim = Simulation(system, options)
+    if options.save_state is not None:
+        unable = [name for name, model in system.models.items() if not model.can_save_state]
+        if unable:
+            model = system.models[unable[0]]
+            raise InputError(f"--save-state: {unable[0]} ({model.path.name}) cannot save its state: its "
+                             "modelDescription.xml does not declare canGetAndSetFMUstate and canSerializeFMUstate"
+                             + (f" (nor do {', '.join(unable[1:])})" if len(unable) > 1 else "")
+                             + "; run without --save-state")
     if options.start_from is not None:
         # a saved state holds every FMU's parameters, fixed after initialization: the one rule of saved states
         fixed = [f"{comp}.{var.name}" for comp, items in sim.overrides.items() for var, _ in items

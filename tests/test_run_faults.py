@@ -93,6 +93,15 @@ def test_an_errors_fmu_says_part_carries_no_ok_level_lines(faulty_system, tmp_pa
     assert "DEBUG Faulty [logEvents] OK: fmi2DoStep from t = 0.049 s" in (box.out / "fmu.log").read_text()
 
 
+def test_save_state_with_an_fmu_that_cannot_save_its_state_is_refused_before_the_run(faulty_system, tmp_path):
+    box = Sandbox(tmp_path)
+    done = box.run("run", str(faulty_system), "--stop-time", "20", "--out", "out", "--quiet", "--no-plots",
+                   "--save-state", "out/state.json")
+    done.refused(2, "--save-state: Faulty (Faulty.fmu) cannot save its state",
+                 "does not declare canGetAndSetFMUstate and canSerializeFMUstate")
+    assert not box.out.exists()  # nothing ran, nothing was written
+
+
 def test_the_same_system_runs_when_nothing_fails(faulty_system, tmp_path):
     box = Sandbox(tmp_path)
     box.run("run", str(faulty_system), "--stop-time", "0.1", "--out", "out", "--quiet", "--no-plots").refused(0)

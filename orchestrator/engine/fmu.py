@@ -211,6 +211,13 @@ class FmuModel:
     def unit_dimension(self, unit: str | None) -> tuple[int, ...] | None:
         return None if unit is None else self.unit_exponents.get(unit)
 
+    @property
+    def can_save_state(self) -> bool:
+        """The FMU declares canGetAndSetFMUstate and canSerializeFMUstate: its state can be saved to a file and
+        restored (fmi2GetFMUstate + fmi2SerializeFMUstate, or their FMI 3.0 twins)."""
+        cs = self.md.coSimulation
+        return bool(cs is not None and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+
 
 def _refuse_fmi3_features(md: ModelDescription, path: Path) -> None:
     """Raise SspError naming the FMI 3.0 features of `md` that our master does not support: clocks (and so
@@ -602,8 +609,7 @@ class FmuInstance:
     @property
     def can_save_state(self) -> bool:
         """The FMU declares canGetAndSetFMUstate and canSerializeFMUstate."""
-        cs = self.model.md.coSimulation
-        return bool(cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+        return self.model.can_save_state
 
     def _check_state_support(self, what: str, time: float | None) -> None:
         if not self.can_save_state:
