@@ -184,7 +184,7 @@ def random_input_gain(switching: str | int, width: float, sigma: float) -> float
     if name == "sat":
         return math.erf(width / (math.sqrt(2.0) * sigma)) / width
     x, weights = _HERMITE
-    sw = FUNCTIONS[code_of(name)]
+    sw = function_of(name)
     values = np.array([sw(float(sigma * xi), width) for xi in x])
     return float(np.sum(weights * x * values) / (math.sqrt(2.0 * math.pi) * sigma))
 
