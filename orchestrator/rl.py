@@ -32,7 +32,7 @@ try:
 except ImportError as error:  # pragma: no cover - the message is the point
     raise ImportError("orchestrator.rl needs gymnasium: pip install \"quadcosim[rl]\"") from error
 
-from .api import RunOptions, Simulation, load_system, named_parameters
+from .api import RunOptions, Simulation, load_system
 from .engine.overrides import parameter_value
 from .engine.state import SavedState
 from .engine.system import Conversion, System
@@ -136,7 +136,7 @@ class BlockEnv(gymnasium.Env):
         self.agent = agent
         self.system = full
         self._reward, self._diverged_reward = reward, diverged_reward
-        parameters = named_parameters(options.parameters)
+        parameters = dict(options.parameters or {})
         own = {name: value for name, value in parameters.items() if name.partition(".")[0] == agent}
         rest = {name: value for name, value in parameters.items() if name not in own}
         t0 = options.start_time if options.start_time is not None else full.structure.start_time
