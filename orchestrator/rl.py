@@ -312,7 +312,7 @@ class BlockEnv(gymnasium.Env):
         return observation, reward, ended, not ended and k >= self._k_end, info
 
     def _observation(self) -> np.ndarray:
-        return self._sim.values_np.take(self._observed)
+        return self._sim.plan.reals_np.take(self._observed)
 
     def close(self) -> None:
         """Free every FMU instance and, when the environment loaded the system, its work folder."""
