@@ -98,6 +98,9 @@ class RunOptions:
             component's, names those components' (the file's isolation annotations apply in any case).
         step_timeout: the longest one call into an isolated FMU may take [s] (None: the file's, else 60 s;
             0: no limit); then the run stops and the FMU's process is killed.
+        sample_periods: 'Component' -> the name of its Real parameter [s] that is its sample period, for a block
+            whose parameter is not named `Tc` (an FMU of another tool: {'AttitudeController': 'Ts'}); the step
+            must divide it, checked before anything runs.
     """
 
     stop_time: float | None = None
@@ -117,6 +120,7 @@ class RunOptions:
     save_state: str | Path | None = None
     isolate: Isolate = False
     step_timeout: float | None = None
+    sample_periods: Mapping[str, str] | None = None
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -148,7 +152,8 @@ class RunOptions:
                                     record=None if self.record is None else list(self.record), limits=self.limits,
                                     output_interval=self.output_interval,
                                     isolate=self.isolate if isinstance(self.isolate, bool) else tuple(self.isolate),
-                                    step_timeout=self.step_timeout)
+                                    step_timeout=self.step_timeout,
+                                    sample_periods=dict(self.sample_periods or {}))
 
 
 class Simulation(EngineSimulation):
@@ -189,7 +194,7 @@ def simulate(system_or_path: System | str | Path | None = None, options: RunOpti
         options: a RunOptions (its fields are documented there).
         **changes: RunOptions fields as keywords, on top of `options`: stop_time, step, start_time,
             parameters, record, algorithm, limits, output, output_interval, engine, progress, check, keep,
-            start_from, save_state.
+            start_from, save_state, sample_periods.
 
     Returns:
         A SimulationResult: `values` (structured array: 'time', then 'Component.variable', as

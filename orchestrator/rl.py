@@ -151,10 +151,9 @@ class BlockEnv(gymnasium.Env):
         whole = Simulation(full, options, stop_time=stop, keep=False, parameters=parameters)
         self._sims.append(whole)
         h = whole.step
-        period_name = whole.settings.sample_period_parameter
-        period_var = full.models[agent].variables.get(period_name or "")
+        period_name = whole.sample_period_parameter_of(agent)
         period = h
-        if period_var is not None and period_var.causality == "parameter" and period_var.unit == "s":
+        if period_name is not None:
             period = float(parameter_value(full, own, agent, period_name))  # type: ignore[arg-type]
         self.period_s = period
         self._hold = int(round(period / h))  # whole: the master checked that the step divides Tc

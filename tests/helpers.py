@@ -231,3 +231,39 @@ def system_of(path: Path, components: dict[str, Path], connections: list[tuple[s
     path.parent.mkdir(parents=True, exist_ok=True)
     etree.ElementTree(root).write(str(path), xml_declaration=True, encoding="UTF-8", pretty_print=True)
     return path
+
+
+# ---- a block under other names, as an FMU of another tool would name it ------------------------------------------
+def renamed_fmu(source: Path, target: Path, renames: dict[str, str]) -> Path:
+    """A copy of the FMU `source` at `target` whose modelDescription.xml names variables as `renames` says
+    ({'Tc': 'Ts', 'u2': 'Mx'}); the binary is unchanged (it knows its variables by value reference)."""
+    import re
+    import zipfile
+
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "modelDescription.xml":
+                text = data.decode()
+                for old, new in renames.items():
+                    text = re.sub(rf'name="{re.escape(old)}"', f'name="{new}"', text)
+                data = text.encode()
+            dst.writestr(info, data)
+    return target
+
+
+def swap_component(root: etree._Element, component: str, fmu: Path, renames: dict[str, str]) -> None:
+    """In an .ssd's root: `component` runs `fmu`, without its parameter binding, its connectors and the connections
+    to them renamed as `renames` says."""
+    for comp in root.iter(f"{SSD}Component"):
+        if comp.get("name") == component:
+            comp.set("source", str(fmu))
+            for bindings in comp.findall(f"{SSD}ParameterBindings"):
+                comp.remove(bindings)
+            for c in comp.iter(f"{SSD}Connector"):
+                c.set("name", renames.get(c.get("name"), c.get("name")))
+    for c in root.iter(f"{SSD}Connection"):
+        for side in ("start", "end"):
+            if c.get(f"{side}Element") == component:
+                name = c.get(f"{side}Connector")
+                c.set(f"{side}Connector", renames.get(name, name))

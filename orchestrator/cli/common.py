@@ -48,6 +48,17 @@ def parse_limits(items: Sequence[str], disabled: bool, outputs: Sequence[str] = 
     return limits
 
 
+def parse_sample_periods(items: Sequence[str] | None) -> dict[str, str]:
+    """--sample-period COMPONENT.PARAMETER options as {component: parameter}; raises InputError for another form."""
+    out: dict[str, str] = {}
+    for item in items or ():
+        component, dot, parameter = item.partition(".")
+        if not dot or not component or not parameter:
+            raise InputError(f"--sample-period {item!r}: expected COMPONENT.PARAMETER, e.g. AttitudeController.Ts")
+        out[component] = parameter
+    return out
+
+
 def parse_parameters(items: Sequence[str] | None) -> dict[str, object]:
     """--set COMPONENT.VAR=VALUE options as a dict (checked by the run against the FMUs)."""
     return dict(key_value(item, "--set") for item in items or ())

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from .. import project
 from ..errors import InputError, SimulationError
-from .common import (add_run_options, isolation_options, make_out_dir, parse_limits, run_parameters,
-                     stopped_run, system_after_isolate)
+from .common import (add_run_options, isolation_options, make_out_dir, parse_limits, parse_sample_periods,
+                     run_parameters, stopped_run, system_after_isolate)
 from .verbs import help_of
 
 # each verb imports what it runs when it runs (orchestrator.cli.verbs): --help and validate start quickly
@@ -105,7 +105,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             record=args.record or None, algorithm=args.algorithm, output_interval=args.output_interval,
             limits=parse_limits(args.limit or (), args.no_limits, system.output_names()), output=csv,
             engine=args.engine, progress=not args.quiet, start_from=args.start_from, save_state=args.save_state,
-            keep=False, isolate=isolate, step_timeout=step_timeout)
+            keep=False, isolate=isolate, step_timeout=step_timeout,
+            sample_periods=parse_sample_periods(args.sample_period))
         sim = api.prepare(system, options)  # every input checked before anything is written
         make_out_dir(out)
         fmu_messages = fmu_log_file(out / "fmu.log")  # every FMU message of the run, whatever --log-level says
@@ -263,6 +264,10 @@ def add_parsers(sub) -> None:
     p.add_argument("--start-from", metavar="FILE",
                    help="go on from a state saved by --save-state: its time, every FMU restored, to --stop-time "
                         "(the same system and FMU builds; parameters come from the state)")
+    p.add_argument("--sample-period", action="append", metavar="COMPONENT.PARAMETER",
+                   help="the parameter that holds COMPONENT's sample period when it is not named Tc (an FMU of "
+                        "another tool: --sample-period AttitudeController.Ts): the step must divide it, checked "
+                        "before the run (repeatable)")
     p.add_argument("--engine", default="quadcosim", choices=("quadcosim", "libcosim", "fmpy-ssp"),
                    help="master that runs the file, with the same results.csv layout: quadcosim (ours), libcosim "
                         "(Open Simulation Platform) or fmpy-ssp (fmpy's SSP runner); the other two always step "

@@ -36,6 +36,9 @@ class RunSettings:
     #: the longest a call into an isolated FMU may take [s] before the run stops and its process is killed;
     #: None: the file's stepTimeout, else 60 s; 0: no limit
     step_timeout: float | None = None
+    #: 'Component' -> the name of its Real parameter in seconds that is its sample period, for components whose
+    #: parameter is not named by the convention above (an FMU of another tool: 'Ts', 'sample_time', ...)
+    sample_periods: dict[str, str] = field(default_factory=dict)
 
     def describe(self) -> dict[str, object]:
         """The settings as plain data (for results and reports)."""
@@ -43,4 +46,4 @@ class RunSettings:
                 "algorithm": self.algorithm, "overrides": dict(self.overrides), "record": self.record,
                 "limits": None if self.limits is None else dict(self.limits), "output_interval": self.output_interval,
                 "isolate": self.isolate if isinstance(self.isolate, bool) else list(self.isolate),
-                "step_timeout": self.step_timeout}
+                "step_timeout": self.step_timeout, "sample_periods": dict(self.sample_periods)}

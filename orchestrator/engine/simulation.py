@@ -24,7 +24,7 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import InputError, SimulationError, did_you_mean
+from ..errors import InputError, SimulationError, a_or_an, did_you_mean
 from .fmu import FmuInstance
 from .isolation import follow_plan, forget_plan, isolation_plan
 from .limits import LimitChecker, resolve_limits
@@ -117,21 +117,44 @@ class Simulation:
         self._base_overrides, self.overrides = dict(overrides), resolved
         self._overrides_are_base = True
 
-    def _check_sample_periods(self, overrides: dict[str, object]) -> None:
-        """Refuse, before anything runs, a step that would skip a discrete component's samples.
+    def sample_period_parameter_of(self, component: str) -> str | None:
+        """The name of `component`'s parameter that is its sample period under these settings, or None.
 
-        With `settings.sample_period_parameter` (e.g. 'Tc'), a Real parameter of that name in seconds is
-        a component's sample period: the communication step must be Tc / n for a whole n."""
-        name = self.settings.sample_period_parameter
-        if not name:
-            return
+        With `settings.sample_period_parameter` (e.g. 'Tc') a Real parameter of that name in seconds is a
+        component's sample period; `settings.sample_periods` names it for a component whose parameter has another
+        name ('Ts'), a Real parameter whose unit is s or none. Raises: InputError when a named one is not such a
+        parameter of the component (or there is no such component)."""
+        named = self.settings.sample_periods.get(component)
+        models = self.system.models
+        if named is None:
+            name = self.settings.sample_period_parameter
+            var = models[component].variables.get(name) if name and component in models else None
+            ok = var is not None and var.causality == "parameter" and var.type == "Real" and var.unit == "s"
+            return name if ok else None
+        if component not in models:
+            raise InputError(f"sample period of {component!r}: no such component{did_you_mean(component, models)}")
+        variables = models[component].variables
+        var = variables.get(named)
+        if var is None or var.causality != "parameter" or var.type != "Real" or var.unit not in (None, "s"):
+            what = f"no such variable{did_you_mean(named, variables)}" if var is None else (
+                f"{a_or_an(var.causality)} {var.type}" + (f" in {var.unit}" if var.unit else ""))
+            raise InputError(f"{component}.{named} is named as the sample period of {component}, but it is {what}: "
+                             "it must be a Real parameter in seconds")
+        return named
+
+    def _check_sample_periods(self, overrides: dict[str, object]) -> None:
+        """Refuse, before anything runs, a step that would skip a discrete component's samples: the
+        communication step must be period / n for a whole n, for the period of each component that has one
+        (`sample_period_parameter_of`)."""
         h = self.step
         source = "--step" if self.settings.step is not None else (
             f"baseStepSize of {self.system.origin}" if self.system.structure.step_size is not None
             else "default step")
-        for comp, model in self.system.models.items():
-            var = model.variables.get(name)
-            if var is None or var.causality != "parameter" or var.type != "Real" or var.unit != "s":
+        for comp in self.settings.sample_periods:
+            self.sample_period_parameter_of(comp)  # a named one that does not exist is refused, always
+        for comp in self.system.models:
+            name = self.sample_period_parameter_of(comp)
+            if name is None:
                 continue
             try:
                 period = float(parameter_value(self.system, overrides, comp, name))  # type: ignore[arg-type]

@@ -11,10 +11,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from .command import COMMAND_VARIABLES, OuterLoop, noise_free_command
 
 ATTITUDE = ("phi", "theta", "psi")
@@ -299,6 +300,102 @@ DIFFERENCE_METRICS = ("rms_attitude_difference_rad", "rms_phi_difference_rad", "
 METRIC_VARIABLES = frozenset({"x", "y", "z", "x_d", "y_d", "z_d", "phi", "theta", "psi", "phi_d", "theta_d",
                               "psi_d", "u2", "u3", "u4", "u2_realised", "u3_realised", "u4_realised", "s_phi",
                               "Omega1", "Omega2", "Omega3", "Omega4", "alpha", *COMMAND_VARIABLES})
+
+
+#: the outputs each metric reads, by variable name (any component's, as `column` finds them): groups of
+#: alternatives, every group needed ((("u2_realised", "u2"),) = either). A system without them cannot give the
+#: metric: `missing_outputs` says which are missing, before anything runs.
+_POSITION = (("x",), ("y",), ("z",), ("x_d",), ("y_d",), ("z_d",))
+_ATTITUDE = (("phi",), ("theta",), ("psi",), ("phi_d",), ("theta_d",), ("psi_d",))
+_ROTORS = tuple((f"Omega{i}",) for i in range(1, 5))
+
+
+def _inputs_of_metrics() -> dict[str, tuple[tuple[str, ...], ...]]:
+    needs: dict[str, tuple[tuple[str, ...], ...]] = {"duration_s": ()}
+    for i, axis in enumerate(("x", "y", "z")):
+        needs[f"rmse_{axis}_m"] = (_POSITION[i], _POSITION[i + 3])
+    for i, axis in enumerate(ATTITUDE):
+        needs[f"rmse_{axis}_rad"] = (_ATTITUDE[i], _ATTITUDE[i + 3])
+    for name in ("max_position_error_m", "rmse_position_m", "rmse_position_last_quarter_m", "rmse_z_last_quarter_m"):
+        needs[name] = _POSITION
+    for name in ("max_attitude_error_rad", "rmse_attitude_rad"):
+        needs[name] = _ATTITUDE
+    for u in TORQUES:
+        for f in dataclasses.fields(Chattering):
+            needs[f"{u}_{f.name}"] = ((f"{u}_realised", u),)
+    needs["u2_command_tv_rate"] = (("u2",),)
+    for name in ("rotor_ripple_amplitude_rad_s", "rotor_ripple_frequency_hz", "rotor_tv_rate_rad_s2"):
+        needs[name] = _ROTORS
+    for name in ("max_abs_s_phi", "s_phi_ripple_amplitude_rad_s", "s_phi_ripple_frequency_hz"):
+        needs[name] = (("s_phi",),)
+    needs["saturation_share"] = (("alpha",),)
+    for name in ("s_phi_rms_rad_s", "s_phi_peak_rad_s", "s_phi_fundamental_rad_s"):
+        needs[name] = (("s_phi",),)
+    replay = tuple((v,) for v in sorted(COMMAND_VARIABLES)) + _ATTITUDE[:3]  # the noise-free command's replay
+    for name in ("rmse_attitude_clean_rad", "rmse_phi_clean_rad", "rmse_theta_clean_rad", *DIFFERENCE_METRICS):
+        needs[name] = replay
+    return needs
+
+
+METRIC_INPUTS = _inputs_of_metrics()
+#: metrics that are NaN by definition where the block they describe is absent (STUDY_METRICS says so): the
+#: sliding variable of a controller that has none, the saturation of an allocator where there is none
+OPTIONAL_METRICS = frozenset({"max_abs_s_phi", "s_phi_ripple_amplitude_rad_s", "s_phi_ripple_frequency_hz",
+                              "s_phi_rms_rad_s", "s_phi_peak_rad_s", "s_phi_fundamental_rad_s", "saturation_share"})
+#: what each variable is, for the message that names a missing one
+VARIABLE_MEANING = {"u2": "the commanded roll torque [N m]", "u3": "the commanded pitch torque [N m]",
+                    "u4": "the commanded yaw torque [N m]", "s_phi": "the roll sliding variable [rad/s]",
+                    "alpha": "the allocator's torque scaling", "phi_d": "the desired roll angle [rad]",
+                    "theta_d": "the desired pitch angle [rad]", "psi_d": "the desired yaw angle [rad]"}
+
+
+def missing_outputs(metric: str, variables: Iterable[str]) -> list[str]:
+    """The variables `metric` reads that are not among `variables` (output variable names, e.g. 'u2'), one per
+    unmet group (its first alternative); [] when the metric can be computed.
+
+    Raises:
+        KeyError: for an unknown metric.
+    """
+    present = set(variables)
+    return [group[0] for group in METRIC_INPUTS[metric] if not any(v in present for v in group)]
+
+
+def check_metrics(metrics: Iterable[str], outputs: Iterable[str], where: str = "the system", *,
+                  file: object | None = None) -> None:
+    """Refuse metrics that the outputs ('Component.variable', after any mapping) cannot give, naming the first
+    missing variable of each; the OPTIONAL_METRICS are NaN without their block and pass.
+
+    Raises:
+        InputError: listing each metric that cannot be computed and what it misses.
+    """
+    variables = {name.rpartition(".")[2] for name in outputs}
+    problems = []
+    for metric in metrics:
+        if metric in OPTIONAL_METRICS:
+            continue
+        missing = missing_outputs(metric, variables)
+        if missing:
+            what = ", ".join(f"{v} ({VARIABLE_MEANING[v]})" if v in VARIABLE_MEANING else v for v in missing)
+            problems.append(f"{metric} needs an output named {what}")
+    if problems:
+        raise InputError(f"{'; '.join(problems)}, which no component of {where} has: map the output that is it "
+                         "(a [map] entry \"Component.output\" = \"variable\" in a sweep file; `quadcosim evaluate "
+                         "--map`), or leave the metric out", file=file)
+
+
+def interface_name(output: str, variable: str) -> str:
+    """'Component.variable' of a mapped output: the output's component with the interface's variable name."""
+    return f"{output.partition('.')[0]}.{variable}"
+
+
+def with_interface_names(results: Mapping[str, np.ndarray], mapping: Mapping[str, str]) -> dict[str, np.ndarray]:
+    """`results` ({column: array}) with each mapped output also under the interface's name: {'AttitudeController.Mx':
+    'u2'} adds 'AttitudeController.u2' (the same array), so that the metrics find a block of other names."""
+    out = dict(results)
+    for output, variable in mapping.items():
+        if output in results:
+            out[interface_name(output, variable)] = results[output]
+    return out
 
 
 def metric_names() -> list[str]:

@@ -27,7 +27,7 @@ from ..ssp.writer import pack
 from ..workfolder import WorkFolder
 from .cases import case_id, resolve_assignments
 from .command import OuterLoop, outer_loop_of
-from .metrics import METRIC_VARIABLES, clean_attitude_errors, metrics_row, result_metrics
+from .metrics import METRIC_VARIABLES, clean_attitude_errors, metrics_row, result_metrics, with_interface_names
 
 
 @dataclass(frozen=True)
@@ -68,19 +68,22 @@ class WorkerSession:
         """The kept Simulation for these settings (stop time, step, algorithm, record, limits); a new one starts
         with `overrides` (its sample periods are checked against the step with them)."""
         record = settings.get("record", "metrics")
-        patterns = (self.metric_record or None) if record == "metrics" else record
+        mapped = [o for o in settings.get("map", {}) if o not in self.metric_record]  # a block of other names
+        patterns = ((self.metric_record + mapped) or None) if record == "metrics" else record
         limits = settings.get("limits")
         isolate = settings.get("isolate", False)
         isolate = isolate if isinstance(isolate, bool) else tuple(isolate)
+        periods = dict(settings.get("sample_periods", {}))
         key = (settings["stop_time"], settings["step"], settings["algorithm"],
                None if patterns is None else tuple(patterns),
                None if limits is None else tuple(sorted((k, tuple(v)) for k, v in limits.items())),
-               isolate, settings.get("step_timeout"))
+               isolate, settings.get("step_timeout"), tuple(sorted(periods.items())))
         if key not in self.sims:
             self.sims[key] = Simulation(self.system, run_settings(
                 stop_time=settings["stop_time"], step=settings["step"], algorithm=settings["algorithm"],
                 record=None if patterns is None else list(patterns), limits=limits, overrides=dict(overrides or {}),
-                isolate=isolate, step_timeout=settings.get("step_timeout")), metrics=result_metrics)
+                isolate=isolate, step_timeout=settings.get("step_timeout"), sample_periods=periods),
+                metrics=result_metrics)
         return self.sims[key]
 
     def simulate(self, assignments: dict[str, Any], settings: dict[str, Any], origin: str = "sweep",
@@ -167,7 +170,8 @@ def run_case(archive: SystemArchive, case: dict[str, Any], settings: dict[str, A
     (the assignments of the run it is compared with: the difference metrics, orchestrator.studies.metrics). `settings` has 'stop_time', 'step', 'algorithm',
     'metrics' (names to return), and optionally 'record' ('metrics' | None for every output | patterns),
     'limits' (None: the project's), 'origin' (names the values in messages), 'isolate' and 'step_timeout'
-    (FMUs each in a process of its own, engine/isolation.py).
+    (FMUs each in a process of its own, engine/isolation.py), 'map' ('Component.output' -> the interface's
+    variable the metrics read it as) and 'sample_periods' ('Component' -> its sample-period parameter).
     Never raises for a failing case: the row then has status 'diverged', 'failed', 'crashed' or 'timed out' (an
     isolated FMU's process ended or hung: its instances are replaced before the next case) and the message.
     """
@@ -186,11 +190,12 @@ def run_case(archive: SystemArchive, case: dict[str, Any], settings: dict[str, A
         error = result.error
         row.update(status=result.status, rows=result.rows)
         if error is None:
+            data = with_interface_names(result.data, settings.get("map", {}))  # a block of other names
             outer = session.outer_loop(case["assignments"])
             if baseline is None and case.get("is_baseline"):  # the baseline itself: a difference of 0
-                reference = clean_attitude_errors(result.data, outer)
+                reference = clean_attitude_errors(data, outer)
                 session.remember_baseline(case["assignments"], settings, reference)
-            metrics = metrics_row(result.data, outer, reference)
+            metrics = metrics_row(data, outer, reference)
             row.update(message="", **{m: metrics[m] for m in settings["metrics"]})
         else:
             row.update(message=error.describe(), reason=_where(error), failed_at_s=error.time)

@@ -29,6 +29,12 @@ A sweep file (TOML) names a base system, the run settings, the variables to vary
     "Plant.m" = { uniform = [0.52, 0.78] }         # also normal = [mean, std], loguniform = [lo, hi],
     "Wind.seed" = { integers = [0, 1000] }         # integers = [lo, hi] (inclusive), choice = [...]
 
+    [map]                                 # a block of other names: the metrics read its output as ours
+    "AttitudeController.Mx" = "u2"        # (a metric whose outputs no component has is refused before the run)
+
+    [sample_periods]                      # the sample-period parameter of a block whose one is not named Tc
+    AttitudeController = "Ts"             # (the step must divide it, checked before the run)
+
     [[figure]]                            # report figures (default: one per metric over the first axes)
     kind = "lines"                        # lines | heatmap | scatter
     metric = "rmse_phi_rad"
@@ -46,7 +52,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -94,6 +100,10 @@ class SweepSpec:
     #: the longest one call into an isolated FMU may take [s] (None: the system file's, else 60; 0: no limit)
     step_timeout: float | None = None
     baseline: tuple[str, str] | None = None  # (axis, level): the case each one's differences are taken against
+    #: 'Component.output' -> the interface's variable name the metrics read it as ([map])
+    output_map: dict[str, str] = field(default_factory=dict)
+    #: 'Component' -> its sample-period parameter ([sample_periods])
+    sample_periods: dict[str, str] = field(default_factory=dict)
 
     @property
     def label_columns(self) -> list[str]:
@@ -122,7 +132,7 @@ def _assignments(table: Any, where: str) -> dict[str, Any]:
 
 
 _TOP_KEYS = ("title", "description", "system", "stop_time", "step", "algorithm", "metrics", "set", "grid",
-             "random", "figure", "table_metrics", "isolate", "step_timeout", "baseline")
+             "random", "figure", "table_metrics", "isolate", "step_timeout", "baseline", "map", "sample_periods")
 
 
 def read_spec(path: Path) -> SweepSpec:
@@ -278,14 +288,32 @@ def read_spec(path: Path) -> SweepSpec:
             raise fail(f"{b['axis']} has no level {format_literal(b['level'])!r} (its levels: "
                        f"{', '.join(levels[b['axis']])})", "baseline")
         baseline = (str(b["axis"]), format_literal(b["level"]))
+    output_map = _names(doc.get("map", {}), "map", dotted_keys=True, fail=fail)
+    sample_periods = _names(doc.get("sample_periods", {}), "sample_periods", dotted_keys=False, fail=fail)
     spec = SweepSpec(path, str(doc.get("title", path.stem)), str(doc.get("description", "")).strip(), system,
                      number("stop_time"), number("step"), algorithm, metrics, fixed, axes, random_spec, figures,
                      metric_list("table_metrics", metrics[:6]), isolate,
-                     None if step_timeout is None else float(step_timeout), baseline)
+                     None if step_timeout is None else float(step_timeout), baseline,
+                     output_map, sample_periods)
     for m in spec.table_metrics:
         if m not in metrics:
             raise fail(f"{m!r} is not among the collected metrics", "table_metrics")
     return spec
+
+
+def _names(table: Any, key: str, *, dotted_keys: bool, fail: Callable) -> dict[str, str]:
+    """A table of names: [map] ("Component.output" = "variable") or [sample_periods] (Component = "parameter")."""
+    if not isinstance(table, dict):
+        raise fail("must be a table", key)
+    out = {}
+    for name, value in table.items():
+        if dotted_keys != ("." in name):
+            shape = '"Component.output" = "variable"' if dotted_keys else 'Component = "parameter"'
+            raise fail(f"{name!r}: each entry is {shape}", key)
+        if not isinstance(value, str) or not value or "." in value:
+            raise fail(f"{name}: expected a variable's name (got {value!r})", key)
+        out[name] = value
+    return out
 
 
 FIGURE_KINDS = ("lines", "heatmap", "scatter")

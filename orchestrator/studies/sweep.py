@@ -27,10 +27,11 @@ from typing import Any
 from ..engine.progress import Progress
 from ..engine.simulation import Simulation
 from ..engine.system import load_system
-from ..errors import InputError
+from ..errors import InputError, did_you_mean
 from ..project import run_settings as project_settings
 from .cases import cases_of, resolve_assignments, run_settings
 from .executors import execute
+from .metrics import check_metrics, interface_name
 from .session import SystemArchive, pack_system
 from .spec import SweepSpec, read_spec
 from .table import FIXED_COLUMNS, ResultTable, typed_rows
@@ -113,7 +114,7 @@ def run_sweep(spec_path: Path, out_dir: Path, *, executor: str = "dask", schedul
         shutil.copyfile(spec.path, copy)  # what was run, next to its results
     by_case = {c["id"]: c for c in cases}
     worker_settings = dict(settings, metrics=spec.metrics, origin=spec.path.name, isolate=spec.isolate,
-                           step_timeout=spec.step_timeout)
+                           step_timeout=spec.step_timeout, map=spec.output_map, sample_periods=spec.sample_periods)
     meter = Progress(0, len(todo), "sweep", describe=lambda n: f"{int(n)}/{len(todo)} cases") if progress and todo else None
     counts = {"done": 0, "failed": 0}
     if resume and keep:
@@ -168,15 +169,24 @@ def _read_meta(path: Path) -> dict:
 
 
 def _precheck(spec: SweepSpec, archive: SystemArchive, cases: list[dict]) -> None:
-    """Check every case's names and values against the FMUs before anything runs.
+    """Check every case's names and values against the FMUs before anything runs, and that the system has the
+    outputs of every metric (mapped ones under their interface names).
 
-    A case with a bad name or value will be recorded as failed; if every case is bad, nothing is run.
+    A case with a bad name or value will be recorded as failed; if every case is bad, nothing is run. A metric
+    that cannot be computed stops the sweep here (InputError naming the variable it misses).
     """
     if not cases:
         return
     with load_system(spec.system) as system:
+        outputs = system.output_names()
+        for output in spec.output_map:
+            if output not in outputs:
+                raise InputError(f"[map] {output}: no such output{did_you_mean(output, outputs)}", file=spec.path)
+        check_metrics(spec.metrics, outputs + [interface_name(o, v) for o, v in spec.output_map.items()],
+                      f"{spec.system.name}", file=spec.path)
         sim = Simulation(system, project_settings(stop_time=spec.stop_time, step=spec.step, algorithm=spec.algorithm,
-                                                  isolate=_isolate(spec.isolate), step_timeout=spec.step_timeout))
+                                                  isolate=_isolate(spec.isolate), step_timeout=spec.step_timeout,
+                                                  sample_periods=dict(spec.sample_periods)))
         problems: dict[str, list[int]] = {}
         for case in cases:
             try:
