@@ -17,7 +17,7 @@ from typing import Any
 
 __all__ = ["simulate", "RunOptions", "load_system", "Simulation", "SimulationResult", "SavedState", "run_sweep", "SweepResult",
            "validate",
-           "compare", "CompareResult", "analyze", "AnalyzeResult", "study", "StudyResult", "design_lqg", "LqgDesignResult", "QuadcosimError", "InputError", "SimulationError", "DivergedError",
+           "compare", "CompareResult", "analyze", "AnalyzeResult", "study", "StudyResult", "design_lqg", "LqgDesignResult", "evaluate", "EvaluateResult", "QuadcosimError", "InputError", "SimulationError", "DivergedError",
            "FmuError"]
 
 _FROM = {"SimulationResult": "orchestrator.engine.result", "SweepResult": "orchestrator.studies.sweep",

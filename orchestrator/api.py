@@ -631,3 +631,76 @@ def design_lqg(path: str | Path | None = "Realistic", *, parameters: Mapping[str
         target.write_bytes(lqg_parameter_set(result))
         result = dataclasses.replace(result, file=target)
     return result
+
+
+@dataclasses.dataclass
+class EvaluateResult:
+    """A candidate attitude controller scored (`quadcosim evaluate`): the runs and the scorecard's files."""
+
+    run: Any  # orchestrator.studies.evaluate.EvaluationRun: every controller's sweep, comparisons, failures
+    scorecard: Path  # scorecard.md
+    table: Path  # scorecard.csv
+    figures: list[Path] = dataclasses.field(default_factory=list)
+
+    @property
+    def comparisons(self) -> list[Any]:
+        """The candidate against each built-in controller, per scenario and metric (statistics.Comparison)."""
+        return self.run.comparisons
+
+    @property
+    def failures(self) -> list[Any]:
+        """The runs that did not finish, with their controller, scenario, seed, status and time."""
+        return self.run.failures
+
+
+def evaluate(controller: str | Path, *, map: str | Path | None = None, seeds: int = 10, quick: bool = False,
+             scheduler: str | None = None, workers: int | None = None, out: str | Path = "results/evaluate",
+             executor: str | None = None, resume: bool = False, isolate: Isolate | None = None,
+             progress: bool = False, command: str | None = None,
+             on_part: Callable[[str, SweepResult], None] | None = None) -> EvaluateResult:
+    """Score an attitude-controller FMU of any tool: fly it in the AttitudeController's place in the realistic
+    loop through the scenario suite (nominal, sensor noise, torque gusts, a CG offset, the inertias and the mass
+    off one at a time, a large initial roll, a climb that saturates the allocator, the sample periods), beside
+    the ISMC (sat), the STA, the matched PID, the LQG and INDI on the same seeds, and write the scorecard.
+
+    Parameters:
+        controller: the candidate's .fmu (FMI 2.0 or 3.0).
+        map: a map file of its names (`quadcosim evaluate --print-map-template`; None: our names).
+        seeds: paired seeds per scenario (>= 2; quick uses 2).
+        quick: fewer scenarios and 2 s flights (CI).
+        scheduler: a Dask cluster's address to run the cases on.
+        workers: the size of the process pool (default: the cores).
+        out: the folder of the scorecard and of every controller's sweep (resumable with `resume`).
+        executor: 'serial', 'processes' or 'dask' (default: dask with a scheduler, else processes).
+        resume: keep the cases already in each controller's results.csv.
+        isolate: run FMUs each in a process of their own: None isolates the components quadcosim did not
+            build (the candidate, from another tool); True every one; False none.
+        progress: a progress bar per controller.
+        command: the command line the scorecard shows.
+        on_part: called as on_part(controller_label, sweep_result) after each controller.
+
+    Returns:
+        An EvaluateResult (`run.results` every controller's SweepResult; `comparisons`, `failures`).
+
+    Raises:
+        InputError: for a file that is not an FMU, a bad map, an input of the FMU left unconnected, a missing
+            torque output, or a bad option, before anything runs.
+    """
+    from .outputs.evaluate_report import write_scorecard
+    from .studies.evaluate import read_map, run_evaluation
+
+    mapping = read_map(map) if map is not None else None
+    run = run_evaluation(controller, out, mapping=mapping, seeds=seeds, quick=quick, executor=executor,
+                         scheduler=scheduler, workers=workers, resume=resume, isolate=isolate, progress=progress,
+                         on_part=on_part)
+    md, table, figures = write_scorecard(run, command)
+    return EvaluateResult(run, md, table, figures)
+
+
+def evaluate_map_template(controller: str | Path) -> str:
+    """A map file for the candidate FMU `controller`, pre-filled where its names are ours (TOML text).
+
+    Raises: InputError when `controller` is not a readable FMU."""
+    from .studies.evaluate import map_template
+
+    return map_template(controller)

@@ -20,6 +20,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "sweep": ("sweep", "run every case of a parameter sweep file on Dask and write results.csv and a report"),
     "analyze": ("analyze", "linear analysis of the ISMC attitude loop: margins, poles, limit cycles (model §18)"),
     "study": ("study", "the paper's claims examined: ideal and realistic worlds, Monte Carlo, margins"),
+    "evaluate": ("evaluate", "score an attitude-controller FMU of any tool: the study's scenarios, beside ours"),
     "design": ("design", "design a baseline controller for a system: lqg (LQR + Kalman filter, model §21)"),
 }
 

@@ -244,6 +244,14 @@ def realistic_files() -> dict[str, bytes]:
     files["RealisticIndi.ssd"] = system(
         "QuadrotorRealisticIndi", "SPEC §20 with the INDI attitude controller (model §22), which reads the rotor "
         "speeds through the sensors (1 rad/s of noise, 1 ms late)", controller="indi", sensors_ssv="Sensors-rotor")
+    # the wind variants of the LQG and the INDI: with the three above, the five controllers `quadcosim evaluate`
+    # flies beside a candidate, every scenario (calm or gusty) on one system each
+    files["RealisticWindLqg.ssd"] = system(
+        "QuadrotorRealisticWindLqg", "SPEC §20 in the gusty wind of Wind.ssd, with the LQG attitude controller "
+        "(model §21)", wind=True, controller="lqg")
+    files["RealisticWindIndi.ssd"] = system(
+        "QuadrotorRealisticWindIndi", "SPEC §20 in the gusty wind of Wind.ssd, with the INDI attitude controller "
+        "(model §22)", wind=True, controller="indi", sensors_ssv="Sensors-rotor")
     files["PidMatched.ssd"] = system(
         "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
         "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")

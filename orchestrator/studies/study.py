@@ -162,7 +162,8 @@ SAMPLE_PERIODS = (1e-3, 2e-3, 5e-3, 1e-2)
 
 def sample_period_level(period: float) -> dict[str, object]:
     return {**{f"{c}.Tc": period for c in ("AttitudeController", "PositionController", "Motors", "Sensors")},
-            "Sensors.sample_period_attitude": period, "Sensors.sample_period_gyro": period}
+            "Sensors.sample_period_attitude": period, "Sensors.sample_period_gyro": period,
+            "Sensors.sample_period_rotor": period}
 
 
 # ---- the parts -------------------------------------------------------------------------------------------------
@@ -180,6 +181,9 @@ class Part:
     description: str = ""
     meaning: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # level label -> what it stands for
     baseline: tuple[str, str] | None = None  # (axis, level): each case's difference metrics against that case
+    #: a block of other names (quadcosim evaluate): 'Component.output' -> our variable, and its sample period
+    output_map: Mapping[str, str] = field(default_factory=dict)
+    sample_periods: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def cases(self) -> int:
@@ -211,6 +215,9 @@ class Part:
                       if values else f"{_toml(label)} = {{}}" for label, values in levels.items()]
         if self.baseline is not None:
             lines += ["", "[baseline]", f"axis = {_toml(self.baseline[0])}", f"level = {_toml(self.baseline[1])}"]
+        for table, entries in (("map", self.output_map), ("sample_periods", self.sample_periods)):
+            if entries:
+                lines += ["", f"[{table}]", *(f"{_toml(k)} = {_toml(v)}" for k, v in entries.items())]
         return "\n".join(lines) + "\n"
 
 
