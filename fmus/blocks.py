@@ -18,6 +18,7 @@ BLOCKS: dict[str, str] = {
     "AttitudeEstimator": "fmus.sensing.attitude_estimator",
     "LqgAttitudeController": "fmus.attitude.lqg_attitude_controller",
     "IndiAttitudeController": "fmus.attitude.indi_attitude_controller",
+    "LoopInjection": "fmus.actuators.loop_injection",
 }
 
 

@@ -16,7 +16,8 @@ os.environ.pop("QUADCOSIM_HOME", None)
 BUILD = REPO / "build"
 FMU_NAMES = ("QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
              "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
-             "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController")
+             "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController",
+             "LoopInjection")
 
 
 @pytest.fixture(scope="session")

@@ -54,6 +54,7 @@ C_HOST_CASES = {
     "AttitudeEstimator": ("phi", {"phi_meas": 0.1}),  # the complementary filter converging to the measurement
     "LqgAttitudeController": ("phi_hat", {}),  # its default roll step: the filter's estimate moving with its commands
     "IndiAttitudeController": ("u2", {"Omega4": 230.0}),  # a roll step with a measured roll torque already applied
+    "LoopInjection": ("u2", {"u2_c": 0.01}),  # axis 0 (an Integer the host cannot set): the torque passed through
     CONTAINER: ("Plant.x", {}),
 }
 

@@ -163,7 +163,8 @@ def realistic_files() -> dict[str, bytes]:
     blocks = {n: block_class(n) for n in (
         "QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
         "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
-        "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController")}
+        "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController",
+        "LoopInjection")}
     files = realistic_parameter_sets()
     files.update(baseline_parameter_sets())
 
@@ -176,7 +177,7 @@ def realistic_files() -> dict[str, bytes]:
     def system(name: str, description: str, *, motors: bool = True, sensors: bool = True, estimator: bool = False,
                wind: bool = False, controller: str = "ismc", plant_ssv: str | None = None,
                allocator_ssv: str = "Allocator", reference_ssv: str = "Reference-smooth",
-               sensors_ssv: str = "Sensors") -> bytes:
+               sensors_ssv: str = "Sensors", injection: bool = False) -> bytes:
         fmu, ssv = attitude[controller]
         connections = list(_CONTROLLERS)
         connections += list(ESTIMATION if estimator else SENSING if sensors else _IDEAL_MEASUREMENTS)
@@ -185,6 +186,11 @@ def realistic_files() -> dict[str, bytes]:
         if controller == "indi":
             connections += list(ROTOR_SENSING)
         connections += list(ACTUATION if motors else _IDEAL_ACTUATION)
+        if injection:  # the LoopInjection block between the controller's torques and the allocator (SPEC §18)
+            torques = {("AttitudeController", n, "Allocator", n) for n in ("u2", "u3", "u4")}
+            connections = [c for c in connections if c not in torques]
+            connections += [("AttitudeController", n, "Injection", f"{n}_c") for n in ("u2", "u3", "u4")]
+            connections += [("Injection", n, "Allocator", n) for n in ("u2", "u3", "u4")]
         if wind:
             connections += list(WIND_CONNECTIONS)
         connections = _unique(connections)
@@ -203,8 +209,10 @@ def realistic_files() -> dict[str, bytes]:
             comps.append(("Estimator", "AttitudeEstimator", "Estimator"))
         if wind:
             comps.append(("Wind", "WindDisturbance", "Wind"))
-        specs = [ComponentSpec(c, blocks[b], f"../build/fmus/{b}.fmu", f"parameters/{s}.ssv", _inputs_of(connections, c))
-                 for c, b, s in comps]
+        if injection:
+            comps.append(("Injection", "LoopInjection", None))
+        specs = [ComponentSpec(c, blocks[b], f"../build/fmus/{b}.fmu", None if s is None else f"parameters/{s}.ssv",
+                               _inputs_of(connections, c)) for c, b, s in comps]
         return system_structure(name, description, specs, connections, 30.0, 1e-3)
 
     files["Realistic.ssd"] = system(
@@ -252,6 +260,10 @@ def realistic_files() -> dict[str, bytes]:
     files["RealisticWindIndi.ssd"] = system(
         "QuadrotorRealisticWindIndi", "SPEC §20 in the gusty wind of Wind.ssd, with the INDI attitude controller "
         "(model §22)", wind=True, controller="indi", sensors_ssv="Sensors-rotor")
+    files["RealisticInjection.ssd"] = system(
+        "QuadrotorRealisticInjection", "SPEC §18: the loop with the motor block (exact measurements) and the "
+        "LoopInjection block between the attitude controller and the allocator, for the loop gain measured by "
+        "injection (its axis = 0 passes the torques through)", sensors=False, injection=True)
     files["PidMatched.ssd"] = system(
         "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
         "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")
