@@ -17,6 +17,7 @@ from lxml import etree
 import orchestrator
 from orchestrator import InputError
 from orchestrator.studies.evaluate import ControllerMap, map_template, read_map, resolve_wiring, scenarios
+from orchestrator.studies.margins import CosimMargins
 
 from .conftest import REPO
 from .helpers import Sandbox, renamed_fmu
@@ -108,6 +109,12 @@ def test_quick_evaluate_of_our_ismc_scores_it_as_the_built_in_one(built, tmp_pat
     cell = next(r for r in rows if r["scenario"] == "sensor noise" and r["controller"] == "LQG"
                 and r["metric"] == "rmse_position_m")
     assert float(cell["difference_mean"]) == lqg.mean_difference and cell["decision"] == lqg.decision
+    # the black-box margins, through the co-simulation: the ISMC's are the linear analysis' (tests/test_loop_injection)
+    ours = run.margins["ISMC (sat)"]
+    assert isinstance(ours, CosimMargins) and ours.phase_margin_deg == pytest.approx(30.973, abs=0.05)
+    assert ours.crossover_rad_s == pytest.approx(66.339, rel=1e-3) and ours.gain_margin_db == pytest.approx(24.38, abs=0.05)
+    assert isinstance(run.margins["IsmcAttitudeController"], CosimMargins)  # the realistic set: its own numbers
     text = result.scorecard.read_text()
+    assert "## Black-box margins of the roll loop" in text and f"| ISMC (sat) | {ours.crossover_rad_s:.4g} |" in text
     assert "| period 10 ms |" in text and "IsmcAttitudeController" in text and "None: every run" in text
     assert all(p.exists() and p.stat().st_size > 10_000 for p in result.figures)

@@ -52,6 +52,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     worse = [c for c in result.comparisons if c.decision == "b better"]
     print(f"\n{run.candidate}: better in {len(better)}, worse in {len(worse)} of {len(result.comparisons)} paired "
           f"comparisons; {len(result.failures)} runs did not finish")
+    margins = run.margins.get(run.candidate)
+    if margins is not None:
+        print(f"roll loop through the co-simulation: {margins}" if isinstance(margins, str) else
+              f"roll loop through the co-simulation: phase margin {margins.phase_margin_deg:.2f} deg at "
+              f"{margins.crossover_rad_s:.4g} rad/s, gain margin {margins.gain_margin_db:.2f} dB at "
+              f"{margins.phase_crossover_rad_s:.4g} rad/s")
     for f in result.failures[:10]:
         at = "" if f.time_s is None else f" at t = {f.time_s:g} s"
         print(f"  {f.controller}, {f.scenario}, seed {f.seed}: {f.status}{at}")

@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..studies.evaluate import DECIDED_METRICS, SCORE_METRICS, EvaluationRun
+from ..studies.margins import CosimMargins
 from ..studies.metrics import STUDY_METRICS
 from ..studies.statistics import Estimate, mean_ci
 from .figures import save
@@ -151,7 +152,21 @@ def write_scorecard(run: EvaluationRun, command: str | None = None) -> tuple[Pat
                                                                                                   c.decision)
             lines.append(f"| {c.scenario} | {c.b} | {diff} | {verdict} |")  # type: ignore[attr-defined]
         lines.append("")
-    lines += ["## Runs that did not finish", ""]
+    lines += ["## Black-box margins of the roll loop", "",
+              "Measured through the co-simulation alone: the LoopInjection block between the controller and the "
+              "allocator adds a sinusoid to the roll torque (RealisticInjection.ssd: the motor block, exact "
+              "measurements, about hover with the position loop open), and L = -U_c / U_applied is read from its "
+              "inputs and outputs; secant iterations find where |L| = 1 and where arg L = -180 deg (SPEC §18). "
+              "Nothing of the controller's equations is used.", "",
+              "| controller | gain crossover [rad/s] | phase margin [deg] | phase crossover [rad/s] | gain margin [dB] |",
+              "|---|---|---|---|---|"]
+    for name, m in run.margins.items():
+        if isinstance(m, CosimMargins):
+            lines.append(f"| {name} | {m.crossover_rad_s:.4g} | {m.phase_margin_deg:.4g} | "
+                         f"{m.phase_crossover_rad_s:.4g} | {m.gain_margin_db:.4g} |")
+        else:
+            lines.append(f"| {name} | not found: {m.replace('|', '/')[:200]} | | | |")
+    lines += ["", "## Runs that did not finish", ""]
     if run.failures:
         lines += ["| controller | scenario | seed | status | at t [s] | message |", "|---|---|---|---|---|---|"]
         for f in run.failures:

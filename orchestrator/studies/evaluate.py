@@ -28,9 +28,10 @@ from lxml import etree
 
 from .. import project
 from ..engine.system import load_system
-from ..errors import InputError, did_you_mean
+from ..errors import InputError, QuadcosimError, did_you_mean
 from ..ssp.model import NS
 from ..ssp.safety import parse_xml
+from .margins import CosimMargins, cosim_margins
 from .metrics import check_metrics
 from .statistics import Comparison, compare_paired, holm
 from .study import (CALM, CG, CG_OFFSET_M, CLIMB, LARGE_ROLL_RAD, NO_NOISE, SAMPLE_PERIODS, STRONG_TORQUE_GUST_NM,
@@ -69,6 +70,11 @@ SCORE_METRICS = ("rmse_position_m", "rmse_attitude_clean_rad", "max_attitude_err
 #: the metrics the paired differences (and the decision rule) are computed for
 DECIDED_METRICS = ("rmse_position_m", "rmse_attitude_clean_rad", "rotor_ripple_amplitude_rad_s")
 TORQUE_GUSTS = {**CALM, "Wind.tau_x_gust": STRONG_TORQUE_GUST_NM, "Wind.tau_y_gust": STRONG_TORQUE_GUST_NM}
+#: the black-box margins (SPEC §18): the loop with the motor block and the LoopInjection block, exact
+#: measurements, flown about hover; the same injected roll torque for every controller, small enough to keep
+#: the ISMC's |s| within a tenth of its layer at the crossover
+MARGIN_SYSTEM = "RealisticInjection"
+MARGIN_AMPLITUDE_NM = 2e-4
 DEFAULT_SEEDS = 10
 STOP_TIME_S, QUICK_STOP_TIME_S = 10.0, 2.0
 QUICK_SEEDS = 2
@@ -334,7 +340,7 @@ def entry_part(entry: Entry, quick: bool, seeds: int, stop_time: float) -> Part:
     return Part(_slug(entry.label), f"quadcosim evaluate: {entry.label}", str(entry.system), stop_time,
                 (("scenario", levels), seeds_axis(seeds, wind=True)), metrics=SCORE_METRICS,
                 description=f"The scenario suite of quadcosim evaluate, flown by {entry.label}.",
-                output_map=output_map, sample_periods=sample_periods)
+                output_map=output_map, sample_periods=sample_periods, verb="evaluate")
 
 
 # ---- running it -------------------------------------------------------------------------------------------------
@@ -372,6 +378,9 @@ class EvaluationRun:
     wall_s: float
     scenarios: list[str]
     sample_period: str | None
+    #: the roll loop's margins through the co-simulation, by controller (the candidate's and the ISMC's), or why
+    #: they could not be found
+    margins: dict[str, CosimMargins | str] = field(default_factory=dict)
 
     def rows(self, controller: str) -> list[dict[str, Any]]:
         """One controller's rows in the order of its cases (scenario by scenario, seed by seed)."""
@@ -463,13 +472,29 @@ def run_evaluation(controller: str | Path, out: str | Path, *, mapping: Controll
                                          resume=resume, progress=progress)
         if on_part is not None:
             on_part(entry.label, results[entry.label])
+    margins = {label: black_box_margins(candidate_system(fmu, wiring, out / "system" / "CandidateInjection.ssd",
+                                                        base=MARGIN_SYSTEM), parameters,
+                                         tuple(own_isolation) if isinstance(own_isolation, list) else bool(own_isolation)),
+               "ISMC (sat)": black_box_margins(project.system_path(MARGIN_SYSTEM), {}, False)}
     labels = list(scenarios(quick, wiring.sample_period))
     failures = [Failure(name, str(r["scenario"]), str(r["seed"]), str(r["status"]), failure_time(str(r["message"])),
                         str(r["message"]))
                 for name, res in results.items() for r in res.rows if r["status"] != "ok"]
     comparisons = compare_entries(label, results, labels)
     return EvaluationRun(label, out, quick, n, stop_time, entries, results, comparisons, failures,
-                         time.perf_counter() - t0, labels, wiring.sample_period)
+                         time.perf_counter() - t0, labels, wiring.sample_period, margins)
+
+
+def black_box_margins(system: Path, parameters: Mapping[str, object],
+                      isolate: bool | tuple[str, ...]) -> CosimMargins | str:
+    """The roll loop's gain and phase margins of `system` (with its LoopInjection block) from co-simulated
+    injections alone (orchestrator.studies.margins), or the reason they were not found (a run that failed, a
+    search that did not converge: the scorecard says so and the evaluation goes on)."""
+    try:
+        return cosim_margins(system, lambda _w: MARGIN_AMPLITUDE_NM, parameters=parameters, isolate=isolate)
+    except (QuadcosimError, RuntimeError) as error:
+        log.warning("evaluate: no margins for %s: %s", system.name, error)
+        return str(error.describe() if isinstance(error, QuadcosimError) else error)
 
 
 __all__ = ["ControllerMap", "EvaluationRun", "Failure", "read_map", "map_template", "resolve_wiring",
