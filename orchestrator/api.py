@@ -331,8 +331,9 @@ def run_sweep(spec: str | Path, out_dir: str | Path, *, executor: str = "dask", 
         report: write out_dir/report.md and its figures.
         progress: a progress bar over the cases on stderr.
         command: the command line recorded in sweep.json.
-        isolate, step_timeout: FMUs each in a process of its own, as simulate's (None: the sweep file's), so
-            that a case whose FMU crashes or hangs is recorded as crashed or timed out.
+        isolate: FMUs each in a process of its own, as simulate's (None: the sweep file's), so that a case
+            whose FMU crashes or hangs is recorded as crashed or timed out.
+        step_timeout: the longest one call into an isolated FMU may take [s] (None: the sweep file's).
 
     Returns:
         A SweepResult whose `rows` have typed metrics.
@@ -537,7 +538,8 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
         progress: a progress bar per part.
         command: the command line the report shows.
         on_part: called as on_part(part, sweep_result) after each part.
-        isolate, step_timeout: FMUs each in a process of its own (written into every part's sweep.toml).
+        isolate: FMUs each in a process of its own (written into every part's sweep.toml).
+        step_timeout: the longest one call into an isolated FMU may take [s].
 
     Returns:
         A StudyResult (`findings` holds every number the report states; study.json gets the summary's
