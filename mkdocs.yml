@@ -70,6 +70,7 @@ nav:
       - What the study found: study.md
       - Our files in other tools: interop.md
       - Blocks we did not write: any-fmu.md
+      - Evaluate your own controller: evaluate.md
       - Performance: performance.md
       - Errors: errors.md
   - Reference:
@@ -84,3 +85,4 @@ nav:
       - "Switching functions: paper-literal": results/compare/paper-literal/report.md
       - "Switching functions: paper-literal, gain-matched": results/compare/paper-literal-matched/report.md
       - The first robustness sweep: results/robustness/report.md
+      - "Evaluate: a PD attitude controller, quick": results/evaluate/pd-quick/scorecard.md
