@@ -30,6 +30,12 @@ SHOWN = {"rmse_position_m": ("position RMSE", 1e3, "mm"),
          "saturation_share": ("allocator saturation share", 100.0, "%")}
 
 
+#: what the metrics that STUDY_METRICS does not describe are (LoopMetrics' own)
+MEANING = {"max_attitude_error_rad": "the largest attitude error over the run, against the commanded angles [rad]",
+           "u2_rms_above_10hz": "RMS above 10 Hz of the roll torque the plant receives (u2_realised; the command "
+                                "where there is none) [N m], SPEC §19"}
+
+
 def estimates(run: EvaluationRun) -> dict[tuple[str, str, str], Estimate | float]:
     """(controller, scenario, metric) -> its mean with CI over the finished seeds (a bare mean for one seed, NaN for
     none)."""
@@ -98,6 +104,10 @@ def scenario_figure(run: EvaluationRun, metric: str) -> Figure:
         high = np.array([factor * (e.high - e.mean) if isinstance(e, Estimate) else 0.0 for e in es])
         ax.bar(x + (i - (len(names) - 1) / 2) * width, means, width, yerr=[low, high], capsize=2,
                label=name, color="black" if i == 0 else None, alpha=1.0 if i == 0 else 0.8)
+    finite = [factor * _mean(values[(n, s, metric)]) for n in names for s in run.scenarios]
+    finite = [v for v in finite if math.isfinite(v)]
+    if finite and min(finite) > 0 and max(finite) > 30 * min(finite):  # mm next to metres: a log scale
+        ax.set_yscale("log")
     ax.set_xticks(x, run.scenarios, rotation=30, ha="right")
     ax.set_ylabel(f"{title} [{unit}]")
     ax.set_title(f"{run.candidate} beside the built-in controllers: {title} (95 % CI over {run.seeds} seeds)")
@@ -128,7 +138,7 @@ def write_scorecard(run: EvaluationRun, command: str | None = None) -> tuple[Pat
               "t; a bare number where the runs do not vary). Lower is better for every metric.", ""]
     for metric in SCORE_METRICS:
         title, factor, unit = SHOWN[metric]
-        lines += [f"## {title} [{unit}]", "", f"`{metric}`: {STUDY_METRICS.get(metric, metric)}", "",
+        lines += [f"## {title} [{unit}]", "", f"`{metric}`: {STUDY_METRICS.get(metric) or MEANING.get(metric, metric)}", "",
                   "| scenario | " + " | ".join(run.results) + " |", "|---" * (len(run.results) + 1) + "|"]
         for scenario in run.scenarios:
             lines.append(f"| {scenario} | " + " | ".join(_show(values[(n, scenario, metric)], factor)
