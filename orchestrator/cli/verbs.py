@@ -21,6 +21,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "analyze": ("analyze", "linear analysis of the ISMC attitude loop: margins, poles, limit cycles (model §18)"),
     "study": ("study", "the paper's claims examined: ideal and realistic worlds, Monte Carlo, margins"),
     "block": ("block", "your own block with the block kit: a template (block new), its FMUs (block build)"),
+    "evaluate": ("evaluate", "score an attitude-controller FMU of any tool: the study's scenarios, beside ours"),
     "design": ("design", "design a baseline controller for a system: lqg (LQR + Kalman filter, model §21)"),
 }
 

@@ -47,6 +47,7 @@ from ..ssp.safety import parse_xml, safe_extract
 from .isolation import Isolation, child_pid, fault_of, prefetch, prepare, runs_python
 
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+WARNING = 1  # the least status of a message that can explain a failure
 #: the FMUs' own messages (FMI logger) go to this logger, at the level of their status
 fmu_log = logging.getLogger("orchestrator.fmu")
 log = logging.getLogger(__name__)
@@ -210,6 +211,13 @@ class FmuModel:
 
     def unit_dimension(self, unit: str | None) -> tuple[int, ...] | None:
         return None if unit is None else self.unit_exponents.get(unit)
+
+    @property
+    def can_save_state(self) -> bool:
+        """The FMU declares canGetAndSetFMUstate and canSerializeFMUstate: its state can be saved to a file and
+        restored (fmi2GetFMUstate + fmi2SerializeFMUstate, or their FMI 3.0 twins)."""
+        cs = self.md.coSimulation
+        return bool(cs is not None and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
 
 
 def _refuse_fmi3_features(md: ModelDescription, path: Path) -> None:
@@ -461,7 +469,10 @@ class FmuInstance:
         return error
 
     def last_messages(self) -> str:
-        text = "; ".join(" ".join(m.split()) for _, m in list(self.messages)[-3:] if m.strip())
+        """' (FMU says: ...)' with the FMU's last three messages of Warning status or worse ('' if none): its OK
+        messages are debug lines (a call log, progress), not the cause of a failure; they stay in the log."""
+        said = [m for status, m in self.messages if status >= WARNING and m.strip()]
+        text = "; ".join(" ".join(m.split()) for m in said[-3:])
         return f" (FMU says: {text})" if text else ""
 
     def _named(self, what: str) -> str:
@@ -600,8 +611,7 @@ class FmuInstance:
     @property
     def can_save_state(self) -> bool:
         """The FMU declares canGetAndSetFMUstate and canSerializeFMUstate."""
-        cs = self.model.md.coSimulation
-        return bool(cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+        return self.model.can_save_state
 
     def _check_state_support(self, what: str, time: float | None) -> None:
         if not self.can_save_state:

@@ -166,7 +166,8 @@ def realistic_files() -> dict[str, bytes]:
     blocks = {n: block_class(n) for n in (
         "QuadrotorPlant", "IsmcAttitudeController", "PdPositionController", "ReferenceTrajectory",
         "PidAttitudeController", "WindDisturbance", "SuperTwistingAttitudeController", "ControlAllocator",
-        "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController")}
+        "MotorDynamics", "SensorModel", "AttitudeEstimator", "LqgAttitudeController", "IndiAttitudeController",
+        "LoopInjection")}
     files = realistic_parameter_sets()
     files.update(baseline_parameter_sets())
 
@@ -179,7 +180,7 @@ def realistic_files() -> dict[str, bytes]:
     def system(name: str, description: str, *, motors: bool = True, sensors: bool = True, estimator: bool = False,
                wind: bool = False, controller: str = "ismc", plant_ssv: str | None = None,
                allocator_ssv: str = "Allocator", reference_ssv: str = "Reference-smooth",
-               sensors_ssv: str = "Sensors") -> bytes:
+               sensors_ssv: str = "Sensors", injection: bool = False) -> bytes:
         fmu, ssv = attitude[controller]
         connections = list(_CONTROLLERS)
         connections += list(ESTIMATION if estimator else SENSING if sensors else _IDEAL_MEASUREMENTS)
@@ -188,13 +189,18 @@ def realistic_files() -> dict[str, bytes]:
         if controller == "indi":
             connections += list(ROTOR_SENSING)
         connections += list(ACTUATION if motors else _IDEAL_ACTUATION)
+        if injection:  # the LoopInjection block between the controller's torques and the allocator (SPEC §18)
+            torques = {("AttitudeController", n, "Allocator", n) for n in ("u2", "u3", "u4")}
+            connections = [c for c in connections if c not in torques]
+            connections += [("AttitudeController", n, "Injection", f"{n}_c") for n in ("u2", "u3", "u4")]
+            connections += [("Injection", n, "Allocator", n) for n in ("u2", "u3", "u4")]
         if wind:
             connections += list(WIND_CONNECTIONS)
         connections = list(_unique(connections))
         if (sensors or estimator) and controller in ("ismc", "pid"):  # the STA, LQG and INDI sets are the realistic world's own
             ssv += "-realistic"
         plant_ssv = plant_ssv or ("Plant-realistic" if motors else "Plant")
-        comps = [("Reference", "ReferenceTrajectory", reference_ssv),
+        comps: list[tuple[str, str, str | None]] = [("Reference", "ReferenceTrajectory", reference_ssv),
                  ("PositionController", "PdPositionController", "PositionController"),
                  ("AttitudeController", fmu, ssv)]
         if motors:
@@ -206,8 +212,10 @@ def realistic_files() -> dict[str, bytes]:
             comps.append(("Estimator", "AttitudeEstimator", "Estimator"))
         if wind:
             comps.append(("Wind", "WindDisturbance", "Wind"))
-        specs = [ComponentSpec(c, blocks[b], f"../build/fmus/{b}.fmu", f"parameters/{s}.ssv", _inputs_of(connections, c))
-                 for c, b, s in comps]
+        if injection:
+            comps.append(("Injection", "LoopInjection", None))
+        specs = [ComponentSpec(c, blocks[b], f"../build/fmus/{b}.fmu", None if s is None else f"parameters/{s}.ssv",
+                               _inputs_of(connections, c)) for c, b, s in comps]
         return system_structure(name, description, specs, connections, 30.0, 1e-3)
 
     files["Realistic.ssd"] = system(
@@ -247,6 +255,18 @@ def realistic_files() -> dict[str, bytes]:
     files["RealisticIndi.ssd"] = system(
         "QuadrotorRealisticIndi", "SPEC §20 with the INDI attitude controller (model §22), which reads the rotor "
         "speeds through the sensors (1 rad/s of noise, 1 ms late)", controller="indi", sensors_ssv="Sensors-rotor")
+    # the wind variants of the LQG and the INDI: with the three above, the five controllers `quadcosim evaluate`
+    # flies beside a candidate, every scenario (calm or gusty) on one system each
+    files["RealisticWindLqg.ssd"] = system(
+        "QuadrotorRealisticWindLqg", "SPEC §20 in the gusty wind of Wind.ssd, with the LQG attitude controller "
+        "(model §21)", wind=True, controller="lqg")
+    files["RealisticWindIndi.ssd"] = system(
+        "QuadrotorRealisticWindIndi", "SPEC §20 in the gusty wind of Wind.ssd, with the INDI attitude controller "
+        "(model §22)", wind=True, controller="indi", sensors_ssv="Sensors-rotor")
+    files["RealisticInjection.ssd"] = system(
+        "QuadrotorRealisticInjection", "SPEC §18: the loop with the motor block (exact measurements) and the "
+        "LoopInjection block between the attitude controller and the allocator, for the loop gain measured by "
+        "injection (its axis = 0 passes the torques through)", sensors=False, injection=True)
     files["PidMatched.ssd"] = system(
         "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
         "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")
