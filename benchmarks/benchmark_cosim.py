@@ -10,7 +10,7 @@ Measures, on the default closed loop (ssp/SystemStructure.ssd, needs `quadcosim 
   * a per-step breakdown in microseconds: our orchestration, each FMU's get/set and doStep, recording,
     and the floor of the FMI calls (into pythonfmu FMUs whose Python methods do nothing);
   * peak memory (RSS) and wall time for 10, 30 and 120 s of simulated time, each in a fresh process;
-  * the same ratio and breakdown for the realistic loop (ssp/Realistic.ssd, SPEC §20) against its FMI-free
+  * the same ratio and breakdown for the realistic loop (ssp/Realistic.ssd, model §20) against its FMI-free
     loop (fmus/core/realistic_loop.py).
 """
 

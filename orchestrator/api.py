@@ -431,13 +431,13 @@ def analyze(path: str | Path | None = None, *, parameters: dict[str, object] | N
             flights: bool = True, plots: bool = True, stop_time: float = 4.0, workers: int | None = None,
             on_flight: "Callable[[Flight], None] | None" = None, command: str | None = None,
             inject: bool = False) -> AnalyzeResult:
-    """SPEC §18's linear analysis of a system's ISMC attitude loop, with the sign limit cycle measured.
+    """model §18's linear analysis of a system's ISMC attitude loop, with the sign limit cycle measured.
 
     Parameters:
         path: the system (a path or a shipped name; None: the default one).
         parameters: 'Component.variable' -> value applied to the loop and to the flights.
-        widths: the boundary-layer widths of the grid [rad/s] (default: SPEC's, plus the system's own).
-        motor_time_constants: the motor time constants of the grid [s] (default: SPEC's, plus the system's own).
+        widths: the boundary-layer widths of the grid [rad/s] (default: the model's, plus the system's own).
+        motor_time_constants: the motor time constants of the grid [s] (default: the model's, plus the system's own).
         functions: the switching functions (None: all five).
         out: the folder of margins.csv, report.md and the figures (bode.png, nyquist.png, margins.png,
             limit_cycle.png).
@@ -523,7 +523,7 @@ def study(out: str | Path = "results/study", *, quick: bool = False, scheduler: 
           progress: bool = False, command: str | None = None,
           on_part: Callable[[Any, SweepResult], None] | None = None, isolate: Isolate | None = None,
           step_timeout: float | None = None) -> StudyResult:
-    """The paper's claims examined (SPEC §18-§20): every part of the study run through the sweep machinery,
+    """The paper's claims examined (model §18-§20): every part of the study run through the sweep machinery,
     the linear analysis of the loop with the motor block, and the report with its figures and tables.
 
     Parameters:

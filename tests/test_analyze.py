@@ -1,5 +1,5 @@
 """`quadcosim analyze` (orchestrator/studies/analysis.py): the loop read from a system, and the co-simulation WITH
-the motor block as the judge of the predictions (SPEC §18): predicted unstable <=> the flight oscillates, and the
+the motor block as the judge of the predictions (model §18): predicted unstable <=> the flight oscillates, and the
 sign limit cycle against the describing function and the exact periodic solutions."""
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ DT = 1e-3  # s, the default control period
 FS = 1.0 / DT
 
 
-# ---- the measures of SPEC §12 on known signals ----------------------------------------------------
+# ---- the measures of model §12 on known signals ----------------------------------------------------
 def test_a_sine_has_a_tv_rate_of_4_A_f_and_all_its_power_at_its_frequency():
     A, f = 0.3, 5.0  # 200 samples per period: the samples hit the peaks
     t = np.arange(10_001) * DT  # 10 s, 50 periods
@@ -96,7 +96,7 @@ def test_sign_chatters_1000_times_more_than_every_smooth_function(comparison):
     """At w = 0.01 and 1 ms: sign switches u2 by 2 Ix lambda1 at every sample; the approximations stay smooth."""
     _, _, runs = comparison
     tv = {f: chattering(r["Plant.u2_realised"], DT).tv_rate for f, r in runs.items()}
-    assert tv["sign"] == pytest.approx(2 * 7.5e-3 * FS, rel=0.05)  # SPEC §7: ±Ix lambda1 at up to fs/2
+    assert tv["sign"] == pytest.approx(2 * 7.5e-3 * FS, rel=0.05)  # model §7: ±Ix lambda1 at up to fs/2
     for f in SMOOTH:
         assert tv["sign"] >= 1000 * tv[f], f
 

@@ -42,7 +42,7 @@ def test_clamping_engages_outside_the_limits():
 
 
 def test_mixer_signs_follow_the_rotor_layout():
-    """Rotor 4 (left, +y) gives +roll; rotor 3 (rear, -x) gives +pitch; CW rotors 2, 4 give +yaw (SPEC §1)."""
+    """Rotor 4 (left, +y) gives +roll; rotor 3 (rear, -x) gives +pitch; CW rotors 2, 4 give +yaw (model §1)."""
     assert mixer.mix((0, 0, 0, 1.0), P.b, P.d, P.l)[1] > 0
     assert mixer.mix((0, 0, 1.0, 0), P.b, P.d, P.l)[2] > 0
     assert mixer.mix((0, 1.0, 0, 0), P.b, P.d, P.l)[3] > 0
@@ -69,7 +69,7 @@ def test_switching_functions_match_their_formulas_and_widths():
     assert switching.quasi(w, w) == pytest.approx(0.5) and switching.quasi(9 * w, w) == pytest.approx(0.9)
     assert switching.tanh(w, w) == pytest.approx(math.tanh(1.0))
     assert switching.erf(w, w) == pytest.approx(math.erf(1.0))
-    h = 1e-9  # slopes at 0: 1/w, 1/w, 1/w and 2/(sqrt(pi) w) = 1.128/w (SPEC §7)
+    h = 1e-9  # slopes at 0: 1/w, 1/w, 1/w and 2/(sqrt(pi) w) = 1.128/w (model §7)
     for code, slope in ((1, 1 / w), (2, 1 / w), (3, 1 / w), (4, 2 / math.sqrt(math.pi) / w)):
         assert switching.FUNCTIONS[code](h, w) / h == pytest.approx(slope, rel=1e-6)
 
@@ -103,7 +103,7 @@ def test_interval_mean_derivatives_of_a_ramp_converge_and_are_unbiased():
     assert est.rate == pytest.approx(slope, rel=1e-9)
     assert abs(est.acceleration) < 1e-9
     inst = dfilt.estimate(dfilt.FILTER_INSTANTANEOUS, state, slope * 2000 * Tc, Tc, c)
-    assert abs(inst.acceleration) == pytest.approx(100.0**2 * Tc * slope / 2, rel=0.05)  # SPEC §8 pitfall
+    assert abs(inst.acceleration) == pytest.approx(100.0**2 * Tc * slope / 2, rel=0.05)  # model §8 pitfall
 
 
 # ---- ISMC law ----------------------------------------------------------------------------------------
@@ -156,7 +156,7 @@ def test_wrap_angle():
 # ---- PD + inversion ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("v, psi", [((0.5, -0.3, 0.2), 0.7), ((-1.0, 2.0, -1.0), -2.0), ((0.0, 0.0, 0.0), 0.0)])
 def test_inversion_realises_the_virtual_control(v, psi):
-    """(u1/m) R(phi_d, theta_d, psi) e3 - g e3 equals the commanded acceleration v (SPEC §8)."""
+    """(u1/m) R(phi_d, theta_d, psi) e3 - g e3 equals the commanded acceleration v (model §8)."""
     u1, phi, theta = invert_virtual_control(*v, psi, P.m, P.g, math.radians(35))
     R_e3 = np.array([math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
                      math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),

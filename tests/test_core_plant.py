@@ -27,7 +27,7 @@ def test_hover_is_an_equilibrium_for_10_s():
 
 def test_hover_through_the_mixer_holds_the_altitude():
     rotor = mixer.realise(P.m * P.g, 0.0, 0.0, 0.0, P.b, P.d, P.l, P.Omega_max)
-    assert rotor.Omega1 == pytest.approx(225.678, abs=1e-3)  # SPEC §2: Omega_hover = 225.7 rad/s
+    assert rotor.Omega1 == pytest.approx(225.678, abs=1e-3)  # model §2: Omega_hover = 225.7 rad/s
     assert rotor.Omega_d == 0.0
     x = advance(initial_state(), 10.0, Forcing(rotor.u1, rotor.u2, rotor.u3, rotor.u4, rotor.Omega_d), C, 1e-4)
     assert abs(x[2]) < 1e-9
@@ -57,7 +57,7 @@ def test_pure_torque_gives_angular_acceleration_u_over_I(axis, inertia):
 
 
 def test_gyroscopic_terms_have_the_spec_signs():
-    """Rotor momentum -Jr Od e3 gives the torque Jr Od (q, -p, 0) (SPEC §4, FIX 2)."""
+    """Rotor momentum -Jr Od e3 gives the torque Jr Od (q, -p, 0) (model §4, FIX 2)."""
     Od = 3.0
     x = initial_state(phi_dot=0.4, theta_dot=0.7)
     d = derivatives(x, Forcing(0.0, 0.0, 0.0, 0.0, Od), C)
@@ -82,7 +82,7 @@ def test_gyroscopic_torque_is_minus_omega_cross_h():
 
 
 def test_thrust_direction_is_R_e3():
-    """Translational accelerations equal (u1/m) R e3 - g e3 with R = Rz Ry Rx (SPEC §1)."""
+    """Translational accelerations equal (u1/m) R e3 - g e3 with R = Rz Ry Rx (model §1)."""
     phi, theta, psi = 0.2, -0.3, 1.1
     x = initial_state(phi=phi, theta=theta, psi=psi)
     u1 = 7.0
@@ -122,7 +122,7 @@ def test_plant_agrees_with_an_independent_adaptive_integrator():
 
 
 def test_rigid_body_and_paper_model_agree_for_small_angles():
-    """Eq. (8) is the small-angle form of the rigid-body model (SPEC §4)."""
+    """Eq. (8) is the small-angle form of the rigid-body model (model §4)."""
     f = Forcing(P.m * P.g, 1e-5, -1e-5, 1e-5, 0.0)
     xp = advance(initial_state(), 0.5, f, plant_model(P, PAPER_MODEL), 1e-3)
     cr = plant_model(P, RIGID_MODEL)

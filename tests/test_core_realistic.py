@@ -1,4 +1,4 @@
-"""SPEC Part II's laws as plain functions: allocation, motors, sensors, estimator, super-twisting, the matched PID,
+"""model Part II's laws as plain functions: allocation, motors, sensors, estimator, super-twisting, the matched PID,
 the true ISM start, the outer-loop guards and the smoothness-4 reference."""
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def test_quantisation_clamp_and_instant_motors():
     p = motor_parameters(tau_m=0.0, quantum=5.0, Omega_max=400.0)
     assert latched_command(227.4, p) == 225.0 and latched_command(228.0, p) == 230.0
     assert latched_command(-10.0, p) == 0.0 and latched_command(480.0, p) == 400.0
-    assert motor_interval(225.7, 230.0, 1e-3, p) == (230.0, 230.0)  # tau_m = 0: SPEC Part I
+    assert motor_interval(225.7, 230.0, 1e-3, p) == (230.0, 230.0)  # tau_m = 0: model Part I
     with pytest.raises(ValueError, match="tau_m must be >= 0"):
         motor_parameters(tau_m=-1.0)
 
@@ -367,7 +367,7 @@ def test_s4_and_its_ramp():
         assert abs(d(0.0)) < 1e-9 and abs(d(1.0)) < 1e-9, order
     assert S4(1.0) == pytest.approx(1.0) and S4.deriv(5)(1.0) != 0.0  # C4, not C5
     ramp = S4.integ()
-    assert ramp(1.0) == pytest.approx(0.5)  # p(Tr) = omega Tr / 2, as SPEC §17 says
+    assert ramp(1.0) == pytest.approx(0.5)  # p(Tr) = omega Tr / 2, as model §17 says
     for u in (0.1, 0.37, 0.5, 0.9):
         assert smoothstep4(u) == pytest.approx((S4(u), S4.deriv(1)(u), S4.deriv(2)(u)), rel=1e-12)
         assert ramp4(u) == pytest.approx(ramp(u), rel=1e-12)

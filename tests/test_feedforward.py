@@ -50,7 +50,7 @@ def test_the_model_predicts_a_flight_with_exact_sensors(built, omega_f):
 
 def test_the_bandwidth_is_the_models_choice_and_cuts_the_ripple():
     """The realistic world flies the bandwidth of least predicted attitude error; there the ripple is under a third
-    of SPEC §8's 100 rad/s; the flat outputs' derivatives would be better still (the follow-up)."""
+    of model §8's 100 rad/s; the flat outputs' derivatives would be better still (the follow-up)."""
     choice = choose_bandwidth(noise_sources(), candidates=(20.0, REALISTIC_OMEGA_F, 50.0, 100.0))
     assert choice.omega_f == REALISTIC_OMEGA_F
     best, spec = choice.best, choice.at(100.0)

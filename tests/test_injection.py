@@ -1,4 +1,4 @@
-"""SPEC §18's cross-check of the linear analysis: the loop gain at the actuator measured by injecting a small
+"""model §18's cross-check of the linear analysis: the loop gain at the actuator measured by injecting a small
 sinusoid into the FMI-free loop (orchestrator/studies/injection.py) against linear.open_loop.
 
 Tolerances. Inside the boundary layer the sat loop is linear, so what separates the measurement from the

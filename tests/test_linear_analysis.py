@@ -1,4 +1,4 @@
-"""The linear analysis of SPEC §18 (orchestrator/studies/linear.py): analytic cases, an independent
+"""The linear analysis of model §18 (orchestrator/studies/linear.py): analytic cases, an independent
 discretisation and frequency sweep, and the co-simulation of the Fig. 3 loop as the judge of its predictions."""
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ def test_pure_integrator_continuous_and_sampled():
     assert m.gain_margin_db == pytest.approx(20 * math.log10(2.0 / (lam * T)), abs=1e-9)
     assert m.gain_margin_rad_s == pytest.approx(math.pi / T)
     assert m.sensitivity_peak == pytest.approx(1.0 / (1.0 - lam * T / 2.0), rel=1e-9)
-    # the gain margin is the onset: lambda Tc = 2, i.e. SPEC §7's w = lambda1 Tc / (2 - lambda2 Tc), exact for
+    # the gain margin is the onset: lambda Tc = 2, i.e. model §7's w = lambda1 Tc / (2 - lambda2 Tc), exact for
     # this loop; with one sample of delay z^2 - z + lambda Tc = 0 loses stability at lambda Tc = 1
     m = la.system_margins(control.tf([lam * T], [1.0, -1.0, 0.0], T))
     assert m.gain_margin_db == pytest.approx(20 * math.log10(1.0 / (lam * T)), abs=1e-9)
@@ -134,7 +134,7 @@ def test_pure_integrator_continuous_and_sampled():
 
 
 def test_spec_onset_estimate_against_the_full_loop():
-    """SPEC §13's onset lambda1 Tc / (2 - lambda2 Tc) holds to 0.5 % at 1 ms and 3 % at 10 ms for the full
+    """model §13's onset lambda1 Tc / (2 - lambda2 Tc) holds to 0.5 % at 1 ms and 3 % at 10 ms for the full
     loop (the k1, k2 terms and the ZOH of the double integrator add the rest)."""
     for T, tol in ((1e-3, 5e-3), (1e-2, 3e-2)):
         estimate = T / (2.0 - 5.0 * T)
@@ -188,7 +188,7 @@ def test_margins_agree_with_an_independent_sweep(width, tau):
 
 
 def test_motor_lag_and_delay_cases_of_the_issue():
-    """The issue and SPEC Part II: 'with a 20 ms motor lag and a one-sample delay, w = 0.001 leaves no phase
+    """The issue and model Part II: 'with a 20 ms motor lag and a one-sample delay, w = 0.001 leaves no phase
     margin (-1 deg) and w = 0.01 keeps about 29 deg (15 deg at 50 ms)'. That one-sample delay is what a motor
     block without feedthrough makes (its output sampled and held: z^-1 as tau_m -> 0)."""
     def pm(width, tau, **kw):
@@ -328,7 +328,7 @@ def _oscillates(run: dict[str, np.ndarray], period: float) -> bool:
 
 
 @pytest.mark.parametrize("width,period,algorithm", [
-    (3e-4, 1e-3, "ordered"), (7e-4, 1e-3, "ordered"),  # the SPEC §13 onset at 1 ms (5.0e-4)
+    (3e-4, 1e-3, "ordered"), (7e-4, 1e-3, "ordered"),  # the model §13 onset at 1 ms (5.0e-4)
     (3e-3, 1e-2, "ordered"), (1e-2, 1e-2, "ordered"),  # and at 10 ms (5.1e-3)
     (7e-4, 1e-3, "jacobi"), (1.5e-3, 1e-3, "jacobi"),  # jacobi = one sample of delay: onset 1.0e-3
 ])
@@ -346,7 +346,7 @@ def test_predicted_instability_iff_the_flight_oscillates(built, width, period, a
 
 
 def test_sign_limit_cycle_in_the_cosimulation(built):
-    """SPEC §7, §18: sign's s alternates with amplitude ~ lambda1 Tc / 2 at fs/2. The exact
+    """model §7, §18: sign's s alternates with amplitude ~ lambda1 Tc / 2 at fs/2. The exact
     sampled prediction holds to 5 %; the describing function is 4/pi above it (the sampled relay's output
     at fs/2 is a sequence whose fundamental is its value, not 4/pi of a continuous square wave)."""
     T = 1e-3

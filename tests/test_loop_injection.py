@@ -1,4 +1,4 @@
-"""The LoopInjection block and the black-box margins measured through the co-simulation (SPEC §18).
+"""The LoopInjection block and the black-box margins measured through the co-simulation (model §18).
 
 The block is checked alone (what it adds, where, from when, FMI 2.0 and 3.0 alike); then the loop gain of our
 ISMC measured by co-simulated injection in ssp/RealisticInjection.ssd is held to the FMI-free injection of

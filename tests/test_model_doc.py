@@ -18,7 +18,7 @@ CITATION = re.compile(r"\b(?:SPEC|model)\s+§(\d+)((?:\s*(?:-|–|/|,|and)\s*§\
 FOLLOWING = re.compile(r"(-|–|/|,|and)\s*§(\d+)")
 SECTION = re.compile(r"^## (\d+)\. \S.*$", re.M)
 #: what a clone does not have: the CI's shared folder and the specification the model was first written from
-ABSENT = ("../shared", "SPEC.md")
+ABSENT = ("../shared", "SPEC.md", "SPEC §")  # the citations say "model §n" now
 #: tests/conftest.py reaches the CI-only resources beside the repository (the Reference FMUs' sources)
 MAY_NAME_SHARED = {Path("tests/conftest.py"), Path(__file__).relative_to(REPO)}
 SKIPPED_DIRS = {".git", ".venv", "build", "results", "dist", "__pycache__", ".pytest_cache", ".hypothesis"}

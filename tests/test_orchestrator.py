@@ -46,7 +46,7 @@ def test_cosimulation_equals_the_direct_loop_over_the_same_functions(ordered, di
 
 def test_default_loop_tracks_the_helix(ordered):
     err = np.sqrt(sum((ordered[f"Plant.{a}"] - ordered[f"Reference.{a}_d"]) ** 2 for a in "xyz"))
-    assert np.sqrt(np.mean(err**2)) < 2e-3  # a few mm with sat (SPEC §13)
+    assert np.sqrt(np.mean(err**2)) < 2e-3  # a few mm with sat (model §13)
     assert np.max(np.abs(np.degrees(ordered["Plant.phi"] - ordered["PositionController.phi_d"]))) < 0.05
 
 

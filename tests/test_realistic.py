@@ -1,4 +1,4 @@
-"""SPEC Part II as FMUs and systems: each new block alone, ssp/Realistic.ssd and its variants, the limits of
+"""model Part II as FMUs and systems: each new block alone, ssp/Realistic.ssd and its variants, the limits of
 Part I (the ideal limit of the realistic loop, the default results unchanged), the matched PID in the loop,
 and libcosim on the realistic loop."""
 
@@ -26,8 +26,8 @@ HOVER = P.hover_rotor_speed_rad_s
 SSP = REPO / "ssp"
 GROUPS = ("position", "velocity", "attitude", "gyro")
 
-#: Realistic.ssd with every Part II effect at its ideal limit (SPEC §20 -> Part I)
-#: the realistic loop at Fig. 3's limit: instant motors, exact sensors sampled at every step, SPEC §8's filter (the
+#: Realistic.ssd with every Part II effect at its ideal limit (model §20 -> Part I)
+#: the realistic loop at Fig. 3's limit: instant motors, exact sensors sampled at every step, model §8's filter (the
 #: realistic world's 30 rad/s answers the sensed position loop's staircase, which this limit does not have)
 IDEAL = {"Motors.tau_m": 0.0, "Reference.smoothness": 2, "AttitudeController.omega_f": 100.0,
          **{f"Sensors.{kind}_{g}": 0.0 for g in GROUPS for kind in ("sigma", "bias_walk", "delay")},

@@ -1,4 +1,4 @@
-"""SPEC §19 (orchestrator/studies/statistics.py): confidence intervals and paired verdicts on synthetic samples
+"""model §19 (orchestrator/studies/statistics.py): confidence intervals and paired verdicts on synthetic samples
 of known statistics, and the physical chattering measures on signals of known ripple."""
 
 from __future__ import annotations

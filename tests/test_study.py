@@ -25,7 +25,7 @@ REALISTIC_PARTS = ("realistic", "noise_paths", "mismatch", "sta", "pid", "wind",
 
 @pytest.mark.parametrize("quick", [False, True])
 def test_every_part_is_a_sweep_file_and_the_realistic_ones_pair(tmp_path, quick):
-    """SPEC §19: at least 20 seeds per condition (3 in the quick version), the same seed levels and run settings in
+    """model §19: at least 20 seeds per condition (3 in the quick version), the same seed levels and run settings in
     every realistic part, so that a controller of one part pairs with one of another on each seed."""
     plan = study_plan(quick)
     assert plan.seeds == (3 if quick else 20)

@@ -1,4 +1,4 @@
-"""ControlAllocator FMU: (u1..u4) -> rotor speed commands with nominal coefficients and saturation (SPEC §14)."""
+"""ControlAllocator FMU: (u1..u4) -> rotor speed commands with nominal coefficients and saturation (model §14)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ OUTPUT_NAMES = ("Omega1_cmd", "Omega2_cmd", "Omega3_cmd", "Omega4_cmd", "alpha",
 
 
 class ControlAllocator(Block):
-    """Control allocation (SPEC §14): thrust and torques -> rotor speed commands, with nominal b, d, l.
+    """Control allocation (model §14): thrust and torques -> rotor speed commands, with nominal b, d, l.
 
     The inverse of eq. (9) with the controller's nominal coefficients; when a rotor would leave
     [0, Omega_max], thrust priority scales the torques by the largest alpha in [0, 1] that fits (closed
@@ -28,7 +28,7 @@ class ControlAllocator(Block):
         parameter("d", _P.d, "N.m.s2", "nominal rotor drag coefficient"),
         parameter("l", _P.l, "m", "nominal arm length"),
         parameter("Omega_max", _P.Omega_max, "rad/s", "rotor speed limit of the allocation"),
-        integer_parameter("priority", 0, "saturation: 0 thrust priority (SPEC §14: torques scaled by alpha), "
+        integer_parameter("priority", 0, "saturation: 0 thrust priority (model §14: torques scaled by alpha), "
                           "1 attitude priority (torques kept, the thrust moved, scaled only if they do not fit)", 0, 1),
         input("u1", _P.m * _P.g, "N", "total thrust command (start: hover thrust m g)"),
         input("u2", 1.0, "N.m", "roll torque command (start: 1 N m, beyond the authority at hover: alpha < 1)"),

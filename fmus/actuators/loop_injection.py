@@ -1,4 +1,4 @@
-"""LoopInjection FMU: a sinusoid added to one torque between the attitude controller and the allocator (SPEC §18)."""
+"""LoopInjection FMU: a sinusoid added to one torque between the attitude controller and the allocator (model §18)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from ..fmi.variables import input, integer_parameter, output, parameter
 
 
 class LoopInjection(SampledBlock):
-    """u_applied = u_c + d sin(w t_k) on one axis's torque, sampled every Tc and held (SPEC §18).
+    """u_applied = u_c + d sin(w t_k) on one axis's torque, sampled every Tc and held (model §18).
 
     Inserted between the attitude controller and the allocator, it breaks the loop where the linear analysis
     does: the loop gain at w is L = -U_c / U_applied, the single-frequency Fourier coefficients of the inputs

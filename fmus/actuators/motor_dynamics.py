@@ -1,4 +1,4 @@
-"""MotorDynamics FMU: four first-order rotors driven by an ESC that latches the command every period (SPEC §14)."""
+"""MotorDynamics FMU: four first-order rotors driven by an ESC that latches the command every period (model §14)."""
 
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ _START = (300.0, 150.0, _HOVER, _HOVER)  # alone: rotor 1 steps up, rotor 2 down
 
 
 class MotorDynamics(SampledBlock):
-    """Rotor speed dynamics (SPEC §14): tau_m Omega' = Omega_cmd - Omega per rotor, exact over each ESC period.
+    """Rotor speed dynamics (model §14): tau_m Omega' = Omega_cmd - Omega per rotor, exact over each ESC period.
 
     Every ESC period Tc the command is latched (quantised, clamped to [0, Omega_max]); the speed follows
     the exact exponential (a ramp first under the rate limit). The outputs over a period are the RMS
     speeds sqrt(mean Omega^2) over it: a plant holding them gets the exact mean thrust and torques.
     They follow the commands latched at the period's start (direct feedthrough), and are held until the
-    next period. tau_m = 0: the rotors reach the command at once (SPEC Part I). Starts at hover.
+    next period. tau_m = 0: the rotors reach the command at once (model Part I). Starts at hover.
     """
 
     DEFAULT_EXPERIMENT = DefaultExperiment(0.0, 0.2, 1e-3)  # 10 time constants of the default step

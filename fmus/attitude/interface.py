@@ -1,5 +1,5 @@
 """What every attitude controller of this project shares: its inputs, and the estimator of the desired
-angles' derivatives (SPEC §8); and what the sliding-mode ones (ISMC, super-twisting) share besides: the
+angles' derivatives (model §8); and what the sliding-mode ones (ISMC, super-twisting) share besides: the
 nominal inertias, the gyroscopic input and their torque, surface and error outputs. A block that swaps in
 for the ISMC takes these inputs by these names."""
 

@@ -1,4 +1,4 @@
-"""IsmcAttitudeController FMU: the integral sliding-mode inner loop of SPEC §6-§8."""
+"""IsmcAttitudeController FMU: the integral sliding-mode inner loop of model §6-§8."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def _axis_gains(axis: str, label: str):
 
 
 class IsmcAttitudeController(SampledBlock):
-    """Integral sliding-mode attitude controller (SPEC §6-§8): attitude errors -> torques u2, u3, u4.
+    """Integral sliding-mode attitude controller (model §6-§8): attitude errors -> torques u2, u3, u4.
 
     Discrete-time, sample period Tc: the outputs at a sample follow that sample's inputs at once
     (direct feedthrough); doStep advances the error integrals and the derivative filter.
@@ -44,7 +44,7 @@ class IsmcAttitudeController(SampledBlock):
         parameter("width", 0.01, "rad/s", "boundary-layer width w of sat, quasi, tanh and erf (ignored by sign)"),
         *DERIVATIVE_PARAMETERS,
         GYRO_PARAMETER,
-        boolean_parameter("ism_init", False, "true integral sliding mode (SPEC §16): I(0) = -(e'(0) + k1 e(0))/k2, "
+        boolean_parameter("ism_init", False, "true integral sliding mode (model §16): I(0) = -(e'(0) + k1 e(0))/k2, "
                           "so s(0) = 0 and there is no reaching phase; false: I(0) = 0 (the paper)"),
         SAMPLE_PERIOD,
         *ATTITUDE_INPUTS,

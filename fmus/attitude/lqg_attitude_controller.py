@@ -110,7 +110,7 @@ class LqgAttitudeController(SampledBlock):
     estimates angle, rate, rotor torque and gyro bias from the measured angle and rate (a common delay
     carried to the present through the commands sent since), and u = I [a_d'' - K x]. The gains are
     designed by `quadcosim design lqg` from the plant, motors, sensors and stated weights; the defaults are
-    that design for Table 1, 20 ms motors and the SPEC §15 sensors. Discrete-time, sample period Tc, direct
+    that design for Table 1, 20 ms motors and the model §15 sensors. Discrete-time, sample period Tc, direct
     feedthrough (the interface of the PID: no Omega_d).
     """
 

@@ -30,7 +30,7 @@ class PidAttitudeController(SampledBlock):
     Discrete-time, sample period Tc, direct feedthrough; doStep advances the integrals and filters.
     By default it cancels no drift and reads no Omega_d; with drift_ff it cancels the cross-coupling and
     gyroscopic terms as the ISMC does, and with the gains of parameters/PidAttitudeController-matched.ssv
-    it is then the ISMC's linear law inside the boundary layer (SPEC §16).
+    it is then the ISMC's linear law inside the boundary layer (model §16).
     """
 
     DEFAULT_EXPERIMENT = DefaultExperiment(0.0, 1.0, 1e-3)

@@ -1,4 +1,4 @@
-"""SuperTwistingAttitudeController FMU: the ISMC's surface with a super-twisting law (SPEC §16)."""
+"""SuperTwistingAttitudeController FMU: the ISMC's surface with a super-twisting law (model §16)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def _axis_parameters(axis: str, label: str):
 
 
 class SuperTwistingAttitudeController(SampledBlock):
-    """Super-twisting attitude controller (SPEC §16): the ISMC's surface and feed-forward, continuous control.
+    """Super-twisting attitude controller (model §16): the ISMC's surface and feed-forward, continuous control.
 
     nu = -alpha |s|^(1/2) sgn(s) + z, z' = -beta sgn(s), plus -lambda2 s: the switching is integrated into z,
     so the torque is continuous; s -> 0 in finite time if |d/dt(Delta/I)| <= L. Discrete-time, sample
@@ -44,7 +44,7 @@ class SuperTwistingAttitudeController(SampledBlock):
         *NOMINAL_INERTIAS,
         *DERIVATIVE_PARAMETERS,
         GYRO_PARAMETER,
-        boolean_parameter("ism_init", False, "I(0) = -(e'(0) + k1 e(0))/k2, so s(0) = 0 (SPEC §16); false: I(0) = 0"),
+        boolean_parameter("ism_init", False, "I(0) = -(e'(0) + k1 e(0))/k2, so s(0) = 0 (model §16); false: I(0) = 0"),
         SAMPLE_PERIOD,
         *ATTITUDE_INPUTS,
         OMEGA_D_INPUT,

@@ -1,4 +1,4 @@
-"""Control allocation on the controller side (SPEC §14): (u1..u4) -> commanded rotor speeds, with the
+"""Control allocation on the controller side (model §14): (u1..u4) -> commanded rotor speeds, with the
 controller's nominal b, d, l and a saturation that keeps the thrust and scales the torques.
 
 Unsaturated it is the inverse of eq. (9) (`mixer.unmix`). Otherwise, with T = u1/(4b) and the torque part

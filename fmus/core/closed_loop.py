@@ -1,4 +1,4 @@
-"""The closed loop of Fig. 3 as a plain discrete-time loop over the same functions, without FMI (SPEC §9).
+"""The closed loop of Fig. 3 as a plain discrete-time loop over the same functions, without FMI (model §9).
 
 This is the independent reference against which the co-simulation is checked: same functions,
 same order, no master algorithm. At every sample t_k = k Tc it (1) samples the plant and the
@@ -34,7 +34,7 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class LoopConfig:
-    """Everything that defines one closed-loop run; the defaults are the SPEC defaults (ISMC with sat)."""
+    """Everything that defines one closed-loop run; the defaults are the model's defaults (ISMC with sat)."""
 
     plant: QuadrotorParameters = QuadrotorParameters()
     dynamics: int = PAPER_MODEL

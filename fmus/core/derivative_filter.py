@@ -1,4 +1,4 @@
-"""Estimators of the desired-angle derivatives fed to the ISMC law (SPEC §8).
+"""Estimators of the desired-angle derivatives fed to the ISMC law (model §8).
 
 The default is a second-order filter x1' = x2, x2' = wf^2 (a_d - x1) - 2 zeta wf x2, discretised
 exactly for a zero-order-held input, whose derivatives are taken as the means over the coming hold

@@ -1,4 +1,4 @@
-"""Attitude estimation of SPEC §15: per axis a complementary filter of the gyro and the attitude measurement.
+"""Attitude estimation of model §15: per axis a complementary filter of the gyro and the attitude measurement.
 
     a_hat[k+1] = alpha (a_hat[k] + Tc w[k]) + (1 - alpha) a_meas[k+1],   alpha = tau_c / (tau_c + Tc)
 

@@ -1,4 +1,4 @@
-"""Integral sliding-mode attitude control, eq. (12)-(17) with FIX 2, 4, 5 (SPEC §6).
+"""Integral sliding-mode attitude control, eq. (12)-(17) with FIX 2, 4, 5 (model §6).
 
 Per axis a in (phi, theta, psi), with e = a - a_d and the integral I = sum(Tc e):
     s = e' + k1 e + k2 I                                    (eq. 14)
@@ -9,7 +9,7 @@ with the drifts of eq. (8): a1 theta' psi' + a2 theta' Omega_d (roll), a3 phi' p
 ismc_step returns the outputs y[k] and the next state x[k+1] from x[k] and the inputs u[k].
 
 The errors, the desired-angle derivative estimates and the drifts (`attitude_errors`, `drifts`) are shared
-with the other attitude laws of this project (super-twisting, PID). Option `ism_init` (SPEC §16) starts the
+with the other attitude laws of this project (super-twisting, PID). Option `ism_init` (model §16) starts the
 integrals at I(0) = -(e'(0) + k1 e(0))/k2, so s(0) = 0: the true integral sliding mode, with no reaching phase.
 """
 
@@ -49,7 +49,7 @@ class IsmcParameters(NamedTuple):
     filter: dfilt.FilterCoefficients | None
     yaw_feedforward: bool  # use psi_d' and psi_d'' from the reference
     Tc: float  # s, sample period
-    ism_init: bool = False  # I(0) = -(e'(0) + k1 e(0))/k2: s(0) = 0 (SPEC §16); False: I(0) = 0 (the paper)
+    ism_init: bool = False  # I(0) = -(e'(0) + k1 e(0))/k2: s(0) = 0 (model §16); False: I(0) = 0 (the paper)
 
 
 def ismc_parameters(
@@ -137,7 +137,7 @@ class IsmcOutputs(NamedTuple):
 
 
 class AttitudeErrors(NamedTuple):
-    """Errors, error rates and desired accelerations of the three axes at one sample (SPEC §6, §8)."""
+    """Errors, error rates and desired accelerations of the three axes at one sample (model §6, §8)."""
 
     e_phi: float  # rad
     e_theta: float
@@ -180,7 +180,7 @@ def drifts(p: IsmcParameters, u: IsmcInputs) -> tuple[float, float, float]:
 
 
 def ism_integrals(e: AttitudeErrors, p: IsmcParameters) -> tuple[float, float, float]:
-    """I(0) = -(e'(0) + k1 e(0))/k2 per axis: the integrals that make s(0) = 0 (SPEC §16)."""
+    """I(0) = -(e'(0) + k1 e(0))/k2 per axis: the integrals that make s(0) = 0 (model §16)."""
     return (-(e.e_dot_phi + p.phi.k1 * e.e_phi) / p.phi.k2,
             -(e.e_dot_theta + p.theta.k1 * e.e_theta) / p.theta.k2,
             -(e.e_dot_psi + p.psi.k1 * e.e_psi) / p.psi.k2)
@@ -197,7 +197,7 @@ def axis_law(inertia: float, accel_d: float, drift: float, e: float, e_dot: floa
 
 
 def ismc_step(x: IsmcState, u: IsmcInputs, p: IsmcParameters) -> tuple[IsmcOutputs, IsmcState]:
-    """Outputs at sample k and the state at k+1 (SPEC §9 steps 3-5)."""
+    """Outputs at sample k and the state at k+1 (model §9 steps 3-5)."""
     Tc = p.Tc
     e = attitude_errors(x.phi_d_filter, x.theta_d_filter, u, p.derivative_mode, Tc, p.filter, p.yaw_feedforward)
     I_phi, I_theta, I_psi = ism_integrals(e, p) if (p.ism_init and not x.started) else (x.I_phi, x.I_theta, x.I_psi)

@@ -1,4 +1,4 @@
-"""The sinusoid a loop-gain measurement adds at the actuator (SPEC §18): u_applied = u_c + d sin(w t_k).
+"""The sinusoid a loop-gain measurement adds at the actuator (model §18): u_applied = u_c + d sin(w t_k).
 
 Between the attitude controller and the allocator, on one axis's torque, from `start` on, sampled at t_k and
 held over each period like every command. `orchestrator/studies/injection.py` adds the same sinusoid in its

@@ -1,6 +1,6 @@
 """Rotor mixer of eq. (9) (with FIX 3: u2, u3 are torques, l b (...)) and its clamped inverse.
 
-Rotor layout (SPEC §1): 1 front (+x), 2 right (-y), 3 rear (-x), 4 left (+y);
+Rotor layout (model §1): 1 front (+x), 2 right (-y), 3 rear (-x), 4 left (+y);
 rotors 2 and 4 spin clockwise seen from above, 1 and 3 counter-clockwise.
 """
 
@@ -47,7 +47,7 @@ def unmix(u1: float, u2: float, u3: float, u4: float, b: float, d: float, l: flo
 
 
 def realise(u1: float, u2: float, u3: float, u4: float, b: float, d: float, l: float, Omega_max: float) -> RotorCommand:
-    """Clamp each rotor speed squared to [0, Omega_max^2] and return what the rotors deliver (SPEC §5)."""
+    """Clamp each rotor speed squared to [0, Omega_max^2] and return what the rotors deliver (model §5)."""
     limit = Omega_max * Omega_max
     w1, w2, w3, w4 = (min(max(w, 0.0), limit) for w in unmix(u1, u2, u3, u4, b, d, l))
     o1, o2, o3, o4 = math.sqrt(w1), math.sqrt(w2), math.sqrt(w3), math.sqrt(w4)
@@ -58,7 +58,7 @@ def realise(u1: float, u2: float, u3: float, u4: float, b: float, d: float, l: f
 def from_speeds(o1: float, o2: float, o3: float, o4: float, b: float, d: float, l: float,
                 Omega_max: float) -> RotorCommand:
     """What rotors at the given speeds [rad/s] deliver (eq. 9 with the true b, d, l), each speed clamped to
-    [0, Omega_max] (SPEC §14, plant input mode 1)."""
+    [0, Omega_max] (model §14, plant input mode 1)."""
     o1, o2, o3, o4 = (min(max(o, 0.0), Omega_max) for o in (o1, o2, o3, o4))
     r1, r2, r3, r4 = mix((o1 * o1, o2 * o2, o3 * o3, o4 * o4), b, d, l)
     return RotorCommand(r1, r2, r3, r4, o1, o2, o3, o4, -o1 + o2 - o3 + o4)

@@ -1,4 +1,4 @@
-"""Rotor (motor + ESC) dynamics of SPEC §14: tau_m Omega' = Omega_cmd - Omega, clamped to [0, Omega_max],
+"""Rotor (motor + ESC) dynamics of model §14: tau_m Omega' = Omega_cmd - Omega, clamped to [0, Omega_max],
 solved exactly over each ESC update period T (the command is latched at the start of it).
 
 Options: a rate limit |Omega'| <= rate_max (0 = none), which makes the response a ramp until
@@ -9,7 +9,7 @@ What the plant gets over the period is the RMS speed sqrt(mean of Omega^2 over [
 closed form: thrust and torques are linear in Omega_i^2 (eq. 9), so a plant that holds this value delivers the
 exact mean thrust and torques of the continuous response, and the hold adds no lag of T/2 (what holding the
 speed at t_k would add: a full period as tau_m -> 0). With tau_m = 0 the rotors reach the latched command at
-once and the loop is SPEC Part I's.
+once and the loop is model Part I's.
 """
 
 from __future__ import annotations

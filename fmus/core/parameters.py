@@ -1,4 +1,4 @@
-"""Default values of the paper's Tables 1-3 and of the reference helix (SPEC §2, §10).
+"""Default values of the paper's Tables 1-3 and of the reference helix (model §2, §10).
 
 Plain frozen dataclasses: the single source of the numbers used by the FMUs, the
 direct (FMI-free) reference loop and the tests.
@@ -14,7 +14,7 @@ GRAVITY_M_S2 = 9.81
 
 @dataclass(frozen=True)
 class QuadrotorParameters:
-    """Physical parameters of the quadrotor (Table 1, SPEC §2)."""
+    """Physical parameters of the quadrotor (Table 1, model §2)."""
 
     m: float = 0.650  # kg
     Ix: float = 7.5e-3  # kg m^2
@@ -57,7 +57,7 @@ class AxisPdGains:
 
 @dataclass(frozen=True)
 class HelixParameters:
-    """The reference helix of SPEC §10 (our choice; the paper gives none)."""
+    """The reference helix of model §10 (our choice; the paper gives none)."""
 
     R: float = 2.0  # m, radius
     omega: float = 0.5  # rad/s, angular rate after the ramp
@@ -67,4 +67,4 @@ class HelixParameters:
     vc: float = 0.1  # m/s, climb rate along the helix
     Psi: float = math.pi / 4.0  # rad, yaw amplitude (peak-to-peak)
     omega_psi: float = 2.0 * math.pi / 15.0  # rad/s, yaw oscillation rate
-    smoothness: int = 2  # 2: SPEC §10; 4: SPEC §17 (continuous up to the snap)
+    smoothness: int = 2  # 2: model §10; 4: model §17 (continuous up to the snap)

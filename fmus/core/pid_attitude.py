@@ -1,10 +1,10 @@
 """A conventional attitude controller to swap in for the ISMC: computed-torque PID without switching.
 
 Per axis a: u = I_a [a_d'' - kP e - kD e' - kI sum(Tc e)], e = a - a_d. It uses the same desired-angle
-derivative estimator as the ISMC (SPEC §8) and, by default, no model of the gyroscopic and cross-coupling
+derivative estimator as the ISMC (model §8) and, by default, no model of the gyroscopic and cross-coupling
 terms: the difference a user sees when swapping the blocks. With `drift_ff` it also cancels them as the ISMC
 does (from its Omega_d input), and with the gains of `matched_gains` it is then exactly the ISMC's law inside
-the boundary layer (SPEC §16, §18): the fair linear baseline.
+the boundary layer (model §16, §18): the fair linear baseline.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def linear_layer_slope(switching: int | str, width: float) -> float:
 
 
 def matched_gains(g: AxisIsmcGains, switching: int = sw.SAT, width: float = 0.01) -> AxisPidGains:
-    """The PID gains of the ISMC's law inside its boundary layer (SPEC §16, §18), per unit inertia.
+    """The PID gains of the ISMC's law inside its boundary layer (model §16, §18), per unit inertia.
 
     With sw(s) = (c/w) s the ISMC is u = I[ff - k1 e' - k2 e - lambda s], lambda = lambda2 + lambda1 c/w and
     s = e' + k1 e + k2 int(e): kD = k1 + lambda [1/s], kP = k2 + lambda k1 [1/s^2], kI = lambda k2 [1/s^3].

@@ -1,4 +1,4 @@
-"""Quadrotor dynamics: eq. (8) with FIX 1 and FIX 2 ('paper' model) and the rigid-body option (SPEC §3-§4).
+"""Quadrotor dynamics: eq. (8) with FIX 1 and FIX 2 ('paper' model) and the rigid-body option (model §3-§4).
 
 State X = (x, y, z, vx, vy, vz, phi, theta, psi, w1, w2, w3) in SI units, z up.
 For model 'paper' (w1, w2, w3) are the Euler-angle rates; for model 'rigid' they are the
@@ -18,7 +18,7 @@ PAPER_MODEL = 0
 RIGID_MODEL = 1
 MODEL_NAMES = {PAPER_MODEL: "paper", RIGID_MODEL: "rigid"}
 
-#: Sign of the gyroscopic term in the pitch equation: -1 is SPEC FIX 2, +1 is the sign the paper prints.
+#: Sign of the gyroscopic term in the pitch equation: -1 is model FIX 2, +1 is the sign the paper prints.
 GYRO_CORRECTED = 0
 GYRO_PAPER = 1
 

@@ -1,4 +1,4 @@
-"""Outer loop: PD position control and the virtual-control inversion, eq. (26)-(32) with FIX 8-11 (SPEC §8).
+"""Outer loop: PD position control and the virtual-control inversion, eq. (26)-(32) with FIX 8-11 (model §8).
 
     v = c_ff p_d'' - kP e_p - kD e_p' - kI sum(Tc e_p)     (desired acceleration, m/s^2)
     u1 = m sqrt(vx^2 + vy^2 + (vz + g)^2)
@@ -6,7 +6,7 @@
     theta_d = atan2(vx cos psi_d + vy sin psi_d, vz + g)
 which follow from v + g e3 = (u1/m) R e3 with R = Rz(psi) Ry(theta) Rx(phi).
 
-Guards (SPEC §16, on by default): the lift vz + g is kept >= g/4, so the thrust points up and theta_d stays
+Guards (model §16, on by default): the lift vz + g is kept >= g/4, so the thrust points up and theta_d stays
 finite; when the tilt clamp is active, u1 = m (vz + g) / (cos phi_d cos theta_d), so the vertical thrust still
 holds the commanded vertical acceleration; and the integrals of the axes a guard limits are frozen while it
 is active (anti-windup: x and y under the tilt clamp, z under the lift guard).
@@ -29,7 +29,7 @@ class PositionParameters(NamedTuple):
     c_ff: float  # weight of the acceleration feed-forward (1 = ours, 0 = paper)
     tilt_max: float  # rad, limit on |phi_d| and |theta_d|
     Tc: float  # s, sample period (for the optional integral)
-    guards: bool = True  # SPEC §16 guards and anti-windup (False: the angles are clamped, nothing else)
+    guards: bool = True  # model §16 guards and anti-windup (False: the angles are clamped, nothing else)
 
 
 def position_parameters(
@@ -92,7 +92,7 @@ def guarded_inversion(vx: float, vy: float, vz: float, psi_d: float, m: float, g
                       guards: bool = True) -> Inversion:
     """Thrust and desired roll/pitch that realise the acceleration v [m/s^2] at yaw psi_d [rad].
 
-    Without guards: eq. (30)-(32) with FIX 9-11 and the angles clamped to +-tilt_max. With guards (SPEC §16)
+    Without guards: eq. (30)-(32) with FIX 9-11 and the angles clamped to +-tilt_max. With guards (model §16)
     the lift vz + g is at least g/4, and under the tilt clamp u1 gives the lift m (vz + g) vertically.
     """
     lift = vz + g

@@ -1,4 +1,4 @@
-"""The realistic loop of SPEC §20 as a plain discrete-time loop over the same functions, without FMI.
+"""The realistic loop of model §20 as a plain discrete-time loop over the same functions, without FMI.
 
 The independent reference for ssp/Realistic.ssd (as `closed_loop` is for Fig. 3) and the FMI-free baseline of
 the benchmark. At every sample t_k = k Tc, in the order the master's feedthrough schedule gives: the plant's
@@ -34,14 +34,14 @@ from .sensors import (REALISTIC_SENSORS, ROTOR_GROUPS, ROTOR_SENSORS_OFF, ROTOR_
 
 
 def realistic_ismc_parameters(**options) -> IsmcParameters:
-    """The ISMC of the realistic world: Table 2 and SPEC §8 with omega_f = REALISTIC_OMEGA_F (`options` as for
+    """The ISMC of the realistic world: Table 2 and model §8 with omega_f = REALISTIC_OMEGA_F (`options` as for
     ismc_parameters)."""
     return ismc_parameters(**{"omega_f": REALISTIC_OMEGA_F, **options})
 
 
 @dataclass(frozen=True)
 class RealisticConfig:
-    """Everything that defines one run of the realistic loop; the defaults are SPEC §20's."""
+    """Everything that defines one run of the realistic loop; the defaults are model §20's."""
 
     plant: QuadrotorParameters = QuadrotorParameters()
     nominal: QuadrotorParameters = QuadrotorParameters()  # the allocator's b, d, l and Omega_max

@@ -1,10 +1,10 @@
-"""The reference helix of SPEC §10, with analytic derivatives, and its smoother option of SPEC §17.
+"""The reference helix of model §10, with analytic derivatives, and its smoother option of model §17.
 
     u = t/Tr;  p(t) = w Tr (2.5u^4 - 3u^5 + u^6) for t < Tr,  p(t) = w (t - Tr/2) after
     x_d = R sin p,  y_d = R (1 - cos p),  z_d = H S(t/Tz) + vc p / w,  psi_d = (Psi/2)(1 - cos(w_psi t))
     S(u) = 10u^3 - 15u^4 + 6u^5 on [0, 1] (clamped), so p' = w S(t/Tr).
 
-smoothness = 4 (SPEC §17) replaces S by S4(u) = 126u^5 - 420u^6 + 540u^7 - 315u^8 + 70u^9, whose first four
+smoothness = 4 (model §17) replaces S by S4(u) = 126u^5 - 420u^6 + 540u^7 - 315u^8 + 70u^9, whose first four
 derivatives vanish at 0 and 1, in z and in the phase ramp, p = w Tr (21u^6 - 60u^7 + 67.5u^8 - 35u^9 + 7u^10)
 (p' = w S4(t/Tr), p(Tr) = w Tr/2 as before), and runs the yaw on the ramped time tau = p/w:
 psi_d = (Psi/2)(1 - cos(w_psi tau)). With S the desired yaw starts with psi_d'' = Psi w_psi^2 / 2 from rest;
@@ -44,7 +44,7 @@ def smoothstep(u: float) -> tuple[float, float, float]:
     return u2 * u * (10.0 - 15.0 * u + 6.0 * u2), 30.0 * u2 * (1.0 - u) ** 2, 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
 
 
-#: smoothness codes: the order of the highest derivative that stays continuous (2: SPEC §10, 4: SPEC §17)
+#: smoothness codes: the order of the highest derivative that stays continuous (2: model §10, 4: model §17)
 SMOOTHNESS = (2, 4)
 
 
@@ -94,13 +94,13 @@ def phase4(t: float, omega: float, Tr: float) -> tuple[float, float, float]:
 def helix(t: float, h: HelixParameters = HelixParameters()) -> ReferenceSample:
     """Desired position, velocity, acceleration and yaw (with derivatives) at time t [s].
 
-    h.smoothness 2 is SPEC §10 (the default, for reproduction); 4 is SPEC §17 (continuous up to the snap).
+    h.smoothness 2 is model §10 (the default, for reproduction); 4 is model §17 (continuous up to the snap).
     Raises ValueError for any other smoothness.
     """
     if h.smoothness == 4:
         return _helix4(t, h)
     if h.smoothness != 2:
-        raise ValueError(f"smoothness must be 2 (SPEC §10) or 4 (SPEC §17), got {h.smoothness!r}")
+        raise ValueError(f"smoothness must be 2 (model §10) or 4 (model §17), got {h.smoothness!r}")
     p, dp, ddp = phase(t, h.omega, h.Tr)
     Sz, dSz, ddSz = smoothstep(t / h.Tz)
     wy = h.omega_psi

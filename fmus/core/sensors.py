@@ -1,4 +1,4 @@
-"""Sensor models of SPEC §15: sampled, delayed, biased and noisy measurements of the plant's states.
+"""Sensor models of model §15: sampled, delayed, biased and noisy measurements of the plant's states.
 
 A measurement of signal x, sampled every Ts and held between samples, is
     y_k = x(t_k - D) + beta_k + n_k,   n_k ~ N(0, sigma^2),   beta_0 = 0,   beta_k+1 = beta_k + sigma_b sqrt(Ts) xi_k,
@@ -27,7 +27,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
     "gyro": ("p", "q", "r"),
 }
 SIGNALS: tuple[str, ...] = tuple(s for group in GROUPS.values() for s in group)
-#: SPEC §15's "realistic" set: (sigma, bias walk, delay [s], sample period [s]) per group
+#: model §15's "realistic" set: (sigma, bias walk, delay [s], sample period [s]) per group
 REALISTIC_SENSORS: dict[str, tuple[float, float, float, float]] = {
     "position": (0.002, 0.0, 0.01, 0.01),
     "velocity": (0.01, 0.0, 0.01, 0.01),

@@ -1,4 +1,4 @@
-"""Super-twisting (STA) attitude control (SPEC §16): the ISMC's surface and feed-forward with a continuous
+"""Super-twisting (STA) attitude control (model §16): the ISMC's surface and feed-forward with a continuous
 second-order sliding-mode law in place of the switching term.
 
 Per axis, with the surface s = e' + k1 e + k2 I of eq. (14) and the integral I = sum(Tc e):

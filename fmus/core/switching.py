@@ -1,4 +1,4 @@
-"""The switching function sign(s) of the ISMC and its four continuous approximations (eq. 21-24, SPEC §7).
+"""The switching function sign(s) of the ISMC and its four continuous approximations (eq. 21-24, model §7).
 
 Each approximation has a boundary-layer width w > 0 (the paper's phi or epsilon).
 FIX 6: the linear branch of sat is |s/w| <= 1. FIX 7: tanh and erf are scaled by 1/w (w = 1 is the paper).

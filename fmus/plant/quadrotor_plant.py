@@ -29,10 +29,10 @@ class PlantConfig(NamedTuple):
 
 
 class QuadrotorPlant(Block):
-    """Quadrotor rigid body and rotors (SPEC §4-§5): commanded u -> clamped rotor speeds -> eq. (8), RK4.
+    """Quadrotor rigid body and rotors (model §4-§5): commanded u -> clamped rotor speeds -> eq. (8), RK4.
 
-    input_mode 0 (default, SPEC Part I): the commanded u1..u4 are mixed with the true b, d, l and the
-    rotor speeds clamped. input_mode 1 (SPEC §14): the rotor speeds Omega1_in..Omega4_in (from the
+    input_mode 0 (default, model Part I): the commanded u1..u4 are mixed with the true b, d, l and the
+    rotor speeds clamped. input_mode 1 (model §14): the rotor speeds Omega1_in..Omega4_in (from the
     motors) are held over the communication step and give u and Omega_d through eq. (9) with the true
     coefficients. A centre-of-gravity offset (cg_x, cg_y) adds the thrust's moment about the CG.
     Outputs depend only on the state: the 12 states, the body rates, and the rotor speeds and
@@ -57,8 +57,8 @@ class QuadrotorPlant(Block):
         integer_parameter("dynamics", 0, "0 = eq. (8) with Euler-rate states (paper), 1 = rigid body with body-rate states", 0, 1),
         integer_parameter("gyro", 0, "sign of the pitch gyroscopic term: 0 = -a4 phi' Omega_d (corrected), 1 = +a4 (as printed)", 0, 1),
         parameter("internal_step", 1e-4, "s", "maximum RK4 step; each communication step is split into equal sub-steps"),
-        integer_parameter("input_mode", 0, "0 = commanded u1..u4, mixed here (SPEC Part I); 1 = rotor speeds "
-                          "Omega1_in..Omega4_in from the motors (SPEC §14), u1..u4 unused", 0, 1),
+        integer_parameter("input_mode", 0, "0 = commanded u1..u4, mixed here (model Part I); 1 = rotor speeds "
+                          "Omega1_in..Omega4_in from the motors (model §14), u1..u4 unused", 0, 1),
         parameter("cg_x", 0.0, "m", "centre-of-gravity offset forward of the rotor centre (body x): the thrust "
                   "then pitches the body by +cg_x u1"),
         parameter("cg_y", 0.0, "m", "centre-of-gravity offset to the left of the rotor centre (body y): the thrust "

@@ -1,4 +1,4 @@
-"""PdPositionController FMU: PD outer loop and the virtual-control inversion of eq. (30)-(32) (SPEC §8)."""
+"""PdPositionController FMU: PD outer loop and the virtual-control inversion of eq. (30)-(32) (model §8)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def _axis_gains(axis: str):
 
 
 class PdPositionController(SampledBlock):
-    """PD position controller with inversion (SPEC §8): position errors -> thrust u1 and desired roll/pitch.
+    """PD position controller with inversion (model §8): position errors -> thrust u1 and desired roll/pitch.
 
     Discrete-time, sample period Tc, direct feedthrough; doStep advances the optional error integrals.
     """
@@ -40,7 +40,7 @@ class PdPositionController(SampledBlock):
         parameter("g", _P.g, "m/s2", "gravitational acceleration"),
         parameter("c_ff", 1.0, "1", "weight of the acceleration feed-forward (1 = ours, 0 = the paper)"),
         parameter("tilt_max", math.radians(35.0), "rad", "limit on |phi_d| and |theta_d|"),
-        boolean_parameter("guards", True, "SPEC §16: lift vz + g >= g/4, vertical thrust m (vz + g) kept under the "
+        boolean_parameter("guards", True, "model §16: lift vz + g >= g/4, vertical thrust m (vz + g) kept under the "
                           "tilt clamp, integrals frozen while limited (false: the angles are only clamped)"),
         parameter("Tc", 1e-3, "s", "sample period; the communication step must divide it"),
         input("x", 0.0, "m", "measured position x"),

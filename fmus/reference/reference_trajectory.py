@@ -1,4 +1,4 @@
-"""ReferenceTrajectory FMU: the helix of SPEC §10 as functions of the communication time."""
+"""ReferenceTrajectory FMU: the helix of model §10 as functions of the communication time."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ OUTPUT_NAMES = ("x_d", "y_d", "z_d", "vx_d", "vy_d", "vz_d", "ax_d", "ay_d", "az
 
 
 class ReferenceTrajectory(Block):
-    """Reference helix (SPEC §10): desired position, velocity, acceleration and yaw at the current time.
+    """Reference helix (model §10): desired position, velocity, acceleration and yaw at the current time.
 
     Starts at rest at the origin with a smooth phase ramp; outputs depend only on time. smoothness = 4
-    (SPEC §17) makes every desired signal continuous up to its 4th derivative (the snap, which the
-    attitude loop's feed-forward of phi_d'' needs); 2 (default) is the SPEC §10 helix.
+    (model §17) makes every desired signal continuous up to its 4th derivative (the snap, which the
+    attitude loop's feed-forward of phi_d'' needs); 2 (default) is the model §10 helix.
     """
 
     FEEDTHROUGH = False
@@ -30,7 +30,7 @@ class ReferenceTrajectory(Block):
         parameter("vc", _H.vc, "m/s", "climb rate along the helix"),
         parameter("Psi", _H.Psi, "rad", "peak desired yaw, psi_d = (Psi/2)(1 - cos(omega_psi t))"),
         parameter("omega_psi", _H.omega_psi, "rad/s", "angular frequency of the yaw oscillation"),
-        integer_parameter("smoothness", 2, "2: SPEC §10 (z C2, phase C3); 4: SPEC §17, S4 in z, phase and yaw "
+        integer_parameter("smoothness", 2, "2: model §10 (z C2, phase C3); 4: model §17, S4 in z, phase and yaw "
                           "(continuous to the snap; the yaw runs on the ramped time)", 2, 4),
         output("x_d", "m", "desired position x"),
         output("y_d", "m", "desired position y"),

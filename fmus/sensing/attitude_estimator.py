@@ -1,4 +1,4 @@
-"""AttitudeEstimator FMU: the complementary filter of SPEC §15 between the sensors and the attitude controller."""
+"""AttitudeEstimator FMU: the complementary filter of model §15 between the sensors and the attitude controller."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ _AXES = (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw"))
 
 
 class AttitudeEstimator(SampledBlock):
-    """Attitude estimator (SPEC §15): per axis a complementary filter of the gyro rate and the attitude.
+    """Attitude estimator (model §15): per axis a complementary filter of the gyro rate and the attitude.
 
     a_hat[k+1] = alpha (a_hat[k] + Tc w[k]) + (1 - alpha) a_meas[k+1], alpha = tau_c / (tau_c + Tc): the
     measured attitude below 1/tau_c, the integrated rate above; a rate bias b leaves an error tau_c b.

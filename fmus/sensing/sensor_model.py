@@ -1,4 +1,4 @@
-"""SensorModel FMU: sampled, delayed, biased, noisy measurements of the plant's states (SPEC §15)."""
+"""SensorModel FMU: sampled, delayed, biased, noisy measurements of the plant's states (model §15)."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def _group_parameters(groups: dict[str, tuple[float, float, float, float]]):
         unit = _UNIT[group]
         yield parameter(f"sigma_{group}", sigma, unit, f"{group}: standard deviation of the white noise per sample")
         yield parameter(f"bias_walk_{group}", walk, unit,
-                        f"{group}: bias random walk sigma_b, the bias's standard deviation after 1 s (SPEC's "
+                        f"{group}: bias random walk sigma_b, the bias's standard deviation after 1 s (the model's "
                         f"unit/sqrt(s) times sqrt(1 s)): beta[k+1] = beta[k] + sigma_b sqrt(Ts / 1 s) N(0, 1)")
         yield parameter(f"delay_{group}", delay, "s", f"{group}: transport delay D, a whole multiple of Tc")
         yield parameter(f"sample_period_{group}", period, "s",
@@ -37,13 +37,13 @@ def _group_parameters(groups: dict[str, tuple[float, float, float, float]]):
 
 
 class SensorModel(SampledBlock):
-    """Sensors (SPEC §15): y[k] = x(t_k - D) + bias[k] + noise[k], sampled every Ts and held, per signal.
+    """Sensors (model §15): y[k] = x(t_k - D) + bias[k] + noise[k], sampled every Ts and held, per signal.
 
     Position, velocity, attitude and gyro (body rates) each have a noise sigma, a bias random walk, a delay
     D (a FIFO of clock ticks) and a sample period, both whole multiples of the clock Tc. Every signal has
     its own seeded noise and bias streams indexed by sample: the same seed gives the same measurements
     whatever the communication step. The Euler-angle rates for the controllers are computed from the
-    measured body rates and attitude (eq. 7). Defaults: SPEC §15's realistic set; all zero (and every
+    measured body rates and attitude (eq. 7). Defaults: model §15's realistic set; all zero (and every
     sample period = Tc) passes the true values through. Alone it shows the noise on a vehicle at rest.
     The rotor speeds (ESC telemetry, read by INDI: model §22) are a fifth group, off by default.
     """

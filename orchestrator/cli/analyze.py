@@ -1,4 +1,4 @@
-"""`quadcosim analyze`: SPEC §18's linear analysis of a system's attitude loop (margins, limit cycles)."""
+"""`quadcosim analyze`: model §18's linear analysis of a system's attitude loop (margins, limit cycles)."""
 
 from __future__ import annotations
 

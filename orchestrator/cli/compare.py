@@ -73,7 +73,7 @@ def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
         "compare", help=help_of("compare"),
         description="Fly the helix once per switching function of the ISMC, in parallel, and compare tracking "
-                    "(position and attitude RMSE) and chattering of the torques (SPEC §12). The conclusion "
+                    "(position and attitude RMSE) and chattering of the torques (model §12). The conclusion "
                     "checks the claims of the paper's Sect. 6 against the numbers. With --widths/--steps it also "
                     "runs a sensitivity grid: every smooth function at each width and control period.",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -82,12 +82,12 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--functions", nargs="+", default=list(FUNCTIONS), metavar="NAME",
                    help="switching functions to compare (default: all five, sign sat quasi tanh erf)")
     p.add_argument("--width", type=float, default=DEFAULT_WIDTH, metavar="W",
-                   help="boundary-layer width of sat, quasi, tanh and erf [rad/s] (default 0.01, SPEC §13)")
+                   help="boundary-layer width of sat, quasi, tanh and erf [rad/s] (default 0.01, model §13)")
     p.add_argument("--stop-time", type=float, metavar="S", help="simulated time of each run [s] (default: the file's, 30 s)")
     p.add_argument("--step", type=float, metavar="S",
                    help="control period [s]: both controllers' Tc and the communication step (default: the file's, 1 ms)")
     p.add_argument("--preset", default="default", choices=tuple(PRESETS),
-                   help="default: the corrected loop; paper-literal: SPEC §13's reproduction setting (zero desired-"
+                   help="default: the corrected loop; paper-literal: model §13's reproduction setting (zero desired-"
                         "angle derivatives, no yaw and acceleration feed-forward, tanh and erf with w = 1)")
     p.add_argument("--match-gain", action="store_true",
                    help="run every smooth function at the width that gives it sat's effective gain at --width "

@@ -62,7 +62,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
         "study", help=help_of("study"),
-        description="Run the study of the paper's claims (SPEC §18-§20) through the sweep machinery: the comparison "
+        description="Run the study of the paper's claims (model §18-§20) through the sweep machinery: the comparison "
                     "in the ideal world (paper-literal and default, gain-matched, Pareto fronts), the linear analysis "
                     "against flights with the motor block, and the realistic world (motors, sensor noise and where it "
                     "enters, gusts, one mismatch at a time, a CG offset, lambda1, the control period, large errors, "

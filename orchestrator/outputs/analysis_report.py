@@ -1,4 +1,4 @@
-"""The linear analysis for people (`quadcosim analyze`, SPEC §18): margins.csv, Bode and Nyquist diagrams, the
+"""The linear analysis for people (`quadcosim analyze`, model §18): margins.csv, Bode and Nyquist diagrams, the
 margins against the width, the sign limit cycle predicted and measured, and a short report.
 
 Figures are matplotlib `Figure` objects built without pyplot; every sentence of the report comes from the
@@ -70,7 +70,7 @@ def bode_figure(loops: Sequence[AxisLoop], labels: Sequence[str] | None = None, 
     ph.set_xlabel("frequency [rad/s]")
     mag.set_ylim(-60, 120)
     mag.legend(fontsize=7)
-    mag.set_title("Attitude loop broken at the actuator (SPEC §18)")
+    mag.set_title("Attitude loop broken at the actuator (model §18)")
     return fig
 
 
@@ -335,7 +335,7 @@ def write_analysis_report(analysis: Analysis, out_dir: Path, figures: dict[str, 
     """out_dir/report.md: the loop, the findings per tau_m, the sign limit cycle and the figures."""
     s = analysis.setting
     name = _smooth_name(analysis)
-    lines = ["# Linear analysis of the attitude loop (SPEC §18)", "",
+    lines = ["# Linear analysis of the attitude loop (model §18)", "",
              "Written by `quadcosim analyze`; every number comes from `margins.csv` beside this file.", "",
              "```text", command, "```", "",
              f"System `{s.system.name}`: ISMC `{s.attitude}` ({s.switching}, w = {s.width:g} rad/s), Tc = "

@@ -3,7 +3,7 @@ the desired one, with the time and the attitude written on every frame.
 
 Frames are drawn with matplotlib's Agg canvas on a Figure of our own (no pyplot) and written as a GIF
 (Pillow, which matplotlib brings) and, where an `ffmpeg` program is on the PATH, as an MP4. The body is the
-"+" layout of SPEC §1 (rotor 1 front +x, 2 right -y, 3 rear -x, 4 left +y), turned by R = Rz(psi) Ry(theta)
+"+" layout of model §1 (rotor 1 front +x, 2 right -y, 3 rear -x, 4 left +y), turned by R = Rz(psi) Ry(theta)
 Rx(phi) and drawn larger than life (`scale`) so that its attitude can be seen against metres of path; each
 rotor's disc is coloured by its speed when the run recorded the rotor speeds.
 """
@@ -30,7 +30,7 @@ from ..studies.metrics import column
 
 log = logging.getLogger(__name__)
 
-#: the rotors' positions in the body frame, per unit arm length (SPEC §1)
+#: the rotors' positions in the body frame, per unit arm length (model §1)
 ROTORS = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
 BODY_COLOUR = "#c0392b"  # the arms
 FLOWN_COLOUR = "#1f5fa8"

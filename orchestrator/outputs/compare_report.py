@@ -124,7 +124,7 @@ def findings(runs: dict[str, Outcome], gains: dict[str, float], paper_literal: b
         xs = [ok[f].metrics["rmse_x_m"] for f in ok]
         ys = [ok[f].metrics["rmse_y_m"] for f in ok]
         zs = [ok[f].metrics["rmse_z_m"] for f in ok]
-        lines.append(f"**Paper-literal PD lag** (SPEC §13 expects about 0.18 m RMSE): per-axis RMSE x {_span(xs, 1, 'm')}, "
+        lines.append(f"**Paper-literal PD lag** (model §13 expects about 0.18 m RMSE): per-axis RMSE x {_span(xs, 1, 'm')}, "
                      f"y {_span(ys, 1, 'm')}, z {_span(zs, 1, 'm')}; 3-D {_span(list(track.values()), 1, 'm')}. "
                      "Without acceleration feed-forward the PD alone follows the circle with a lag, the same for every "
                      "attitude controller: the position cannot tell the switching functions apart, the attitude can.")
@@ -345,7 +345,7 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
         p.command(),
         "```",
         "",
-        f"System `{p.path}`, {p.stop_time:g} s of the SPEC §10 helix per run, control period {ms(p.period)} "
+        f"System `{p.path}`, {p.stop_time:g} s of the model §10 helix per run, control period {ms(p.period)} "
         f"(both controllers' `Tc` and the communication step), boundary-layer width {p.width:g} rad/s"
         + (f" ({', '.join(f'{f} {w:g}' for f, w in p.preset.widths.items())} by the preset)" if p.preset.widths else "")
         + f"; preset `{p.preset_name}`: {p.preset.description}"
@@ -353,7 +353,7 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
            f"{p.gain(next(c for c in p.comparison if c.function != SIGN)):.4g} 1/s (erf at 1.128 w)"
            if p.match_gain and any(c.function != SIGN for c in p.comparison) else "")
         + ". Chattering is measured on the realised torques "
-        f"(SPEC §12), and in physical units (SPEC §19): the roll torque's ripple (RMS above 10 Hz) and the rotor-speed "
+        f"(model §12), and in physical units (model §19): the roll torque's ripple (RMS above 10 Hz) and the rotor-speed "
         f"ripple (sqrt 2 x RMS above 10 Hz, the largest rotor); TV rate = sum \\|Δu\\| / T; a run *chatters* when a "
         f"torque's increments reverse sign more than "
         f"{CHATTER_REVERSALS:g} times per sample. Results of each run: `{Path(plan.csv(p.comparison[0])).parent.parent}/<function>/results.csv`.",
@@ -381,7 +381,7 @@ def write_report(plan: Plan, outcomes: dict[Case, Outcome], report_dir: Path, fi
             "## Sensitivity to the width and the control period",
             "",
             f"Every smooth function of the comparison at w = {', '.join(f'{w:g}' for w in p.grid_widths)} rad/s and "
-            f"Tc = {', '.join(ms(q) for q in p.grid_periods)}; sign once per period. Onset estimate (SPEC §13): "
+            f"Tc = {', '.join(ms(q) for q in p.grid_periods)}; sign once per period. Onset estimate (model §13): "
             f"w = lambda1 Tc / (2 - lambda2 Tc) with lambda1 = {p.lambda1:g}, lambda2 = {p.lambda2:g}. "
             f"Results of each run: `{Path(plan.csv(p.comparison[0])).parent.parent}/grid/<case>/results.csv` "
             "(the points shared with the comparison are its runs).",

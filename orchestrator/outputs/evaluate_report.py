@@ -33,7 +33,7 @@ SHOWN = {"rmse_position_m": ("position RMSE", 1e3, "mm"),
 #: what the metrics that STUDY_METRICS does not describe are (LoopMetrics' own)
 MEANING = {"max_attitude_error_rad": "the largest attitude error over the run, against the commanded angles [rad]",
            "u2_rms_above_10hz": "RMS above 10 Hz of the roll torque the plant receives (u2_realised; the command "
-                                "where there is none) [N m], SPEC §19"}
+                                "where there is none) [N m], model §19"}
 
 
 def estimates(run: EvaluationRun) -> dict[tuple[str, str, str], Estimate | float]:
@@ -166,7 +166,7 @@ def write_scorecard(run: EvaluationRun, command: str | None = None) -> tuple[Pat
               "Measured through the co-simulation alone: the LoopInjection block between the controller and the "
               "allocator adds a sinusoid to the roll torque (RealisticInjection.ssd: the motor block, exact "
               "measurements, about hover with the position loop open), and L = -U_c / U_applied is read from its "
-              "inputs and outputs; secant iterations find where |L| = 1 and where arg L = -180 deg (SPEC §18). "
+              "inputs and outputs; secant iterations find where |L| = 1 and where arg L = -180 deg (model §18). "
               "Nothing of the controller's equations is used.", "",
               "| controller | gain crossover [rad/s] | phase margin [deg] | phase crossover [rad/s] | gain margin [dB] |",
               "|---|---|---|---|---|"]

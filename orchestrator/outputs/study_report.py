@@ -712,14 +712,14 @@ def feedforward_lines(f: Findings) -> list[str]:
         return (f"| {what} | {omega} | {num(p.lambda_eff)} | {num(p.s_std_rad_s)} | {num(DEG * p.error_rad)} | "
                 f"{num(DEG * p.error_command_rad)} | {num(DEG * p.error_noise_rad)} | {num(1e3 * p.torque_ripple_Nm)} |")
 
-    lines += [row(p, "filter (SPEC §8)", f"{p.loop.omega_f:g}") for p in b.predictions]
+    lines += [row(p, "filter (model §8)", f"{p.loop.omega_f:g}") for p in b.predictions]
     lines += [row(b.zero, "none", "-"), row(b.flat, "the flat outputs' derivatives", "-"), ""]
     best = b.best
     text = (f"The least predicted roll error is at omega_f = {b.omega_f:g} rad/s ({num(DEG * best.error_rad)} deg, "
             f"{num(1e3 * best.torque_ripple_Nm)} mN m of ripple)")
     try:
         spec = b.at(SPEC_OMEGA_F)
-        text += (f", against {num(DEG * spec.error_rad)} deg and {num(1e3 * spec.torque_ripple_Nm)} mN m at SPEC §8's "
+        text += (f", against {num(DEG * spec.error_rad)} deg and {num(1e3 * spec.torque_ripple_Nm)} mN m at model §8's "
                  f"{SPEC_OMEGA_F:g} rad/s")
     except ValueError:
         pass
@@ -1166,7 +1166,7 @@ def write_report(f: Findings, margins: Sequence[dict[str, Any]], out_dir: Path, 
         "against the noise-free command: the position loop's law re-run after each flight on the true states, as its "
         "sensors sample and delay them (`orchestrator/studies/command.py`). The error against the commanded angle, "
         "which holds the sensors' noise, is a separate column.",
-        "* **Chattering** is measured at the rotors (SPEC §19): the rotor-speed ripple (sqrt 2 x RMS above 10 Hz), "
+        "* **Chattering** is measured at the rotors (model §19): the rotor-speed ripple (sqrt 2 x RMS above 10 Hz), "
         "its frequency, the roll-torque ripple (RMS above 10 Hz) and the rotors' TV rate.",
         f"* **One decision rule in both worlds.** A difference counts when it exceeds {100 * EQUIVALENCE_MARGIN:g} % of "
         "the smaller mean. Two sides are equivalent when the difference is shown to lie within that margin (two "
@@ -1185,18 +1185,18 @@ def write_report(f: Findings, margins: Sequence[dict[str, Any]], out_dir: Path, 
             lines += [f"### {CATEGORY_TITLES[cat]}", "", *(f"* {t}" for t in items), ""]
 
     lines += ["## 1. Where the noise enters: one sensor group off at a time", "",
-              "sat at w = 0.01, `ssp/Realistic.ssd`, after the fix and (some rows) before it at SPEC §8's omega_f. "
+              "sat at w = 0.01, `ssp/Realistic.ssd`, after the fix and (some rows) before it at model §8's omega_f. "
               "Each row's ripple is compared with all sensors at the same omega_f.", "",
               *noise_lines(f.noise), "",
               *_figure(figures, "noise_paths", "The roll-torque ripple per sensor case, measured and predicted", out_dir),
               "### The desired-angle filter, chosen against the noise's spectrum", "", *feedforward_lines(f), "",
               "## 2. Our reproduction of the paper: the paper-literal setting (ideal world)", "",
-              "SPEC §13: zero desired-angle derivatives, no yaw and acceleration feed-forward; the paper's printed tanh(s) "
+              "model §13: zero desired-angle derivatives, no yaw and acceleration feed-forward; the paper's printed tanh(s) "
               "and erf(s) are w = 1 (as printed); gain-matched runs every approximation at sat's effective gain "
               "lambda = 105 1/s (erf at w = 1.128 x 0.01).", "",
               *ideal_section(f, "paper-literal", ("as printed", "gain-matched")),
               "## 3. Our extension: the default setting (ideal world)", "",
-              "The corrected loop of SPEC (derivative filter, yaw and acceleration feed-forward), every approximation at "
+              "The corrected loop of the model (derivative filter, yaw and acceleration feed-forward), every approximation at "
               "w = 0.01 (erf's lambda is then 117.8), and gain-matched.", "",
               *ideal_section(f, "default", ("at one width", "gain-matched")),
               "## 4. Tracking against chattering: Pareto fronts over w and lambda1 (ideal world)", "",

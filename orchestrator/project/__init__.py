@@ -1,6 +1,6 @@
 """This project's knowledge, in one place: where its systems and FMUs are, the default system, the flight
 limits, the sample-period convention of our discrete blocks, and the paper's Fig. 3 wiring from which ssp/
-is generated (`orchestrator.project.files`, with the SPEC §20 systems in `orchestrator.project.realistic`).
+is generated (`orchestrator.project.files`, with the model §20 systems in `orchestrator.project.realistic`).
 
 Where things are. A *home* folder holds `ssp/` (the systems, their parameter sets, the sweep files) and
 `build/fmus/` (the FMUs `quadcosim build` makes), so that the `source="../build/fmus/X.fmu"` of every .ssd

@@ -24,12 +24,12 @@ def project_files() -> dict[str, bytes]:
                                                                 "PdPositionController", "ReferenceTrajectory",
                                                                 "PidAttitudeController", "WindDisturbance"))
     files = {
-        "parameters/Plant.ssv": parameter_set("Plant", plant.VARIABLES, description="Table 1 (SPEC §2)"),
+        "parameters/Plant.ssv": parameter_set("Plant", plant.VARIABLES, description="Table 1 (model §2)"),
         "parameters/AttitudeController.ssv": parameter_set("AttitudeController", ismc.VARIABLES,
-                                                           description="Table 2 (SPEC §2, §7, §8)"),
+                                                           description="Table 2 (model §2, §7, §8)"),
         "parameters/PositionController.ssv": parameter_set("PositionController", pd.VARIABLES,
-                                                           description="Table 3 (SPEC §2, §8)"),
-        "parameters/Reference.ssv": parameter_set("Reference", ref.VARIABLES, description="SPEC §10 helix"),
+                                                           description="Table 3 (model §2, §8)"),
+        "parameters/Reference.ssv": parameter_set("Reference", ref.VARIABLES, description="model §10 helix"),
         "parameters/PidAttitudeController.ssv": parameter_set(
             "AttitudeController", pid.VARIABLES, description="computed-torque PID, swapped in for the ISMC"),
         "parameters/Wind.ssv": parameter_set(
@@ -63,7 +63,7 @@ def project_files() -> dict[str, bytes]:
     files["PidAttitude.ssd"] = system_structure(
         "QuadrotorPidLoop", "Fig. 3 with the ISMC swapped for a computed-torque PID attitude controller",
         fig3(pid, "PidAttitudeController", "PidAttitudeController", no_omega), no_omega, 30.0, 1e-3)
-    files.update(realistic_files())  # SPEC §20: Realistic.ssd, its variants and parameter sets
+    files.update(realistic_files())  # model §20: Realistic.ssd, its variants and parameter sets
     return files
 
 

@@ -1,4 +1,4 @@
-"""The SPEC §20 "realistic" systems and their parameter sets, for `orchestrator.project.files`.
+"""The model §20 "realistic" systems and their parameter sets, for `orchestrator.project.files`.
 
 Fig. 3 with the allocation moved into the controller (ControlAllocator, nominal coefficients), the rotors'
 dynamics (MotorDynamics) between it and the plant (input_mode 1: driven by rotor speeds), sensors
@@ -105,7 +105,7 @@ def baseline_parameter_sets() -> dict[str, bytes]:
                         f"omega_f = {REALISTIC_OMEGA_F:g} rad/s as the other controllers'"),
         "parameters/Sensors-rotor.ssv": parameter_set(
             "Sensors", sensors.VARIABLES, rotor,
-            description="SPEC §15 realistic set, and the rotor speeds as an ESC reports them (model §22)"),
+            description="model §15 realistic set, and the rotor speeds as an ESC reports them (model §22)"),
     }
 
 
@@ -131,36 +131,36 @@ def realistic_parameter_sets() -> dict[str, bytes]:
     return {
         "parameters/AttitudeController-realistic.ssv": parameter_set(
             "AttitudeController", block_class("IsmcAttitudeController").VARIABLES, sensed,
-            description="Table 2 (SPEC §2, §7, §8)" + why),
+            description="Table 2 (model §2, §7, §8)" + why),
         "parameters/Plant-realistic.ssv": parameter_set(
-            "Plant", plant.VARIABLES, {"input_mode": 1}, "Table 1, driven by the rotor speeds of the motors (SPEC §14)"),
+            "Plant", plant.VARIABLES, {"input_mode": 1}, "Table 1, driven by the rotor speeds of the motors (model §14)"),
         "parameters/Plant-cg-offset.ssv": parameter_set(
             "Plant", plant.VARIABLES, {"input_mode": 1, **CG_OFFSET},
             "driven by the motors, with the centre of gravity 3 mm left of the rotor centre"),
         "parameters/Reference-smooth.ssv": parameter_set(
-            "Reference", ref.VARIABLES, {"smoothness": 4}, "SPEC §17: the helix continuous up to the snap"),
+            "Reference", ref.VARIABLES, {"smoothness": 4}, "model §17: the helix continuous up to the snap"),
         "parameters/Allocator.ssv": parameter_set(
-            "Allocator", alloc.VARIABLES, description="SPEC §14: nominal coefficients equal to the plant's"),
+            "Allocator", alloc.VARIABLES, description="model §14: nominal coefficients equal to the plant's"),
         "parameters/Allocator-mismatch.ssv": parameter_set(
             "Allocator", alloc.VARIABLES, MISMATCH,
             description="nominal b 5 % high, d 10 % low, l 2 % long: the plant gets less thrust than allocated"),
-        "parameters/Motors.ssv": parameter_set("Motors", motors.VARIABLES, description="SPEC §14: tau_m = 20 ms"),
-        "parameters/Sensors.ssv": parameter_set("Sensors", sensors.VARIABLES, description="SPEC §15 realistic set"),
-        "parameters/Estimator.ssv": parameter_set("Estimator", est.VARIABLES, description="SPEC §15: tau_c = 0.1 s"),
+        "parameters/Motors.ssv": parameter_set("Motors", motors.VARIABLES, description="model §14: tau_m = 20 ms"),
+        "parameters/Sensors.ssv": parameter_set("Sensors", sensors.VARIABLES, description="model §15 realistic set"),
+        "parameters/Estimator.ssv": parameter_set("Estimator", est.VARIABLES, description="model §15: tau_c = 0.1 s"),
         "parameters/StaAttitudeController.ssv": parameter_set(
-            "AttitudeController", sta.VARIABLES, sensed, description="SPEC §16 super-twisting, Table 2 surfaces" + why),
+            "AttitudeController", sta.VARIABLES, sensed, description="model §16 super-twisting, Table 2 surfaces" + why),
         "parameters/PidAttitudeController-matched.ssv": parameter_set(
             "AttitudeController", pid.VARIABLES, matched,
-            description="SPEC §16: the ISMC's linear law inside its layer (sat, w = 0.01): kD = k1 + lambda, "
+            description="model §16: the ISMC's linear law inside its layer (sat, w = 0.01): kD = k1 + lambda, "
                         "kP = k2 + lambda k1, kI = lambda k2, lambda = lambda2 + lambda1/w, drifts cancelled"),
         "parameters/PidAttitudeController-matched-realistic.ssv": parameter_set(
             "AttitudeController", pid.VARIABLES, {**matched, **sensed},
-            description="SPEC §16: the ISMC's linear law inside its layer (sat, w = 0.01), drifts cancelled" + why),
+            description="model §16: the ISMC's linear law inside its layer (sat, w = 0.01), drifts cancelled" + why),
     }
 
 
 def realistic_files() -> dict[str, bytes]:
-    """ssp/ path -> content of Realistic.ssd, its variants and their parameter sets (SPEC §20)."""
+    """ssp/ path -> content of Realistic.ssd, its variants and their parameter sets (model §20)."""
     from fmus.blocks import block_class
 
     blocks = {n: block_class(n) for n in (
@@ -189,7 +189,7 @@ def realistic_files() -> dict[str, bytes]:
         if controller == "indi":
             connections += list(ROTOR_SENSING)
         connections += list(ACTUATION if motors else _IDEAL_ACTUATION)
-        if injection:  # the LoopInjection block between the controller's torques and the allocator (SPEC §18)
+        if injection:  # the LoopInjection block between the controller's torques and the allocator (model §18)
             torques = {("AttitudeController", n, "Allocator", n) for n in ("u2", "u3", "u4")}
             connections = [c for c in connections if c not in torques]
             connections += [("AttitudeController", n, "Injection", f"{n}_c") for n in ("u2", "u3", "u4")]
@@ -219,55 +219,55 @@ def realistic_files() -> dict[str, bytes]:
         return system_structure(name, description, specs, connections, 30.0, 1e-3)
 
     files["Realistic.ssd"] = system(
-        "QuadrotorRealistic", "SPEC §20: Fig. 3 with allocation in the controller, motor dynamics (20 ms), sensors "
-        "(SPEC §15) and the smoothness-4 helix")
+        "QuadrotorRealistic", "model §20: Fig. 3 with allocation in the controller, motor dynamics (20 ms), sensors "
+        "(model §15) and the smoothness-4 helix")
     files["RealisticMotors.ssd"] = system(
-        "QuadrotorRealisticMotors", "SPEC §20 variant: allocation and motor dynamics only, exact measurements",
+        "QuadrotorRealisticMotors", "model §20 variant: allocation and motor dynamics only, exact measurements",
         sensors=False)
     files["RealisticSensors.ssd"] = system(
-        "QuadrotorRealisticSensors", "SPEC §20 variant: sensors only, the plant mixes the commanded u (Part I)",
+        "QuadrotorRealisticSensors", "model §20 variant: sensors only, the plant mixes the commanded u (Part I)",
         motors=False)
     files["RealisticEstimator.ssd"] = system(
-        "QuadrotorRealisticEstimator", "SPEC §20 variant: the attitude estimator between the sensors and the "
+        "QuadrotorRealisticEstimator", "model §20 variant: the attitude estimator between the sensors and the "
         "attitude controller", estimator=True)
     files["RealisticWind.ssd"] = system(
-        "QuadrotorRealisticWind", "SPEC §20 variant: in the gusty wind of Wind.ssd", wind=True)
+        "QuadrotorRealisticWind", "model §20 variant: in the gusty wind of Wind.ssd", wind=True)
     files["RealisticMismatch.ssd"] = system(
-        "QuadrotorRealisticMismatch", "SPEC §20 variant: the allocator's nominal b, d, l differ from the plant's",
+        "QuadrotorRealisticMismatch", "model §20 variant: the allocator's nominal b, d, l differ from the plant's",
         allocator_ssv="Allocator-mismatch")
     files["RealisticCgOffset.ssd"] = system(
-        "QuadrotorRealisticCgOffset", "SPEC §20 variant: the centre of gravity 3 mm left of the rotor centre",
+        "QuadrotorRealisticCgOffset", "model §20 variant: the centre of gravity 3 mm left of the rotor centre",
         plant_ssv="Plant-cg-offset")
     files["RealisticSta.ssd"] = system(
-        "QuadrotorRealisticSta", "SPEC §20 with the super-twisting attitude controller (SPEC §16)", controller="sta")
+        "QuadrotorRealisticSta", "model §20 with the super-twisting attitude controller (model §16)", controller="sta")
     files["RealisticPidMatched.ssd"] = system(
-        "QuadrotorRealisticPidMatched", "SPEC §20 with the bandwidth-matched PID attitude controller (SPEC §16)",
+        "QuadrotorRealisticPidMatched", "model §20 with the bandwidth-matched PID attitude controller (model §16)",
         controller="pid")
     files["RealisticWindSta.ssd"] = system(
-        "QuadrotorRealisticWindSta", "SPEC §20 in the gusty wind of Wind.ssd, with the super-twisting attitude "
+        "QuadrotorRealisticWindSta", "model §20 in the gusty wind of Wind.ssd, with the super-twisting attitude "
         "controller", wind=True, controller="sta")
     files["RealisticWindPidMatched.ssd"] = system(
-        "QuadrotorRealisticWindPidMatched", "SPEC §20 in the gusty wind of Wind.ssd, with the bandwidth-matched PID "
+        "QuadrotorRealisticWindPidMatched", "model §20 in the gusty wind of Wind.ssd, with the bandwidth-matched PID "
         "attitude controller", wind=True, controller="pid")
     files["RealisticLqg.ssd"] = system(
-        "QuadrotorRealisticLqg", "SPEC §20 with the LQG attitude controller (model §21), designed for this system by "
+        "QuadrotorRealisticLqg", "model §20 with the LQG attitude controller (model §21), designed for this system by "
         "quadcosim design lqg", controller="lqg")
     files["RealisticIndi.ssd"] = system(
-        "QuadrotorRealisticIndi", "SPEC §20 with the INDI attitude controller (model §22), which reads the rotor "
+        "QuadrotorRealisticIndi", "model §20 with the INDI attitude controller (model §22), which reads the rotor "
         "speeds through the sensors (1 rad/s of noise, 1 ms late)", controller="indi", sensors_ssv="Sensors-rotor")
     # the wind variants of the LQG and the INDI: with the three above, the five controllers `quadcosim evaluate`
     # flies beside a candidate, every scenario (calm or gusty) on one system each
     files["RealisticWindLqg.ssd"] = system(
-        "QuadrotorRealisticWindLqg", "SPEC §20 in the gusty wind of Wind.ssd, with the LQG attitude controller "
+        "QuadrotorRealisticWindLqg", "model §20 in the gusty wind of Wind.ssd, with the LQG attitude controller "
         "(model §21)", wind=True, controller="lqg")
     files["RealisticWindIndi.ssd"] = system(
-        "QuadrotorRealisticWindIndi", "SPEC §20 in the gusty wind of Wind.ssd, with the INDI attitude controller "
+        "QuadrotorRealisticWindIndi", "model §20 in the gusty wind of Wind.ssd, with the INDI attitude controller "
         "(model §22)", wind=True, controller="indi", sensors_ssv="Sensors-rotor")
     files["RealisticInjection.ssd"] = system(
-        "QuadrotorRealisticInjection", "SPEC §18: the loop with the motor block (exact measurements) and the "
+        "QuadrotorRealisticInjection", "model §18: the loop with the motor block (exact measurements) and the "
         "LoopInjection block between the attitude controller and the allocator, for the loop gain measured by "
         "injection (its axis = 0 passes the torques through)", sensors=False, injection=True)
     files["PidMatched.ssd"] = system(
-        "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (SPEC §16): the ISMC's linear law inside "
+        "QuadrotorPidMatchedLoop", "Fig. 3 with the bandwidth-matched PID (model §16): the ISMC's linear law inside "
         "its boundary layer", motors=False, sensors=False, controller="pid", reference_ssv="Reference")
     return files

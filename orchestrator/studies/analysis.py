@@ -1,4 +1,4 @@
-"""`quadcosim analyze`: SPEC §18's linear analysis of a system's own attitude loop, and the co-simulation
+"""`quadcosim analyze`: model §18's linear analysis of a system's own attitude loop, and the co-simulation
 that checks it.
 
 The loop is read from the system (its ISMC's gains, width, switching function and period, the
@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 
 #: the widths analysed when none are given [rad/s] (the system's own is added)
 DEFAULT_WIDTHS: tuple[float, ...] = (3e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 3e-2, 0.1, 1.0)
-#: the motor time constants analysed when none are given [s] (SPEC §14's studies; the system's own is added)
+#: the motor time constants analysed when none are given [s] (model §14's studies; the system's own is added)
 DEFAULT_MOTOR_TIME_CONSTANTS: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05)
 #: a flight "oscillates" when s_phi's ripple over its last quarter exceeds this share of the width
 OSCILLATION_SHARE = 0.5
@@ -112,7 +112,7 @@ def loop_setting(system: System, parameters: dict[str, object] | None = None, al
     ismc = _component_with(system, "lambda1_phi", "switching", "width")
     if ismc is None:
         raise InputError(f"{system.origin.name}: no ISMC attitude controller (a component with lambda1_phi, switching "
-                         "and width): the linear analysis of SPEC §18 is of the ISMC's law")
+                         "and width): the linear analysis of model §18 is of the ISMC's law")
 
     def number(comp: str, name: str, default: float) -> float:
         v = _value(system, typed, comp, name)
@@ -271,7 +271,7 @@ def attach_measurements(rows: list[dict[str, Any]], flights: Sequence[Flight]) -
                 row["measured_cycle_frequency_hz"] = flight.metrics["s_phi_ripple_frequency_hz"]
 
 
-# ---- the loop gain measured by injection (SPEC §18) -------------------------------------------------------------
+# ---- the loop gain measured by injection (model §18) -------------------------------------------------------------
 #: the columns of injection.csv, in order
 INJECTION_COLUMNS: tuple[str, ...] = (
     "axis", "switching", "width", "period_s", "tau_m", "delay_samples",

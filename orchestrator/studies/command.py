@@ -1,5 +1,5 @@
 """The noise-free attitude command: the position loop's law applied after a run to the true states, as its
-sensors sample and delay them (SPEC §8, §15), from the same `fmus/core` functions the PD block runs.
+sensors sample and delay them (model §8, §15), from the same `fmus/core` functions the PD block runs.
 
 The attitude controller tracks phi_d and theta_d, which the PD computes from the measured position and
 velocity. Scored against that commanded angle, the attitude error holds the sensors' noise that the outer loop

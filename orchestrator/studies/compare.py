@@ -33,7 +33,7 @@ from .session import pack_system
 FUNCTIONS: tuple[str, ...] = tuple(NAMES.values())
 SIGN = FUNCTIONS[0]
 SMOOTH: tuple[str, ...] = FUNCTIONS[1:]
-DEFAULT_WIDTH = 0.01  # rad/s, SPEC §13
+DEFAULT_WIDTH = 0.01  # rad/s, model §13
 #: the torque whose chattering the conclusion and the sensitivity figure use (all three are in the tables)
 CHATTERING_SIGNAL = "u2"
 TORQUES = ("u2", "u3", "u4")
@@ -53,9 +53,9 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
-    "default": Preset("the corrected loop of SPEC (derivative filter, yaw and acceleration feed-forward)", {}, {}),
+    "default": Preset("the corrected loop of the model (derivative filter, yaw and acceleration feed-forward)", {}, {}),
     "paper-literal": Preset(
-        "SPEC §13 paper-literal: zero desired-angle derivatives, no yaw or acceleration feed-forward, "
+        "model §13 paper-literal: zero desired-angle derivatives, no yaw or acceleration feed-forward, "
         "tanh and erf with w = 1 (as printed)",
         {"derivative_mode": 0, "yaw_ff": False, "c_ff": 0.0}, {"tanh": 1.0, "erf": 1.0}),
 }
@@ -153,7 +153,7 @@ def slope_factor(function: str) -> float:
 
 
 def effective_gain(function: str, width: float | None, lambda1: float, lambda2: float) -> float:
-    """lambda = lambda2 + lambda1 c / w [1/s], the linear gain on s inside the layer (SPEC §18); NaN for sign."""
+    """lambda = lambda2 + lambda1 c / w [1/s], the linear gain on s inside the layer (model §18); NaN for sign."""
     if function == SIGN or width is None:
         return math.nan
     return lambda2 + lambda1 * slope_factor(function) / width
@@ -165,7 +165,7 @@ def matched_width(function: str, width: float) -> float:
 
 
 def onset_width(period: float, lambda1: float, lambda2: float) -> float:
-    """SPEC §7/§13: below w = lambda1 Tc / (2 - lambda2 Tc) the sampled loop oscillates inside the layer."""
+    """model §7/§13: below w = lambda1 Tc / (2 - lambda2 Tc) the sampled loop oscillates inside the layer."""
     denominator = 2.0 - lambda2 * period
     if math.isnan(denominator) or math.isnan(lambda1):
         return math.nan  # gains unknown

@@ -70,7 +70,7 @@ SCORE_METRICS = ("rmse_position_m", "rmse_attitude_clean_rad", "max_attitude_err
 #: the metrics the paired differences (and the decision rule) are computed for
 DECIDED_METRICS = ("rmse_position_m", "rmse_attitude_clean_rad", "rotor_ripple_amplitude_rad_s")
 TORQUE_GUSTS = {**CALM, "Wind.tau_x_gust": STRONG_TORQUE_GUST_NM, "Wind.tau_y_gust": STRONG_TORQUE_GUST_NM}
-#: the black-box margins (SPEC §18): the loop with the motor block and the LoopInjection block, exact
+#: the black-box margins (model §18): the loop with the motor block and the LoopInjection block, exact
 #: measurements, flown about hover; the same injected roll torque for every controller, small enough to keep
 #: the ISMC's |s| within a tenth of its layer at the crossover
 MARGIN_SYSTEM = "RealisticInjection"

@@ -1,8 +1,8 @@
-"""The desired-angle feed-forward under the realistic world's sensors (SPEC §8, §15): where the noise enters the
+"""The desired-angle feed-forward under the realistic world's sensors (model §8, §15): where the noise enters the
 attitude loop, and the derivative filter's bandwidth chosen against the noise's spectrum.
 
-The position loop samples position and velocity every 10 ms, 10 ms late and noisy (SPEC §15). Its PD and the
-inversion turn them into phi_d, a staircase at 100 Hz; the ISMC's desired-angle filter (SPEC §8) differentiates
+The position loop samples position and velocity every 10 ms, 10 ms late and noisy (model §15). Its PD and the
+inversion turn them into phi_d, a staircase at 100 Hz; the ISMC's desired-angle filter (model §8) differentiates
 that staircase twice, and its phi_d'' enters the torque as feed-forward. This module models one attitude axis
 (roll; pitch is the same) as a linear sampled system with four inputs:
 
@@ -19,7 +19,7 @@ and the double integrator. The outputs are the attitude error against the noise-
 rotors and s; noise variances come from the inputs' spectra (a held white sequence has the spectrum
 sin^2(N theta/2) / (N sin^2(theta/2)) per sample), the command's part from its spectrum over the flight.
 
-Three feed-forwards are compared: the filter of SPEC §8 at a bandwidth omega_f, none (`zero`), and the flat
+Three feed-forwards are compared: the filter of model §8 at a bandwidth omega_f, none (`zero`), and the flat
 outputs' analytic derivatives (`flat`: phi_d' and phi_d'' of the helix through the inversion, no noise, no lag).
 `choose_bandwidth` picks the omega_f that minimises the predicted attitude error against the noise-free command;
 the realistic world flies it (fmus/core/realistic_loop.REALISTIC_OMEGA_F, model §8).
@@ -47,7 +47,7 @@ from .linear import TABLE2, _control, linear_slope, random_input_gain, switching
 FEEDFORWARDS = ("filter", "zero", "flat")
 #: the noise inputs, in the model's input order after the command
 SOURCES = ("command", "attitude", "gyro")
-#: what the torque ripple is measured above (SPEC §12)
+#: what the torque ripple is measured above (model §12)
 RIPPLE_CUTOFF_HZ = 10.0
 #: the candidate bandwidths of `choose_bandwidth` [rad/s] (the quick study's: a few of them)
 CANDIDATES_RAD_S: tuple[float, ...] = (5.0, 7.5, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 50.0, 70.0, 100.0, 150.0,
@@ -80,7 +80,7 @@ class NoiseSources:
 
 def noise_sources(sensors: Mapping[str, tuple[float, float, float, float]] = REALISTIC_SENSORS,
                   pd: AxisPdGains = AxisPdGains(), period_s: float = 1e-3, g: float = GRAVITY_M_S2) -> NoiseSources:
-    """The NoiseSources of SPEC §15's sensor groups {group: (sigma, bias walk, delay [s], sample period [s])} under
+    """The NoiseSources of model §15's sensor groups {group: (sigma, bias walk, delay [s], sample period [s])} under
     the PD `pd`: phi_d ~ -v_y/g about hover, so the command's noise is sqrt(kP^2 s_p^2 + kD^2 s_v^2)/g.
 
     Raises:
@@ -147,7 +147,7 @@ def _model(loop: FeedforwardLoop, lam: float) -> tuple[np.ndarray, ...]:
     zero_x, zero_w = np.zeros(n), np.zeros(m)
     rate_x, rate_w, acc_x, acc_w = zero_x.copy(), zero_w.copy(), zero_x.copy(), zero_w.copy()
     F = G = None
-    if loop.feedforward == "filter":  # interval-mean derivatives of the filtered command (SPEC §8)
+    if loop.feedforward == "filter":  # interval-mean derivatives of the filtered command (model §8)
         c = discretise(loop.omega_f, loop.zeta, T)
         F = np.array([[c.a11, c.a12], [c.a21, c.a22]])
         G = np.array([c.b1, c.b2])

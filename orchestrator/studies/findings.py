@@ -73,7 +73,7 @@ POSITION, ATTITUDE, COMMANDED = "rmse_position_m", "rmse_attitude_clean_rad", "r
 TORQUE_RIPPLE, ROTOR_RIPPLE, S_SPREAD = "u2_rms_above_10hz", "rotor_ripple_amplitude_rad_s", "s_phi_rms_rad_s"
 #: position leads (the vehicle's task), then the attitude against the noise-free command
 TRACKING = (POSITION, ATTITUDE)
-#: at the rotors first (SPEC §19), then the torque
+#: at the rotors first (model §19), then the torque
 CHATTERING = (ROTOR_RIPPLE, TORQUE_RIPPLE)
 
 

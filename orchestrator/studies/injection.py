@@ -1,4 +1,4 @@
-"""The loop gain at the actuator measured by sinusoid injection (SPEC §18's cross-check of `linear`).
+"""The loop gain at the actuator measured by sinusoid injection (model §18's cross-check of `linear`).
 
 One attitude axis is flown about hover with a constant reference (zero attitude, hover thrust; the position
 loop is open, as in the linear model, where the desired angle is a feed-forward that does not enter the loop

@@ -1,4 +1,4 @@
-"""Linear analysis of the ISMC attitude loop (SPEC §18): margins, poles, limit cycles and the sliding bounds.
+"""Linear analysis of the ISMC attitude loop (model §18): margins, poles, limit cycles and the sliding bounds.
 
 Inside the boundary layer every smooth switching function is linear, sw(s) ~ c s / w (c = 1 for sat,
 quasi and tanh, 2/sqrt(pi) for erf), and the ISMC of `fmus/core/ismc.py` is, per unit inertia, the
@@ -6,7 +6,7 @@ PID law u/I = ff - Kd e' - Kp e - Ki I with
 
     lambda = lambda2 + lambda1 c / w,   Kd = k1 + lambda,   Kp = k2 + lambda k1,   Ki = lambda k2
 
-(this is the "matched PID" of SPEC §16). The model here is what the code does, not a textbook idealisation:
+(this is the "matched PID" of model §16). The model here is what the code does, not a textbook idealisation:
 
 * the law reads the measured angle and the measured rate (the plant's Euler-angle rate, or the gyro):
   there is no numerical derivative in the feedback path (the derivative filter only acts on the desired
@@ -15,7 +15,7 @@ PID law u/I = ff - Kd e' - Kp e - Ki I with
 * the torque computed at t_k is held over [t_k, t_k+1) (ZOH); with the `ordered` master there is no
   computation delay, with the `jacobi` master the attitude loop has one sample of delay
   (`delay_samples = 1`; measured: the onset moves from w = 5e-4 to 1e-3 at 1 ms, as predicted here);
-* the motor (SPEC §14) is a first-order lag 1/(tau_m s + 1) on the torque (the lag of each rotor speed,
+* the motor (model §14) is a first-order lag 1/(tau_m s + 1) on the torque (the lag of each rotor speed,
   linearised about hover, is the lag of the torque it makes). Either the rotor speeds reach the plant
   continuously (a real airframe, `motor_held=False`), or, as in a co-simulation where the motor block
   has no direct feedthrough, its output is sampled and held over each communication step
@@ -71,7 +71,7 @@ SMOOTH: tuple[str, ...] = ("sat", "quasi", "tanh", "erf")
 SWITCHING: tuple[str, ...] = tuple(NAMES.values())  # sign first, then the smooth ones
 #: slope of sw(s) at 0 times w: sat, quasi, tanh have slope 1/w, erf 2/(sqrt(pi) w)
 LINEAR_SLOPE: dict[str, float] = {"sat": 1.0, "quasi": 1.0, "tanh": 1.0, "erf": 2.0 / math.sqrt(math.pi)}
-#: the paper prints tanh(s) and erf(s) with no width, i.e. w = 1 (SPEC FIX 7, the "paper-literal" rows)
+#: the paper prints tanh(s) and erf(s) with no width, i.e. w = 1 (model FIX 7, the "paper-literal" rows)
 PAPER_LITERAL_WIDTHS: dict[str, float] = {"tanh": 1.0, "erf": 1.0}
 
 #: frequency sweep: from this [rad/s] (below every time constant of the loop) ...
@@ -139,14 +139,14 @@ def effective_lambda(gains: AxisIsmcGains, switching: str | int, width: float) -
 
 
 def width_for(switching: str | int, width: float, paper_literal: bool = False) -> float:
-    """The width a case really uses: w = 1 for tanh and erf in the paper-literal setting (SPEC FIX 7)."""
+    """The width a case really uses: w = 1 for tanh and erf in the paper-literal setting (model FIX 7)."""
     name = switching_name(switching)
     return PAPER_LITERAL_WIDTHS.get(name, width) if paper_literal else width
 
 
 @dataclass(frozen=True)
 class MatchedPid:
-    """The ISMC's linear law inside the layer as a PID per unit inertia (SPEC §16):
+    """The ISMC's linear law inside the layer as a PID per unit inertia (model §16):
     u = I [ff - kD e' - kP e - kI sum(Tc e)], the parameter names of `fmus/core/pid_attitude.py`."""
 
     kD: float  # 1/s
@@ -568,7 +568,7 @@ def period_two_amplitude(gains: AxisIsmcGains, period_s: float, gain_ratio: floa
     Q(-1) = -g k1 T/2, so G(-1) = -g T / (2 - g (k1 + lambda2) T) and A = lambda1 |G(-1)| exactly.
     The same G(-1) sets the onset of the smooth functions: inside the layer v = -(lambda1 c/w) s, and the closed loop
     has a pole at z = -1 when 1 + (lambda1 c/w) G(-1) = 0, i.e. below w = c A (`critical_width` without motor and
-    delay). SPEC §7's lambda1 Tc / (2 - lambda2 Tc) is the reaching law alone (k1 = 0); 1e-3 / 1.99 = 5.025e-4 at
+    delay). model §7's lambda1 Tc / (2 - lambda2 Tc) is the reaching law alone (k1 = 0); 1e-3 / 1.99 = 5.025e-4 at
     Tc = 1 ms against its 5.013e-4.
 
     Raises:
@@ -627,7 +627,7 @@ def cg_offset_equivalent(torque: float, parameters: QuadrotorParameters = TABLE1
 
 
 def initial_sliding_variable(gains: AxisIsmcGains, e0: float, e_dot0: float = 0.0) -> float:
-    """s(0) = e'(0) + k1 e(0) with the paper's I(0) = 0 (SPEC §6) [rad/s]."""
+    """s(0) = e'(0) + k1 e(0) with the paper's I(0) = 0 (model §6) [rad/s]."""
     return e_dot0 + gains.k1 * e0
 
 
@@ -803,7 +803,7 @@ def relay_cycle_reached(loop: AxisLoop, e0: float = 0.1, steps: int = 20000) -> 
 def rotor_ripple_amplitude(torque_amplitude: float, axis: str,
                            parameters: QuadrotorParameters = TABLE1) -> float:
     """Rotor-speed amplitude [rad/s] that a torque amplitude [N m] needs about hover, through the allocator of
-    SPEC §14 (roll: u2 = l b (W4^2 - W2^2), each rotor +-u2/(2 l b) in W^2, dW = d(W^2)/(2 W_hover))."""
+    model §14 (roll: u2 = l b (W4^2 - W2^2), each rotor +-u2/(2 l b) in W^2, dW = d(W^2)/(2 W_hover))."""
     w0 = parameters.hover_rotor_speed_rad_s
     if axis == "yaw":
         return torque_amplitude / (4.0 * parameters.d) / (2.0 * w0)
@@ -927,7 +927,7 @@ def margins_table(widths: Iterable[float], periods: Iterable[float], motor_time_
         axes: which of roll, pitch, yaw.
         delay_samples: whole samples of delay (0: the `ordered` master; 1: `jacobi`, or a computation delay).
         motor_held: the motor output reaches the plant sampled and held (co-simulation) rather than continuously.
-        paper_literal: tanh and erf at w = 1 whatever `widths` says (SPEC FIX 7), one row each.
+        paper_literal: tanh and erf at w = 1 whatever `widths` says (model FIX 7), one row each.
         initial_error_rad: the attitude error at rest for the reaching-time columns.
 
     Returns:

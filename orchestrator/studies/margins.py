@@ -1,4 +1,4 @@
-"""Black-box margins: the loop gain measured through the co-simulation, by the LoopInjection block (SPEC §18).
+"""Black-box margins: the loop gain measured through the co-simulation, by the LoopInjection block (model §18).
 
 The FMI-free `injection` adds d sin(w t_k) to the torque inside its own loop of our laws; here the LoopInjection
 FMU adds it between whatever attitude controller a system has and the allocator, and the loop gain at w is

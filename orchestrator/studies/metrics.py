@@ -1,4 +1,4 @@
-"""Tracking and chattering metrics of a closed-loop run (SPEC §12), from the recorded results.
+"""Tracking and chattering metrics of a closed-loop run (model §12), from the recorded results.
 
 Signals are found by variable name among the recorded `Component.variable` columns (e.g. the one
 column ending in '.phi'), so a swapped block with the same interface names is measured the same way.
@@ -43,7 +43,7 @@ def wrap(angle: np.ndarray) -> np.ndarray:
     return np.remainder(angle + np.pi, 2 * np.pi) - np.pi
 
 
-# ---- chattering (SPEC §12) -------------------------------------------------------------------------
+# ---- chattering (model §12) -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Chattering:
     tv_rate: float  # N m / s: sum |du| / T
@@ -110,7 +110,7 @@ def chattering(u: np.ndarray, dt: float) -> Chattering:
     )
 
 
-# ---- chattering in physical units (SPEC §19) --------------------------------------------------------
+# ---- chattering in physical units (model §19) --------------------------------------------------------
 RIPPLE_CUTOFF_HZ = 10.0
 #: alpha below 1 - this counts as saturated (alpha = 1 exactly when the allocator does not scale)
 SATURATION_TOLERANCE = 1e-9
@@ -140,7 +140,7 @@ def saturation_share(alpha: np.ndarray, tolerance: float = SATURATION_TOLERANCE)
 
 @dataclass(frozen=True)
 class PhysicalChattering:
-    """SPEC §19's chattering measures; the rotor figures are those of the worst rotor (nan when absent)."""
+    """model §19's chattering measures; the rotor figures are those of the worst rotor (nan when absent)."""
 
     torque_ripple_rms_Nm: float  # RMS of the torque above the cutoff
     rotor_ripple_amplitude_rad_s: float  # the largest rotor's ripple_amplitude
@@ -159,7 +159,7 @@ def physical_chattering(dt: float, torque: np.ndarray | None = None,
         torque: a realised torque [N m] (e.g. u2).
         rotor_speeds: Omega1..Omega4 [rad/s] after the motor model.
         alpha: the allocator's torque scaling (1 = unsaturated).
-        cutoff_hz: the ripple is what lies above this frequency (10 Hz, SPEC §12).
+        cutoff_hz: the ripple is what lies above this frequency (10 Hz, model §12).
     """
     nan = math.nan
     torque_rms = rms_above(np.asarray(torque, dtype=float), dt, cutoff_hz) if torque is not None else nan
@@ -274,11 +274,11 @@ STUDY_METRICS: dict[str, str] = {
     "s_phi_ripple_frequency_hz": "dominant frequency above 10 Hz of s_phi over the last quarter of the run [Hz]",
     "u2_command_tv_rate": "TV rate of the roll torque the attitude controller commands, before allocation and "
                           "motors [N m/s]",
-    "rotor_ripple_amplitude_rad_s": "SPEC §19: sqrt(2) x RMS above 10 Hz of the rotor speed, the largest of the four "
+    "rotor_ripple_amplitude_rad_s": "model §19: sqrt(2) x RMS above 10 Hz of the rotor speed, the largest of the four "
                                     "(after the motor model) [rad/s]",
-    "rotor_ripple_frequency_hz": "SPEC §19: dominant frequency above 10 Hz of that rotor's speed [Hz]",
-    "rotor_tv_rate_rad_s2": "SPEC §19: the largest total-variation rate of a rotor speed [rad/s^2]",
-    "saturation_share": "SPEC §19: share of samples in which the allocator scales the torques (alpha < 1)",
+    "rotor_ripple_frequency_hz": "model §19: dominant frequency above 10 Hz of that rotor's speed [Hz]",
+    "rotor_tv_rate_rad_s2": "model §19: the largest total-variation rate of a rotor speed [rad/s^2]",
+    "saturation_share": "model §19: share of samples in which the allocator scales the torques (alpha < 1)",
     "rmse_attitude_clean_rad": "RMS of the attitude error vector against the noise-free command: the position loop's "
                                "law re-run after the flight on the true states as its sensors sample and delay them "
                                "(orchestrator.studies.command); rmse_attitude_rad is against the commanded angle",

@@ -1,4 +1,4 @@
-"""Paired Monte Carlo statistics and physical chattering measures (SPEC §19).
+"""Paired Monte Carlo statistics and physical chattering measures (model §19).
 
 Statistics: a condition (gusts, noise) is flown with n seeds, the same seeds for every controller, so
 that the runs are paired. Means carry 95 % confidence intervals from Student's t distribution, and a

@@ -1,4 +1,4 @@
-"""The study: the paper's claims examined as a control engineer would (SPEC §18-§20).
+"""The study: the paper's claims examined as a control engineer would (model §18-§20).
 
 A study is a list of *parts*, each a sweep (orchestrator.studies.spec) over one system, generated here and
 written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs through the sweep machinery
@@ -11,7 +11,7 @@ written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs t
   against the nominal flight);
 * the linear analysis' judge: the loop with the motor block (RealisticMotors) at widths around the
   critical one and at four motor time constants, and sign's limit cycle;
-* the realistic world (SPEC §20): the five switching functions, the k2 = 0 ablation, the super-twisting
+* the realistic world (model §20): the five switching functions, the k2 = 0 ablation, the super-twisting
   and the matched PID on the same seeds (sensor noise, gusts) in conditions: nominal, a centre-of-gravity
   offset, one mismatch at a time (the inertias alone, the mass, b-hat, d-hat, l-hat), gusty wind; the noise
   paths (one sensor group off at a time, before and after the filter fix); lambda1 at a fixed width and at a
@@ -19,7 +19,7 @@ written as `<out>/<part>/sweep.toml` beside its `results.csv`: every part runs t
   Pareto front); the control period; a large initial error and a climb that saturates the allocator.
 
 Seeds are a grid axis (`seed`), the same levels for every controller and condition, so that every
-comparison is paired (SPEC §19); they vary the sensor noise and the gusts, never the trajectory. The findings
+comparison is paired (model §19); they vary the sensor noise and the gusts, never the trajectory. The findings
 are computed in orchestrator.studies.findings and written by orchestrator.outputs.study_report.
 """
 
@@ -43,14 +43,14 @@ log = logging.getLogger(__name__)
 
 #: the attitude controller's boundary-layer width everywhere but where the width is the variable [rad/s]
 WIDTH = 0.01
-#: the paper-literal setting's shortcuts (SPEC §13), as the components of ssp/SystemStructure.ssd take them
+#: the paper-literal setting's shortcuts (model §13), as the components of ssp/SystemStructure.ssd take them
 PAPER_LITERAL = {"AttitudeController.derivative_mode": 0, "AttitudeController.yaw_ff": False,
                  "PositionController.c_ff": 0.0}
-#: SPEC §13: h = 1e-3 gives the same trajectories as 1e-4 to 1e-13, and runs faster
+#: model §13: h = 1e-3 gives the same trajectories as 1e-4 to 1e-13, and runs faster
 FIXED = {"Plant.internal_step": 1e-3}
 ERF_MATCHED = WIDTH * 2.0 / math.sqrt(math.pi)  # erf's width with sat's lambda at WIDTH
 
-#: what the realistic parts collect (SPEC §12 and §19; the attitude against the noise-free command, the spread and the
+#: what the realistic parts collect (model §12 and §19; the attitude against the noise-free command, the spread and the
 #: cycle of s, and the difference signals against a baseline run)
 REALISTIC_METRICS = (
     "rmse_attitude_rad", "rmse_phi_rad", "rmse_theta_rad", "rmse_psi_rad", "max_attitude_error_rad",
@@ -101,7 +101,7 @@ ALLOCATOR_NOMINAL = {"b": 3.13e-5, "d": 7.5e-7, "l": 0.23}
 INERTIA_SHARE, MASS_SHARE = 0.2, 0.2
 ALLOCATOR_SHARES = {"b": 0.05, "d": 0.10, "l": 0.02}
 CG_OFFSET_M = 0.003
-#: the wind of the comparison: SPEC's moderate gusts, with roll and pitch torque gusts of a third of I lambda1
+#: the wind of the comparison: the model's moderate gusts, with roll and pitch torque gusts of a third of I lambda1
 WIND_LEVEL = {"Wind.Fx_level": 0.5, "Wind.Fx_gust": 0.25, "Wind.Fy_gust": 0.25, "Wind.tau_x_gust": 2.5e-3,
               "Wind.tau_y_gust": 2.5e-3}
 CALM = {"Wind.Fx_level": 0.0, "Wind.Fx_gust": 0.0, "Wind.Fy_gust": 0.0, "Wind.tau_x_gust": 0.0, "Wind.tau_y_gust": 0.0}
@@ -111,7 +111,7 @@ LAMBDA1_GUSTS = {**WIND_LEVEL, "Wind.tau_x_gust": STRONG_TORQUE_GUST_NM, "Wind.t
 #: every sensor exact: no noise and no bias walk (the sampling and the delays stay)
 NO_NOISE = {"Sensors.sigma_position": 0.0, "Sensors.sigma_velocity": 0.0, "Sensors.sigma_attitude": 0.0,
             "Sensors.sigma_gyro": 0.0, "Sensors.bias_walk_gyro": 0.0}
-#: SPEC §8's filter bandwidth, which the realistic world replaces (REALISTIC_OMEGA_F, model §8)
+#: model §8's filter bandwidth, which the realistic world replaces (REALISTIC_OMEGA_F, model §8)
 SPEC_OMEGA_F = 100.0
 #: the large-error and saturation cases (motors on): a 0.5 rad roll at the start, and a climb of 4 m in 1 s
 LARGE_ROLL_RAD = 0.5
@@ -154,7 +154,7 @@ SENSOR_CASES: dict[str, dict[str, object]] = {
     "exact sensors": dict(NO_NOISE),
 }
 QUICK_SENSOR_CASES = ("all sensors", "no position or velocity noise", "no attitude noise", "exact sensors")
-#: the cases also flown with SPEC §8's omega_f = 100 rad/s (the feed-forward before the fix)
+#: the cases also flown with model §8's omega_f = 100 rad/s (the feed-forward before the fix)
 BEFORE_CASES = ("all sensors", "no position or velocity noise", "no attitude noise", "no gyro noise", "exact sensors")
 #: the sample periods of the realistic world's sweep [s]: every block's period, the attitude and gyro sampled at it
 SAMPLE_PERIODS = (1e-3, 2e-3, 5e-3, 1e-2)
