@@ -152,7 +152,9 @@ def test_a_position_bound_from_the_command_line_stops_the_run(built, tmp_path):
     assert np.max(np.abs(before["Plant.x"])) <= 0.5 < float(re.search(r"with ([0-9.]+) m", done.err).group(1))
 
 
-def test_ctrl_c_leaves_a_valid_results_csv_complete_so_far(built, tmp_path):
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["Ctrl-C", "SIGTERM"])
+def test_ctrl_c_leaves_a_valid_results_csv_complete_so_far(built, tmp_path, stop):
+    """Ctrl-C, and SIGTERM as a scheduler or `timeout` sends it, stop the run at a communication point."""
     box = Sandbox(tmp_path)
     exe = Path(sys.executable).with_name("quadcosim")
     csv = box.out / "results.csv"
@@ -164,7 +166,7 @@ def test_ctrl_c_leaves_a_valid_results_csv_complete_so_far(built, tmp_path):
         while not (csv.exists() and csv.stat().st_size > 100_000):  # rows are on disk: the loop is running
             assert process.poll() is None and time.monotonic() < deadline, process.communicate()
             time.sleep(0.05)
-        process.send_signal(signal.SIGINT)
+        process.send_signal(stop)
         out, err = process.communicate(timeout=120)
     finally:
         if process.poll() is None:

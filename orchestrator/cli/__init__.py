@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
 from typing import Sequence
 
@@ -109,8 +110,17 @@ def add_log_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-file", metavar="FILE", help="also write the messages at --log-level to FILE")
 
 
+def _terminate_as_interrupt(signum: int, frame: object) -> None:
+    """SIGTERM (a job scheduler, `timeout`, `kill`) stops a verb as Ctrl-C does: through the SIGINT handler in
+    force (a run's deferred interrupt stops at the next communication point), so that the rows computed so far
+    are kept and every work folder is removed, instead of the process ending where it stands."""
+    signal.raise_signal(signal.SIGINT)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:  # a host that handles SIGTERM itself keeps its handler
+        signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     args = build_parser(argv).parse_args(argv)
     handlers: list[logging.Handler] = []
     try:
