@@ -738,12 +738,18 @@ def feedforward_lines(f: Findings) -> list[str]:
 def cost_lines(run: Any) -> list[str]:
     """What the flights cost, per part (the mean wall time of a flight in its worker, from results.csv), and the
     full study's estimated wall time on two workers: each part's flights scaled by their simulated time, and by the
-    CPU time the sessions measured over the workers' wall time (on a shared machine a flight waits for the CPU)."""
+    CPU time the sessions measured over the wall time of the flights they ran (on a shared machine a flight waits for
+    the CPU; a session that was stopped records no time, and the flights it finished count for none)."""
     from ..studies.study import study_plan
 
     full = study_plan(False)
+    ran: dict[str, int] = {}  # per part, the flights the recorded sessions ran (not those they kept)
+    for session in run.sessions:
+        for part_name, counts in (session.get("parts") or {}).items():
+            ran[part_name] = ran.get(part_name, 0) + int(counts.get("ran", 0))
     work = 0.0
     walls_all = 0.0
+    walls_ran = 0.0
     lines = []
     for name, r in run.results.items():
         walls = [float(row["wall_s"]) for row in r.text_rows if _finite_text(row.get("wall_s"))]
@@ -751,15 +757,16 @@ def cost_lines(run: Any) -> list[str]:
             continue
         mean = sum(walls) / len(walls)
         walls_all += sum(walls)
+        walls_ran += sum(walls) * (min(ran[name], len(walls)) / len(walls) if name in ran else 1.0)
         part, big = run.plan.part(name), full.part(name)
         work += mean * big.stop_time / part.stop_time * big.cases
         lines.append(f"{name} {mean:.2g} s")
     if not lines:
         return []
     cpu = sum(float(s.get("cpu_s", 0.0)) for s in run.sessions)
-    share = min(1.0, cpu / walls_all) if walls_all > 0.0 and cpu > 0.0 else 1.0
+    share = min(1.0, cpu / walls_ran) if walls_ran > 0.0 and cpu > 0.0 else 1.0
     text = ["", "Mean wall time of one flight in its worker, per part: " + "; ".join(lines) + "."]
-    text.append(f"The workers' flights took {walls_all:.0f} s of wall time for {cpu:.0f} s of CPU "
+    text.append(f"The flights the recorded sessions ran took {walls_ran:.0f} s of wall time for {cpu:.0f} s of CPU "
                 f"({100 * share:.0f} %: the rest is waiting on a shared machine). The full study has {full.cases} runs; "
                 f"at this CPU time per flight it takes about {work * share / 2 / 60:.0f} min on two workers of their own "
                 f"({work / 2 / 60:.0f} min at these wall times; flights scaled by their simulated time, a baseline flown "
