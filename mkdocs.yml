@@ -86,4 +86,11 @@ nav:
       - "Switching functions: paper-literal": results/compare/paper-literal/report.md
       - "Switching functions: paper-literal, gain-matched": results/compare/paper-literal-matched/report.md
       - The first robustness sweep: results/robustness/report.md
+      - "Scorecards of the built-in controllers":
+          - The scorecards: results/evaluate/README.md
+          - ISMC (sat): results/evaluate/ismc-sat/scorecard.md
+          - Super-twisting: results/evaluate/sta/scorecard.md
+          - Matched PID: results/evaluate/pid-matched/scorecard.md
+          - LQG: results/evaluate/lqg/scorecard.md
+          - INDI: results/evaluate/indi/scorecard.md
       - "Evaluate: a PD attitude controller, quick": results/evaluate/pd-quick/scorecard.md

@@ -88,7 +88,8 @@ class RunOptions:
         progress: True for a progress report on stderr, or a callable taking the simulated time.
         check: raise the run's SimulationError (it carries the result as `error.result`); False: return the
             result with status 'diverged' or 'failed' and its `error`.
-        keep: keep the rows in the result (`values`); False for long runs written to `output`.
+        keep: keep the rows in the result (`values`); False for long runs written to `output`; a sequence of
+            recorded names keeps only those columns and the time (our engine; another keeps every column).
         start_from: a saved state (or its file, from `save_state`): the run goes on from its time, every FMU
             restored (parameters included), to `stop_time`.
         save_state: write every FMU's state at the stop time to this file.
@@ -114,7 +115,7 @@ class RunOptions:
     engine: str = "quadcosim"
     progress: bool | Callable[[float], None] = False
     check: bool = True
-    keep: bool = True
+    keep: bool | Sequence[str] = True
     start_from: str | Path | SavedState | None = None
     save_state: str | Path | None = None
     isolate: Isolate = False
@@ -283,7 +284,8 @@ def execute(sim: Simulation, options: RunOptions) -> SimulationResult:
                     return result
             settings = dataclasses.replace(sim.settings, algorithm="jacobi")
             result = run_engine(engine, system.origin, settings, output=None if output is None else Path(output),
-                                progress=on_progress, check=options.check, keep=options.keep)
+                                progress=on_progress, check=options.check,
+                                keep=options.keep if isinstance(options.keep, bool) else True)
             result.metrics_function = result_metrics
             return result
     finally:
@@ -658,7 +660,7 @@ class EvaluateResult:
 def evaluate(controller: str | Path, *, map: str | Path | None = None, seeds: int = 10, quick: bool = False,
              scheduler: str | None = None, workers: int | None = None, out: str | Path = "results/evaluate",
              executor: str | None = None, resume: bool = False, isolate: Isolate | None = None,
-             progress: bool = False, command: str | None = None,
+             progress: bool = False, command: str | None = None, baselines: str | Path | None = None,
              on_part: Callable[[str, SweepResult], None] | None = None) -> EvaluateResult:
     """Score an attitude-controller FMU of any tool: fly it in the AttitudeController's place in the realistic
     loop through the scenario suite (nominal, sensor noise, torque gusts, a CG offset, the inertias and the mass
@@ -666,7 +668,8 @@ def evaluate(controller: str | Path, *, map: str | Path | None = None, seeds: in
     the ISMC (sat), the STA, the matched PID, the LQG and INDI on the same seeds, and write the scorecard.
 
     Parameters:
-        controller: the candidate's .fmu (FMI 2.0 or 3.0).
+        controller: the candidate's .fmu (FMI 2.0 or 3.0), or a built-in controller's name (`ismc-sat`, `sta`,
+            `pid-matched`, `lqg`, `indi`): its scorecard against the other four, from its own runs.
         map: a map file of its names (`quadcosim evaluate --print-map-template`; None: our names).
         seeds: paired seeds per scenario (>= 2; quick uses 2).
         quick: fewer scenarios and 2 s flights (CI).
@@ -679,6 +682,8 @@ def evaluate(controller: str | Path, *, map: str | Path | None = None, seeds: in
             build (the candidate, from another tool); True every one; False none.
         progress: a progress bar per controller.
         command: the command line the scorecard shows.
+        baselines: a folder for the built-in controllers' sweeps instead of `out`, their finished cases kept:
+            several candidates scored against one set of built-in runs.
         on_part: called as on_part(controller_label, sweep_result) after each controller.
 
     Returns:
@@ -694,7 +699,7 @@ def evaluate(controller: str | Path, *, map: str | Path | None = None, seeds: in
     mapping = read_map(map) if map is not None else None
     run = run_evaluation(controller, out, mapping=mapping, seeds=seeds, quick=quick, executor=executor,
                          scheduler=scheduler, workers=workers, resume=resume, isolate=isolate, progress=progress,
-                         on_part=on_part)
+                         baselines=baselines, on_part=on_part)
     md, table, figures = write_scorecard(run, command)
     return EvaluateResult(run, md, table, figures)
 

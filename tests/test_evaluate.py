@@ -16,7 +16,9 @@ from lxml import etree
 
 import orchestrator
 from orchestrator import InputError
-from orchestrator.studies.evaluate import ControllerMap, map_template, read_map, resolve_wiring, scenarios
+from orchestrator.studies.baselines import design_lqg
+from orchestrator.studies.evaluate import (BUILTIN_NAMES, ControllerMap, builtin_controller, builtin_margins,
+                                           map_template, read_map, resolve_wiring, scenarios)
 from orchestrator.studies.margins import CosimMargins
 
 from .conftest import REPO
@@ -79,13 +81,20 @@ def test_the_suite_has_every_scenario_of_the_issue():
     assert full["torque gusts"]["Wind.tau_x_gust"] > 0 and full["CG 3 mm"]["Wind.tau_x_gust"] == 0.0
 
 
+@pytest.fixture(scope="module")
+def quick_baselines(tmp_path_factory):
+    """One folder of the built-in controllers' quick sweeps, shared by the evaluations of this module's group."""
+    return tmp_path_factory.mktemp("builtin")
+
+
 @pytest.mark.slow
-def test_quick_evaluate_of_our_ismc_scores_it_as_the_built_in_one(built, tmp_path):
+@pytest.mark.xdist_group("evaluate_quick")
+def test_quick_evaluate_of_our_ismc_scores_it_as_the_built_in_one(built, tmp_path, quick_baselines):
     fmu = built / "fmus" / "IsmcAttitudeController.fmu"
     mapping = tmp_path / "ismc.toml"
     mapping.write_text(parameter_table(REPO / "ssp" / "parameters" / "AttitudeController-realistic.ssv"))
     t0 = time.perf_counter()
-    result = orchestrator.evaluate(fmu, map=mapping, quick=True, out=tmp_path / "out")
+    result = orchestrator.evaluate(fmu, map=mapping, quick=True, out=tmp_path / "out", baselines=quick_baselines)
     wall = time.perf_counter() - t0
     run = result.run
     assert wall < 180.0, f"the quick evaluation took {wall:.0f} s"
@@ -118,3 +127,54 @@ def test_quick_evaluate_of_our_ismc_scores_it_as_the_built_in_one(built, tmp_pat
     assert "## Black-box margins of the roll loop" in text and f"| ISMC (sat) | {ours.crossover_rad_s:.4g} |" in text
     assert "| period 10 ms |" in text and "IsmcAttitudeController" in text and "None: every run" in text
     assert all(p.exists() and p.stat().st_size > 10_000 for p in result.figures)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("evaluate_quick")
+def test_a_built_in_controller_is_scored_against_the_other_four_from_the_same_runs(built, tmp_path, quick_baselines):
+    # the LQG's scorecard from the built-in runs (flown by the test above into quick_baselines, or here when alone)
+    lqg = orchestrator.evaluate("lqg", quick=True, out=tmp_path / "lqg", baselines=quick_baselines).run
+    assert lqg.candidate == "LQG" and lqg.builtin and list(lqg.results) == list(BUILTIN_NAMES.values())
+    assert {c.b for c in lqg.comparisons} == {"ISMC (sat)", "STA", "PID (matched)", "INDI"}
+    # the STA's scorecard flies nothing again: the same runs, so its differences are the LQG's, negated
+    sta = orchestrator.evaluate("sta", quick=True, out=tmp_path / "sta", baselines=quick_baselines).run
+    assert all(r.ran == 0 and r.skipped == r.total for r in sta.results.values())
+    for c in (c for c in lqg.comparisons if c.b == "STA"):
+        mirror = next(m for m in sta.comparisons if m.b == "LQG" and m.scenario == c.scenario and m.metric == c.metric)
+        assert mirror.mean_difference == pytest.approx(-c.mean_difference, rel=1e-12, abs=1e-15)
+        rows = {name: {r["seed"]: r[c.metric] for r in run.rows(name) if r["scenario"] == c.scenario}
+                for name in ("LQG", "STA") for run in (lqg,)}
+        assert c.mean_difference == pytest.approx(
+            sum(rows["LQG"][s] - rows["STA"][s] for s in rows["LQG"]) / len(rows["LQG"]), rel=1e-12)
+    # the LQG's black-box margins, through the co-simulation, are its design's linear analysis (model §21)
+    design = design_lqg(REPO / "ssp" / "RealisticLqg.ssd").margins[0]
+    m = lqg.margins["LQG"]
+    assert isinstance(m, CosimMargins), m
+    assert m.crossover_rad_s == pytest.approx(design.crossover_rad_s, rel=1e-3)
+    assert m.phase_margin_deg == pytest.approx(design.phase_margin_deg, abs=0.05)
+    assert m.phase_crossover_rad_s == pytest.approx(design.gain_margin_rad_s, rel=1e-3)
+    assert m.gain_margin_db == pytest.approx(design.gain_margin_db, abs=0.05)
+    text = (tmp_path / "lqg" / "scorecard.md").read_text()
+    assert "LQG, one of the five built-in controllers, flew on its own wind system" in text
+    assert "beside the other four" in text and "| LQG | 20.3" in text
+    assert "of which this command flew 0" in (tmp_path / "sta" / "scorecard.md").read_text()
+
+
+def test_a_built_in_controller_is_its_wind_systems_fmu_and_values(built, tmp_path):
+    fmu, values = builtin_controller("LQG")
+    assert fmu.name == "LqgAttitudeController.fmu" and fmu.exists()
+    lqg = {p.get("name"): float(next(iter(p)).get("value")) for p in
+           etree.parse(str(REPO / "ssp" / "parameters" / "Lqg.ssv")).iter(f"{SSV}Parameter")
+           if etree.QName(next(iter(p))).localname == "Real"}
+    assert len(lqg) > 30 and {k: values[k] for k in lqg} == lqg  # the designed gains, as the parameter set holds them
+    _, ismc = builtin_controller("ISMC (sat)")
+    assert ismc["switching"] == "sat" and ismc["width"] == 0.01  # the level that makes it, over its set
+    # INDI reads the measured rotor speeds, which the injection loop does not route: said, not guessed
+    reason = builtin_margins("INDI", tmp_path / "indi.ssd")
+    assert isinstance(reason, str) and "Omega1, Omega2, Omega3, Omega4" in reason
+
+
+def test_an_unknown_controller_name_lists_the_built_in_ones(built, tmp_path):
+    done = Sandbox(tmp_path).run("evaluate", "lgq", "--out", "out")
+    done.refused(2, "the controller must be an FMU (.fmu) or a built-in controller's name (ismc-sat, sta, "
+                    "pid-matched, lqg, indi)", 'did you mean "lqg"')

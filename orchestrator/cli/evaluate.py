@@ -19,6 +19,9 @@ EXAMPLES = """examples:
   quadcosim evaluate MyController.fmu --map my.toml --quick --out q      fewer scenarios, 2 seeds, 2 s flights
   quadcosim evaluate MyController.fmu --map my.toml --out results/mine --resume   continue after an interruption
   quadcosim evaluate MyController.fmu --scheduler tcp://10.0.0.5:8786 --out results/mine   on a Dask cluster
+  quadcosim evaluate lqg --baselines results/builtin --out results/lqg     a built-in controller against the other four
+  quadcosim evaluate Other.fmu --baselines results/builtin --out results/other   reuses the built-in runs there
+built-in controllers (as CONTROLLER): ismc-sat, sta, pid-matched, lqg, indi
 
 outputs in --out: scorecard.md, scorecard.csv, scorecard_rmse_position_m.png,
 scorecard_rotor_ripple_amplitude_rad_s.png, system/Candidate.ssd (the loop it flew in), and one folder per
@@ -31,7 +34,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(api.evaluate_map_template(Path(args.print_map_template)), end="")
         return 0
     if args.controller is None:
-        raise InputError("evaluate: give the controller's FMU (or --print-map-template FMU)")
+        raise InputError("evaluate: give the controller's FMU or a built-in controller's name "
+                         "(or --print-map-template FMU)")
     if args.out is None:
         raise InputError("evaluate: give --out DIR, the folder of the scorecard")
     words = ["quadcosim", "evaluate"] + [shlex.quote(a) for a in sys.argv[2:]] if len(sys.argv) > 1 and \
@@ -46,7 +50,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     result = api.evaluate(Path(args.controller), map=args.map, seeds=args.seeds, quick=args.quick,
                           scheduler=args.scheduler, workers=args.workers, out=Path(args.out),
                           executor="serial" if args.serial else None, resume=args.resume, isolate=isolate,
-                          progress=not args.quiet, command=" ".join(words) if words else None, on_part=part_done)
+                          progress=not args.quiet, command=" ".join(words) if words else None,
+                          baselines=args.baselines, on_part=part_done)
     run = result.run
     better = [c for c in result.comparisons if c.decision == "a better"]
     worse = [c for c in result.comparisons if c.decision == "b better"]
@@ -77,7 +82,8 @@ def add_parsers(subparsers) -> None:
                     "the scorecard with 95 % CIs on the paired differences and the study's decision rule. A map "
                     "file names its inputs, outputs and sample-period parameter where they differ from ours.",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("controller", nargs="?", metavar="CONTROLLER", help="the candidate's .fmu")
+    p.add_argument("controller", nargs="?", metavar="CONTROLLER",
+                   help="the candidate's .fmu, or a built-in controller (ismc-sat, sta, pid-matched, lqg, indi)")
     p.add_argument("--map", metavar="MAP.toml", help="its names where they differ from ours (see --print-map-template)")
     p.add_argument("--print-map-template", metavar="CONTROLLER",
                    help="print a map file for this FMU, pre-filled where its names are ours; run nothing")
@@ -87,6 +93,8 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the cases on this existing Dask cluster")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--serial", action="store_true", help="every case in this process, one after the other")
+    p.add_argument("--baselines", metavar="DIR",
+                   help="keep the built-in controllers' sweeps in DIR (not in --out) and reuse their finished runs")
     p.add_argument("--resume", action="store_true", help="keep the cases already in each controller's results.csv")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--isolate-all", action="store_true",

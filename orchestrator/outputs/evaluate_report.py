@@ -116,6 +116,13 @@ def scenario_figure(run: EvaluationRun, metric: str) -> Figure:
     return fig
 
 
+def _cost(run: EvaluationRun) -> str:
+    total, ran = sum(r.total for r in run.results.values()), sum(r.ran for r in run.results.values())
+    if ran == total:
+        return f"{total} runs in {run.wall_s:.0f} s"
+    return f"{total} runs, of which this command flew {ran} in {run.wall_s:.0f} s (the others kept from an earlier one)"
+
+
 def write_scorecard(run: EvaluationRun, command: str | None = None) -> tuple[Path, Path, list[Path]]:
     """Write scorecard.md, scorecard.csv and the figures (scorecard_<metric>.png) into run.out.
 
@@ -130,10 +137,14 @@ def write_scorecard(run: EvaluationRun, command: str | None = None) -> tuple[Pat
         lines += [f"`{command}`", ""]
     period = f"its sample period `{run.sample_period}`" if run.sample_period else "no sample-period parameter (it "\
         "runs at the communication step in the period scenarios)"
-    lines += [f"{run.candidate} flew in the AttitudeController's place in the realistic loop (RealisticWind.ssd, the "
-              f"wind calm but for the torque gusts), {len(run.scenarios)} scenarios x {run.seeds} paired seeds of "
-              f"{run.stop_time:g} s{' (quick)' if run.quick else ''}, beside the five built-in controllers on the "
-              f"same seeds; {period}. {sum(r.total for r in run.results.values())} runs in {run.wall_s:.0f} s.", "",
+    where = (f"{run.candidate}, one of the five built-in controllers, flew on its own wind system (the realistic loop, "
+             "the wind calm but for the torque gusts)" if run.builtin else
+             f"{run.candidate} flew in the AttitudeController's place in the realistic loop (RealisticWind.ssd, the "
+             "wind calm but for the torque gusts)")
+    beside = "beside the other four" if run.builtin else "beside the five built-in controllers"
+    lines += [f"{where}, {len(run.scenarios)} scenarios x {run.seeds} paired seeds of "
+              f"{run.stop_time:g} s{' (quick)' if run.quick else ''}, {beside} on the "
+              f"same seeds; {period}. {_cost(run)}.", "",
               "Each cell: the mean over the seeds whose runs finished, with its 95 % confidence interval (Student's "
               "t; a bare number where the runs do not vary). Lower is better for every metric.", ""]
     for metric in SCORE_METRICS:
@@ -145,7 +156,7 @@ def write_scorecard(run: EvaluationRun, command: str | None = None) -> tuple[Pat
                                                       for n in run.results) + " |")
         lines.append("")
     lines += ["## Paired differences and decisions", "",
-              f"{run.candidate} minus each built-in controller, per scenario, over the seeds both finished: the mean "
+              f"{run.candidate} minus each {'other ' if run.builtin else ''}built-in controller, per scenario, over the seeds both finished: the mean "
               "difference with its 95 % CI, and the study's decision rule (a difference inside 5 % of the smaller "
               f"mean is *equivalent*; Holm's correction over the {len(run.comparisons)} comparisons of this "
               "scorecard; *undecided* where the test does not reject at 5 %).", ""]

@@ -64,6 +64,9 @@ BASELINES: dict[str, tuple[str, dict[str, object]]] = {
 #: synchronisation delay (1 ms) must be whole periods, so they become one period where it is longer
 PERIOD_EXTRAS: dict[str, Callable[[float], dict[str, object]]] = {
     "INDI": lambda period: {"AttitudeController.sync": max(period, 1e-3), "Sensors.delay_rotor": max(period, 1e-3)}}
+#: the built-in controllers by the short name a user gives as CONTROLLER (`quadcosim evaluate lqg`)
+BUILTIN_NAMES: dict[str, str] = {"ismc-sat": "ISMC (sat)", "sta": "STA", "pid-matched": "PID (matched)",
+                                 "lqg": "LQG", "indi": "INDI"}
 #: what the scorecard shows, in its order (lower is better for each): tracking, then the actuators' ripple
 SCORE_METRICS = ("rmse_position_m", "rmse_attitude_clean_rad", "max_attitude_error_rad",
                  "rotor_ripple_amplitude_rad_s", "u2_rms_above_10hz", "saturation_share")
@@ -286,6 +289,45 @@ def candidate_system(fmu: Path, wiring: Wiring, target: Path, base: str = BASE_S
     return target
 
 
+def builtin_label(controller: str | Path) -> str | None:
+    """The label of the built-in controller that `controller` names (a short name of BUILTIN_NAMES or a label,
+    not a file), or None for anything else (an FMU's path)."""
+    text = str(controller)
+    if text in BUILTIN_NAMES:
+        return BUILTIN_NAMES[text]
+    return text if text in BASELINES else None
+
+
+def builtin_controller(label: str) -> tuple[Path, dict[str, object]]:
+    """A built-in controller's FMU and the parameter values its wind system gives it (its parameter sets, then
+    the levels that make it): what puts the same controller into another system, e.g. the injection loop.
+
+    Raises: InputError when its wind system has no AttitudeController or a parameter set cannot be read."""
+    from ..errors import ProblemList
+    from ..ssp.reader import read_ssv
+
+    system_name, levels = BASELINES[label]
+    source = project.system_path(system_name)
+    root = parse_xml(source).getroot()
+    ssd = f"{{{NS['ssd']}}}"
+    comp = next((c for c in root.iter(f"{ssd}Component") if c.get("name") == COMPONENT), None)
+    if comp is None:
+        raise InputError(f"has no component {COMPONENT!r}", file=source)
+    values: dict[str, object] = {}
+    for binding in comp.iter(f"{ssd}ParameterBinding"):
+        ref = binding.get("source")
+        if not ref:
+            continue
+        problems = ProblemList()
+        for parameter in read_ssv(source.parent / ref, ref, problems):
+            values[parameter.name] = parameter.value
+        if problems:
+            raise InputError(f"cannot read {ref}: {problems.joined()}", file=source)
+    prefix = f"{COMPONENT}."
+    values.update({k[len(prefix):]: v for k, v in levels.items() if k.startswith(prefix)})
+    return (source.parent / comp.get("source", "")).resolve(), values
+
+
 # ---- the scenarios ------------------------------------------------------------------------------------------
 def scenarios(quick: bool, period_parameter: str | None = SAMPLE_PERIOD) -> dict[str, dict[str, object]]:
     """The scenario suite by label, as the values that make each on a wind system (the wind calm but for the torque
@@ -383,6 +425,8 @@ class EvaluationRun:
     #: the roll loop's margins through the co-simulation, by controller (the candidate's and the ISMC's), or why
     #: they could not be found
     margins: dict[str, CosimMargins | str] = field(default_factory=dict)
+    #: the candidate is one of the built-in controllers, scored from its own runs against the other four
+    builtin: bool = False
 
     def rows(self, controller: str) -> list[dict[str, Any]]:
         """One controller's rows in the order of its cases (scenario by scenario, seed by seed)."""
@@ -425,18 +469,26 @@ def run_evaluation(controller: str | Path, out: str | Path, *, mapping: Controll
                    seeds: int = DEFAULT_SEEDS, quick: bool = False, executor: str | None = None,
                    scheduler: str | None = None, workers: int | None = None, resume: bool = False,
                    isolate: bool | list[str] | tuple[str, ...] | None = None, progress: bool = False,
+                   baselines: str | Path | None = None,
                    on_part: Callable[[str, SweepResult], None] | None = None) -> EvaluationRun:
     """Fly the candidate FMU `controller` and the five built-in controllers through the scenario suite.
 
-    Parameters: `out` the evaluation's folder (a subfolder per controller with its sweep.toml and results.csv,
-    system/ with the candidate's system); `mapping` its names; `seeds` paired seeds per scenario (quick: 2);
-    `executor`, `scheduler`, `workers` as for a sweep; `resume` keep finished cases; `isolate` the FMUs in a
-    process of their own (None: the components quadcosim did not build, project.third_party_components);
-    `on_part(label, result)` after each controller.
+    Parameters: `controller` the candidate's .fmu, or a built-in controller's name (BUILTIN_NAMES: `lqg`, ...),
+    which is then scored against the other four from its own runs; `out` the evaluation's folder (a subfolder per
+    controller with its sweep.toml and results.csv, system/ with the candidate's system); `mapping` its names;
+    `seeds` paired seeds per scenario (quick: 2); `executor`, `scheduler`, `workers` as for a sweep; `resume` keep
+    finished cases; `isolate` the FMUs in a process of their own (None: the components quadcosim did not build,
+    project.third_party_components); `baselines` a folder that holds (or receives) the built-in controllers'
+    sweeps instead of `out`, their finished cases always kept, so that several candidates share one set of
+    built-in runs; `on_part(label, result)` after each controller.
     Returns: the EvaluationRun. Raises: InputError for a bad FMU, map or option (before anything runs)."""
+    builtin = builtin_label(controller)
     fmu = Path(controller)
-    if fmu.suffix.lower() != ".fmu":
-        raise InputError("the controller must be an FMU (.fmu)", file=fmu)
+    if builtin is None and fmu.suffix.lower() != ".fmu":
+        raise InputError("the controller must be an FMU (.fmu) or a built-in controller's name "
+                         f"({', '.join(BUILTIN_NAMES)}){did_you_mean(str(controller), BUILTIN_NAMES)}", file=fmu)
+    if builtin is not None and mapping is not None:
+        raise InputError(f"--map: {controller} is a built-in controller with our names; a map is for an FMU")
     if seeds < 2:
         raise InputError(f"--seeds: {seeds} seeds give no confidence interval: use 2 or more")
     if workers is not None and workers < 1:
@@ -444,48 +496,75 @@ def run_evaluation(controller: str | Path, out: str | Path, *, mapping: Controll
     if executor is None:
         executor = "dask" if scheduler else ("serial" if workers == 1 else "processes")
     out = Path(out)
-    wiring = resolve_wiring(fmu, mapping)
     stop_time = QUICK_STOP_TIME_S if quick else STOP_TIME_S
+    wiring = resolve_wiring(fmu, mapping) if builtin is None else None  # refused before anything is written
     out.mkdir(parents=True, exist_ok=True)
-    system = candidate_system(fmu, wiring, out / "system" / "Candidate.ssd")
-    label = fmu.stem
-    with load_system(system) as loaded:  # the candidate's system checked, names and units, before anything runs
-        outputs = loaded.output_names()
-        check_metrics(SCORE_METRICS, outputs + [f"{COMPONENT}.{o}" for o in wiring.outputs], str(fmu.name),
-                      file=fmu)
-        own_isolation = list(project.third_party_components(loaded)) if isolate is None else isolate
-    parameters = {f"{COMPONENT}.{k}": v for k, v in (mapping.parameters if mapping else {}).items()}
-    entries = [Entry(label, system, parameters, wiring)]
-    entries += [Entry(name, project.system_path(sys_name), values) for name, (sys_name, values) in BASELINES.items()]
-    if label in BASELINES:
-        raise InputError(f"the candidate's name {label!r} is a built-in controller's: rename the FMU", file=fmu)
+    builtins = [Entry(name, project.system_path(sys_name), values) for name, (sys_name, values) in BASELINES.items()]
+    parameters: dict[str, object] = {}
+    own_isolation: bool | list[str] | tuple[str, ...] = False
+    if wiring is not None:
+        system = candidate_system(fmu, wiring, out / "system" / "Candidate.ssd")
+        label = fmu.stem
+        with load_system(system) as loaded:  # the candidate's system checked, names and units, before anything runs
+            outputs = loaded.output_names()
+            check_metrics(SCORE_METRICS, outputs + [f"{COMPONENT}.{o}" for o in wiring.outputs], str(fmu.name),
+                          file=fmu)
+            own_isolation = list(project.third_party_components(loaded)) if isolate is None else isolate
+        parameters = {f"{COMPONENT}.{k}": v for k, v in (mapping.parameters if mapping else {}).items()}
+        if label in BASELINES:
+            raise InputError(f"the candidate's name {label!r} is a built-in controller's: rename the FMU", file=fmu)
+        entries = [Entry(label, system, parameters, wiring)] + builtins
+        period_name: str | None = wiring.sample_period
+    else:
+        assert builtin is not None  # no wiring: the candidate is a built-in controller
+        label, entries, period_name = builtin, builtins, SAMPLE_PERIOD
+    shared = Path(baselines) if baselines is not None else out
     n = QUICK_SEEDS if quick else seeds
     t0 = time.perf_counter()
     results: dict[str, SweepResult] = {}
     for entry in entries:
         part = entry_part(entry, quick, n, stop_time)
-        folder = out / part.name
+        folder = (out if entry.wiring is not None else shared) / part.name
         folder.mkdir(parents=True, exist_ok=True)
         spec = folder / "sweep.toml"
         iso = own_isolation if entry.wiring is not None else (isolate if isolate not in (None,) else False)
         iso_value = list(iso) if isinstance(iso, tuple) else (iso or None)  # a sweep file holds a list
         spec.write_text(part.toml(entry.system, folder, iso_value), encoding="utf-8")
         log.info("evaluate: %s (%d cases)", entry.label, part.cases)
+        keep = resume or (baselines is not None and entry.wiring is None)
         results[entry.label] = run_sweep(spec, folder, executor=executor, scheduler=scheduler, workers=workers,
-                                         resume=resume, progress=progress)
+                                         resume=keep, progress=progress)
         if on_part is not None:
             on_part(entry.label, results[entry.label])
-    margins = {label: black_box_margins(candidate_system(fmu, wiring, out / "system" / "CandidateInjection.ssd",
-                                                        base=MARGIN_SYSTEM), parameters,
-                                         tuple(own_isolation) if isinstance(own_isolation, list) else bool(own_isolation)),
-               "ISMC (sat)": black_box_margins(project.system_path(MARGIN_SYSTEM), {}, False)}
-    labels = list(scenarios(quick, wiring.sample_period))
+    margins: dict[str, CosimMargins | str] = {}
+    if wiring is not None:
+        margins[label] = black_box_margins(
+            candidate_system(fmu, wiring, out / "system" / "CandidateInjection.ssd", base=MARGIN_SYSTEM), parameters,
+            tuple(own_isolation) if isinstance(own_isolation, list) else bool(own_isolation))
+    elif label != "ISMC (sat)":
+        margins[label] = builtin_margins(label, out / "system" / "CandidateInjection.ssd")
+    margins["ISMC (sat)"] = black_box_margins(project.system_path(MARGIN_SYSTEM), {}, False)
+    labels = list(scenarios(quick, period_name))
     failures = [Failure(name, str(r["scenario"]), str(r["seed"]), str(r["status"]), failure_time(str(r["message"])),
                         str(r["message"]))
                 for name, res in results.items() for r in res.rows if r["status"] != "ok"]
     comparisons = compare_entries(label, results, labels)
     return EvaluationRun(label, out, quick, n, stop_time, entries, results, comparisons, failures,
-                         time.perf_counter() - t0, labels, wiring.sample_period, margins)
+                         time.perf_counter() - t0, labels, period_name, margins, builtin=builtin is not None)
+
+
+def builtin_margins(label: str, target: Path) -> CosimMargins | str:
+    """A built-in controller's black-box margins: its FMU and parameter values (builtin_controller) in the
+    AttitudeController's place of the injection loop (`target`, written), or why they are not measured there (a
+    controller that reads a signal the injection loop does not give it, e.g. INDI's measured rotor speeds)."""
+    fmu, values = builtin_controller(label)
+    loose = [v.name for v in fmu_variables(fmu).values() if v.causality == "input" and v.name not in INTERFACE_INPUTS]
+    if loose:
+        return (f"not measured: {label} reads {', '.join(loose)}, which the injection loop ({MARGIN_SYSTEM}.ssd) does "
+                "not give its attitude controller")
+    wiring = resolve_wiring(fmu, ControllerMap(parameters=values))
+    system = candidate_system(fmu, wiring, target, base=MARGIN_SYSTEM)
+    return black_box_margins(system, {f"{COMPONENT}.{k}": v for k, v in values.items()}, False)
 
 
 def black_box_margins(system: Path, parameters: Mapping[str, object],
@@ -500,5 +579,5 @@ def black_box_margins(system: Path, parameters: Mapping[str, object],
         return str(error.describe() if isinstance(error, QuadcosimError) else error)
 
 
-__all__ = ["ControllerMap", "EvaluationRun", "Failure", "read_map", "map_template", "resolve_wiring",
+__all__ = ["BUILTIN_NAMES", "builtin_label", "builtin_controller", "ControllerMap", "EvaluationRun", "Failure", "read_map", "map_template", "resolve_wiring",
            "candidate_system", "scenarios", "run_evaluation", "compare_entries"]
