@@ -146,6 +146,15 @@ def test_run_writes_results_metrics_and_figures(built, tmp_path, capsys):
     assert len(traj) == 3001 and traj["time"][-1] == pytest.approx(3.0)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["rmse_x_m"] < 2e-3 and metrics["u2_tv_rate"] > 0
+    # the metrics come from the columns kept in memory: the same numbers as from results.csv read back
+    from orchestrator.engine.recorder import read_results
+    from orchestrator.studies.metrics import flight_columns, metrics_of
+
+    columns = list(traj.dtype.names[1:])
+    again = metrics_of(read_results(tmp_path / "results.csv", flight_columns(columns)), 0.0).as_row()
+    numbers = [k for k, v in again.items() if isinstance(v, float) and "wall" not in k]
+    same = [k for k in numbers if metrics[k] == again[k] or (metrics[k] != metrics[k] and again[k] != again[k])]
+    assert len(numbers) > 20 and same == numbers, sorted(set(numbers) - set(same))
     for name in ("tracking_3d", "tracking_xy", "attitude", "sliding_variables", "controls"):
         assert (tmp_path / f"{name}.png").stat().st_size > 10_000, name
 

@@ -86,6 +86,22 @@ def test_every_type_runs_in_the_c_loop_as_in_the_python_loop_row_for_row(typed_s
         assert np.array_equal(r["B.echo_count"][2:], k[1:-1])
 
 
+def test_keeping_some_columns_keeps_them_as_the_whole_run_has_them(typed_system):
+    """keep=[names]: only those columns (every type, a String among them) and the time stay in memory."""
+    whole, _ = run(typed_system, native_loop=True)
+    chosen = ["A.label", "A.count", "A.odd", "V.x0", "F2.Enumeration_output"]
+    with load_system(typed_system) as system:
+        sim = Simulation(system, RunSettings(limits={}))
+        try:
+            part = sim.run(check=False, keep=chosen)
+        finally:
+            sim.close()
+    assert sorted(part.values.dtype.names) == sorted(["time"] + chosen) and part.rows == whole.rows == 301
+    for name in ["time"] + chosen:
+        assert part.values[name].dtype == whole.values[name].dtype, name
+        assert list(part.values[name]) == list(whole.values[name]), name
+
+
 def test_texts_at_an_output_interval_are_the_python_loops(typed_system):
     c_run, used = run(typed_system, native_loop=True, output_interval=0.004)
     py_run, _ = run(typed_system, native_loop=False, output_interval=0.004)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -108,6 +109,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             keep=False, isolate=isolate, step_timeout=step_timeout,
             sample_periods=parse_sample_periods(args.sample_period))
         sim = api.prepare(system, options)  # every input checked before anything is written
+        if args.engine == "quadcosim":  # the columns the metrics and figures read stay in memory, the rest on disk
+            wanted = flight_columns(sim.recorded)
+            options = dataclasses.replace(options, keep=True if wanted is None else tuple(wanted))
         make_out_dir(out)
         fmu_messages = fmu_log_file(out / "fmu.log")  # every FMU message of the run, whatever --log-level says
         try:
@@ -126,9 +130,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"  note: {note}")
     if result.settings.get("saved_state"):
         print(f"saved every FMU's state at t = {result.final_time:g} s in {result.settings['saved_state']}")
-    # memory stays flat over the run: the rows are on disk, and the metrics and figures read back what they use
-    wanted = flight_columns(result.columns)
-    results = (read_parquet(csv, wanted)[0] if csv.suffix == ".parquet" else read_results(csv, wanted))
+    if result.values is not None:  # our master kept the columns the metrics and figures read
+        results = {name: result.values[name] for name in result.values.dtype.names or ()}
+    else:  # another engine's rows are on disk: read back what the metrics and figures use
+        wanted = flight_columns(result.columns)
+        results = (read_parquet(csv, wanted)[0] if csv.suffix == ".parquet" else read_results(csv, wanted))
     metrics = metrics_of(results, result.wall_seconds)  # a flight's tracking and chattering, else every output's
     print(metrics_text(metrics))
     (out / "metrics.json").write_text(json.dumps(metrics.as_row(), indent=2) + "\n")

@@ -74,18 +74,38 @@ class CsvObserver:
 
 class MemoryObserver:
     """The rows kept in memory: one array of the expected size, filled block by block (grown if a run hands
-    over more), so that the structured result of an all-Real run is a view of it, not a copy."""
+    over more), so that the structured result of an all-Real run is a view of it, not a copy.
 
-    def __init__(self) -> None:
+    Parameters: `columns` keep only these recorded columns (and the time), e.g. those a run's metrics and
+    figures read, so that a long run keeps a fraction of its rows in memory; None keeps every column."""
+
+    def __init__(self, columns: Sequence[str] | None = None) -> None:
+        self.wanted = None if columns is None else set(columns)
         self.kept = np.empty((0, 1))
         self.kept_texts: np.ndarray | None = None  # the String columns' cells, when there are any
         self.count = 0
+        self.columns: list[str] = []  # the kept columns, numbers first as the block has them, then Strings
+        self.types: list[str] = []
+        self._numbers: np.ndarray | None = None  # the block's columns kept (None: all)
+        self._texts: np.ndarray | None = None
 
     def start(self, columns: Sequence[str], expected_rows: int, types: Sequence[str]) -> None:
         rows = max(expected_rows, 1)
-        self.kept = np.empty((rows, 1 + sum(1 for t in types if t != "String")))
-        strings = sum(1 for t in types if t == "String")
-        self.kept_texts = np.empty((rows, strings), dtype=object) if strings else None
+        numbers = [(c, t) for c, t in zip(columns, types) if t != "String"]
+        strings = [(c, t) for c, t in zip(columns, types) if t == "String"]
+        if self.wanted is None:
+            kept_numbers, kept_strings = numbers, strings
+            self._numbers = self._texts = None
+        else:
+            kept_numbers = [(c, t) for c, t in numbers if c in self.wanted]
+            kept_strings = [(c, t) for c, t in strings if c in self.wanted]
+            self._numbers = np.array([0] + [1 + i for i, (c, _) in enumerate(numbers) if c in self.wanted],
+                                     dtype=np.intp)
+            self._texts = np.array([i for i, (c, _) in enumerate(strings) if c in self.wanted], dtype=np.intp)
+        self.columns = [c for c, _ in kept_numbers + kept_strings]
+        self.types = [t for _, t in kept_numbers + kept_strings]
+        self.kept = np.empty((rows, 1 + len(kept_numbers)))
+        self.kept_texts = np.empty((rows, len(kept_strings)), dtype=object) if kept_strings else None
         self.count = 0
 
     def rows(self, block: np.ndarray, texts: np.ndarray | None = None) -> None:
@@ -95,17 +115,19 @@ class MemoryObserver:
             self.kept = _grown(self.kept, self.count, size)
             if self.kept_texts is not None:
                 self.kept_texts = _grown(self.kept_texts, self.count, size)
-        self.kept[self.count:end] = block
+        self.kept[self.count:end] = block if self._numbers is None else block[:, self._numbers]
         if texts is not None and self.kept_texts is not None:
-            self.kept_texts[self.count:end] = texts
+            self.kept_texts[self.count:end] = texts if self._texts is None else texts[:, self._texts]
         self.count = end
 
     def close(self) -> None:
         pass
 
-    def structured(self, columns: Sequence[str], types: Sequence[str]) -> np.ndarray:
+    def structured(self, columns: Sequence[str] | None = None, types: Sequence[str] | None = None) -> np.ndarray:
         """Every kept row as a structured array (see `structured`); a view of the kept rows when every column
-        is Real."""
+        is Real. `columns` and `types` default to the kept ones (those given to `start`, or the subset)."""
+        columns = self.columns if columns is None or self.wanted is not None else columns
+        types = self.types if types is None or self.wanted is not None else types
         block = self.kept[:self.count]
         if all(t == "Real" for t in types):
             dtype = np.dtype([("time", np.float64)] + [(name, np.float64) for name in columns])

@@ -22,7 +22,7 @@ import math
 import time
 from fnmatch import fnmatchcase
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from ..errors import InputError, SimulationError, a_or_an, did_you_mean
 from .fmu import FmuInstance
@@ -389,7 +389,8 @@ class Simulation:
             raise InputError(f"the run's stop time {stop!r} s is not within [{begin:g}, {self.stop_time:g}] s")
         return float(stop)
 
-    def run(self, parameters: dict[str, object] | None = None, *, output: Path | None = None, keep: bool = True,
+    def run(self, parameters: dict[str, object] | None = None, *, output: Path | None = None,
+            keep: bool | Sequence[str] = True,
             on_row: Callable[[float, list[float]], None] | None = None,
             progress: Callable[[float], None] | None = None, observers: tuple[Observer, ...] = (),
             after_initialize: Callable[["Simulation"], None] | None = None, check: bool = True,
@@ -400,7 +401,8 @@ class Simulation:
         Parameters:
             parameters: 'Component.variable' -> value for this run, on top of the settings' overrides.
             output: results.csv to write as the run goes (a block at least every `flush_seconds`).
-            keep: keep the rows in the result (`values`, a structured array).
+            keep: keep the rows in the result (`values`, a structured array); a sequence of recorded names
+                keeps only those columns (and the time), e.g. what a long run's metrics read.
             on_row: called with (t, values) for every row, as blocks are handed over.
             progress: called with the time of the latest row (a few times a second of simulated time;
                 it may raise KeyboardInterrupt to stop the run at that point).
@@ -437,7 +439,8 @@ class Simulation:
         sinks: list[Observer] = []
         if output is not None:  # results.csv, or results.parquet with its provenance
             sinks.append(observer_for(Path(output), self.provenance if Path(output).suffix == ".parquet" else None))
-        memory = MemoryObserver() if keep else None
+        memory = (MemoryObserver(None if keep is True else list(keep))
+                  if keep is True or not isinstance(keep, bool) else None)
         if memory is not None:
             sinks.append(memory)
         if on_row is not None:
@@ -478,7 +481,7 @@ class Simulation:
         terminated = ended[0] if ended else None
         final_time = rows.last_time if rows.last_time is not None else t0
         result = SimulationResult(
-            values=memory.structured(self.recorded, self.recorded_types) if memory is not None else None,
+            values=memory.structured() if memory is not None else None,
             columns=list(self.recorded), rows=rows.count, final_time=final_time,
             wall_seconds=time.perf_counter() - wall0, status=status_of(error), error=error,
             settings={**self.settings.describe(), "start_time": t0, "stop_time": stop, "step": h,
