@@ -22,6 +22,7 @@ from fmus.core.parameters import AxisIsmcGains, HelixParameters
 
 from .analysis import agrees, measured_regime
 from .compare import Case, Outcome, effective_gain, pareto_front
+from .fronts import FrontLevel, Fronts, front_levels, fronts
 from .feedforward import (CANDIDATES_RAD_S, QUICK_CANDIDATES_RAD_S, BandwidthChoice, FeedforwardLoop, NoiseSources,
                           Prediction, choose_bandwidth, noise_sources, predict)
 from .linear import (axis_loop, critical_width, describing_function_limit_cycle, is_stable, loop_margins,
@@ -425,6 +426,56 @@ def realistic_front(run: StudyRun, family: list[Comparison]) -> WidthFront:
     return WidthFront(points, best, against)
 
 
+# ---- the iso-chattering fronts (issue 27) --------------------------------------------------------------------------
+#: what the fronts read of each run: tracking, the ripple, and the spread of s (the gain on s it implies)
+FRONT_METRICS = (POSITION, ATTITUDE, ROTOR_RIPPLE, S_SPREAD)
+#: E|z|^1.5 of a standard Gaussian z: the STA's random-input gain alpha E|s|^1.5 / sigma^2 = alpha E|z|^1.5 / sqrt(sigma)
+GAUSS_ABS_MOMENT_1_5 = 2.0 ** 0.75 * math.gamma(1.25) / math.sqrt(math.pi)
+
+
+def iso_fronts(run: StudyRun) -> Fronts | None:
+    """The fronts of every family the study flew (study.FRONT_FAMILIES: the ISMC's rows are pareto_realistic's),
+    position and clean attitude RMSE against the rotor ripple; None with fewer than two families."""
+    from .study import FRONT_FAMILIES
+
+    levels: dict[str, list[FrontLevel]] = {}
+    for family, (_, part_name) in FRONT_FAMILIES.items():
+        if part_name not in run.results:
+            continue
+        meaning = run.plan.part(part_name).meaning
+        parameters = {label: float(m.get("width", m.get("parameter", math.nan))) for label, m in meaning.items()}
+        levels[family] = front_levels(run.rows(part_name), family, parameters, FRONT_METRICS)
+    return fronts(levels, TRACKING, ROTOR_RIPPLE) if len(levels) >= 2 else None
+
+
+def gain_on_s(level: FrontLevel) -> float:
+    """The law's gain on the sliding variable s at the level's measured spread of s_phi [1/s] (the random-input
+    describing function, model §18): the PID's lambda (a linear law); the ISMC's lambda2 + lambda1 N_sat(sigma); the
+    STA's lambda2 + alpha E|z|^1.5 / sqrt(sigma). NaN for the LQG and INDI (no surface) or without a spread."""
+    from fmus.core.sta import levant_gains
+
+    if level.family == "PID":
+        return level.parameter
+    sigma = level.mean(S_SPREAD)
+    if not sigma > 0.0:
+        return math.nan
+    if level.family == "ISMC":
+        return LAMBDA2 + GAINS.lambda1 * random_input_gain("sat", level.parameter, sigma)
+    if level.family == "STA":
+        alpha, _ = levant_gains(level.parameter)
+        return LAMBDA2 + alpha * GAUSS_ABS_MOMENT_1_5 / math.sqrt(sigma)
+    return math.nan
+
+
+def lqg_crossover(level: FrontLevel) -> float:
+    """The roll loop's gain crossover of an LQG level's design [rad/s] (design_lqg's margins); NaN for others."""
+    if level.family != "LQG":
+        return math.nan
+    from .study import lqg_design
+
+    return float(lqg_design(level.parameter).margins[0].crossover_rad_s)
+
+
 # ---- where the noise enters ------------------------------------------------------------------------------------------
 NOISE_METRICS = (POSITION, ATTITUDE, COMMANDED, TORQUE_RIPPLE, ROTOR_RIPPLE, S_SPREAD)
 #: a sensor case of the noise paths -> the model's noise sources without it (None: the model does not cover it)
@@ -768,6 +819,7 @@ class Findings:
     family: list[Comparison] = field(default_factory=list)  # every realistic comparison, Holm-corrected together
     bandwidth: BandwidthChoice | None = None  # the desired-angle filter's bandwidth against the noise's spectrum
     omega_f: float = math.nan  # the bandwidth the realistic world flies
+    iso: Fronts | None = None  # the iso-chattering fronts (their own Holm family)
 
 
 def findings(run: StudyRun, omega_f: float | None = None) -> Findings:
@@ -792,6 +844,7 @@ def findings(run: StudyRun, omega_f: float | None = None) -> Findings:
                  lambda1_points(run, family), realistic_front(run, family),
                  noise_paths(run, family, omega_f), period_points(run), large_cases(run), family)
     f.omega_f = omega_f
+    f.iso = iso_fronts(run)
     stop = run.plan.part("noise_paths").stop_time if "noise_paths" in run.results else 10.0
     f.bandwidth = choose_bandwidth(noise_sources(), candidates=QUICK_CANDIDATES_RAD_S if run.plan.quick
                                    else CANDIDATES_RAD_S, stop_time=stop)

@@ -32,6 +32,7 @@ import os
 import resource
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -372,6 +373,10 @@ def study_plan(quick: bool = False) -> StudyPlan:
         (("controller", {_label_width("sat", w): ismc_level("sat", w) for w in rwidths}), seeds_axis(seeds)),
         meaning={_label_width("sat", w): {"function": "sat", "width": w} for w in rwidths}))
 
+    # the iso-chattering fronts: every other attitude controller over the parameter that trades tracking for
+    # ripple, on pareto_realistic's seeds, stop time and nominal world (its rows are the ISMC's family)
+    parts.extend(front_parts(real_s, seeds, quick))
+
     # the sample period of every block, and the cases that leave the linear region (motors on)
     periods = (1e-3, 1e-2) if quick else SAMPLE_PERIODS
     parts.append(Part(
@@ -387,6 +392,79 @@ def study_plan(quick: bool = False) -> StudyPlan:
 
 
 LAMBDA1_QUICK = (1.0, 4.0)
+
+# ---- the iso-chattering fronts (issue 27): one family per attitude controller ----------------------------------------
+#: the PID's lambda [1/s] besides the matched one (baselines.matched_lambda(), 105): rotor ripple 0.66 to 9.6 rad/s in
+#: trial flights, across the ISMC's 0.47 to 2.1
+FRONT_PID_LAMBDAS = (20.0, 35.0, 60.0, 180.0, 300.0)
+#: the STA's L [rad/s^3] (alpha = 1.5 sqrt(L), beta = 1.1 L; the block's default 10): ripple 0.60 to 21 rad/s in trial
+#: flights; at L = 300 the loop chatters at 91 rad/s and tracks to 0.6 m, off every front
+FRONT_STA_L = (1.0, 2.0, 5.0, 10.0, 30.0, 100.0)
+#: the LQG's Bryson tolerance on the angular-acceleration command [rad/s^2], slow to fast (the default 2): ripple 0.53
+#: to 4.2 rad/s in trial flights
+FRONT_LQG_COMMAND = (0.3, 1.0, 2.0, 5.0, 15.0, 50.0)
+#: the quick study's two levels per family, inside the quick ISMC front's ripple range
+FRONT_QUICK = {"PID": (20.0, 105.0), "STA": (1.0, 10.0), "LQG": (0.3, 5.0)}
+#: the fronts' families, with the system each flies and the part that holds its rows (the ISMC's is pareto_realistic)
+FRONT_FAMILIES = {"ISMC": ("Realistic", "pareto_realistic"), "PID": ("RealisticPidMatched", "front_pid"),
+                  "STA": ("RealisticSta", "front_sta"), "LQG": ("RealisticLqg", "front_lqg"),
+                  "INDI": ("RealisticIndi", "front_indi")}
+STA_AXES = ("phi", "theta", "psi")
+
+
+@lru_cache(maxsize=None)
+def lqg_design(command_tolerance: float, system: str = "RealisticLqg") -> Any:
+    """The LQG designed by `baselines.design_lqg` for the shipped `system` with Bryson's tolerance
+    `command_tolerance` [rad/s^2] on the command (the other weights the defaults): its LqgDesignResult, cached, since
+    every study plan asks for it. Raises: InputError for a design that cannot be made."""
+    from fmus.core.lqg import LqgWeights
+
+    from .baselines import design_lqg
+
+    return design_lqg(project.system_path(system), weights=LqgWeights(command_tolerance=command_tolerance))
+
+
+def lqg_level(command_tolerance: float, system: str = "RealisticLqg") -> dict[str, object]:
+    """The LqgAttitudeController's parameters of `lqg_design(command_tolerance, system)` (fmus.attitude's
+    parameter_values: gains, inertias, tau_m, delay, Tc, omega_f), as 'AttitudeController.name' -> value."""
+    from fmus.attitude.lqg_attitude_controller import parameter_values
+
+    return {f"AttitudeController.{k}": float(v)
+            for k, v in parameter_values(lqg_design(command_tolerance, system).design).items()}
+
+
+def sta_level(L: float) -> dict[str, object]:
+    """The StaAttitudeController at gain L [rad/s^3] on every axis (its alpha and beta follow L)."""
+    return {f"AttitudeController.L_{a}": float(L) for a in STA_AXES}
+
+
+def front_parts(stop_time: float, seeds: int, quick: bool) -> list[Part]:
+    """The fronts' parts: the PID over lambda (through the matched one), the STA over L, the LQG over its command
+    tolerance (each level designed by design_lqg) and INDI at its defaults, on the same seeds as pareto_realistic."""
+    from .baselines import matched_lambda, pid_family
+
+    pid = FRONT_QUICK["PID"] if quick else tuple(sorted({*FRONT_PID_LAMBDAS, matched_lambda()}))
+    sta = FRONT_QUICK["STA"] if quick else FRONT_STA_L
+    lqg = FRONT_QUICK["LQG"] if quick else FRONT_LQG_COMMAND
+    pid_levels = pid_family(pid)
+    sta_levels = {f"STA L={v:g}": sta_level(v) for v in sta}
+    lqg_levels = {f"LQG c={v:g}": lqg_level(float(v)) for v in lqg}
+    title = "The iso-chattering front of the {} attitude controller over {}"
+    return [
+        Part("front_pid", title.format("PID", "lambda"), "RealisticPidMatched", stop_time,
+             (("controller", pid_levels), seeds_axis(seeds)),
+             meaning={f"PID lambda={v:g}": {"family": "PID", "parameter": float(v), "lambda": float(v)} for v in pid}),
+        Part("front_sta", title.format("super-twisting", "its gain L"), "RealisticSta", stop_time,
+             (("controller", sta_levels), seeds_axis(seeds)),
+             meaning={f"STA L={v:g}": {"family": "STA", "parameter": float(v), "L": float(v)} for v in sta}),
+        Part("front_lqg", title.format("LQG", "its command tolerance"), "RealisticLqg", stop_time,
+             (("controller", lqg_levels), seeds_axis(seeds)),
+             meaning={f"LQG c={v:g}": {"family": "LQG", "parameter": float(v), "command_tolerance": float(v)}
+                      for v in lqg}),
+        Part("front_indi", "INDI at its defaults: a point beside the fronts", "RealisticIndi", stop_time,
+             (("controller", {"INDI": {}}), seeds_axis(seeds)),
+             meaning={"INDI": {"family": "INDI", "parameter": math.nan}}),
+    ]
 
 
 def lambda1_levels(values: Sequence[float]) -> tuple[dict[str, dict[str, object]], dict[str, dict[str, Any]]]:
