@@ -186,3 +186,29 @@ def test_the_sta_levels_set_l_on_every_axis():
         assert values == {f"AttitudeController.L_{a}": L for a in ("phi", "theta", "psi")}
     Ls = sorted(m["L"] for m in part.meaning.values())
     assert Ls[0] <= 1.0 and 10.0 in Ls and Ls[-1] >= 100.0
+
+
+def test_the_verdict_names_who_leads_where_from_the_numbers():
+    """The report's sentence for the synthetic fronts: A leads over its two levels' ripple range, beating B; with B
+    alone against a copy of itself nothing leads."""
+    from orchestrator.outputs.study_report import iso_verdict
+    from orchestrator.studies.findings import POSITION
+
+    def as_position(lv: FrontLevel) -> FrontLevel:
+        return FrontLevel(lv.family, lv.label, lv.parameter, {POSITION: lv.values["track"],
+                                                             "rotor_ripple_amplitude_rad_s": lv.values["ripple"]},
+                          lv.runs, lv.failed)
+
+    b = [as_position(lv) for lv in family_b()]
+    a = [as_position(level("A", f"A{k}", float(k), {s: r * (1 + 0.01 * s) for s in SEEDS},
+                           {s: 10.0 - 2.0 * math.log2(r) - 1.0 + 0.1 * s + JITTER[s] for s in SEEDS}))
+         for k, r in enumerate((1.5, 2.5), start=1)]
+    f = fronts({"A": a, "B": b}, (POSITION,), "rotor_ripple_amplitude_rad_s")
+    text = iso_verdict(f)[0]
+    low, high = a[0].mean("rotor_ripple_amplitude_rad_s"), a[1].mean("rotor_ripple_amplitude_rad_s")
+    assert text.startswith("**Position RMSE at equal ripple:** A leads from ")
+    assert f"from {low:.3g} to {high:.3g} rad/s" in text and "better than B at equal ripple" in text
+    assert "Beaten somewhere at their own ripple: B." in text
+    same = [FrontLevel("C", lv.label.replace("B", "C"), lv.parameter, lv.values, lv.runs, lv.failed) for lv in b]
+    quiet = iso_verdict(fronts({"B": b, "C": same}, (POSITION,), "rotor_ripple_amplitude_rad_s"))[0]
+    assert "no controller leads" in quiet

@@ -20,7 +20,7 @@ from orchestrator.studies.study import CONTROLLERS, study_plan
 from .conftest import run_cli
 
 REALISTIC_PARTS = ("realistic", "noise_paths", "mismatch", "sta", "pid", "wind", "wind_sta", "wind_pid", "lambda1",
-                   "pareto_realistic", "sample_period", "large_error")
+                   "pareto_realistic", "sample_period", "large_error", "front_pid", "front_sta", "front_lqg", "front_indi")
 
 
 @pytest.mark.parametrize("quick", [False, True])
@@ -75,14 +75,15 @@ def test_the_report_has_every_section_figure_and_table(quick_study):
                 "## 2. Our reproduction of the paper: the paper-literal setting", "## 3. Our extension: the default setting",
                 "## 4. Tracking against chattering: Pareto fronts", "## 5. The linear loop with the motor block",
                 "## 6. Under realistic conditions", "## 7. lambda1: the sliding margin against the linear gain",
-                "## 8. One mismatch at a time", "## 9. The width under realistic", "## 10. The control period",
+                "## 8. One mismatch at a time", "## 9. The width under realistic",
+                "## Iso-chattering fronts: every attitude controller at equal rotor ripple", "## 10. The control period",
                 "## 11. A large error and a climb", "## How this was computed")
     for heading in headings:
         assert heading in report, heading
     assert [report.index(h) for h in headings] == sorted(report.index(h) for h in headings)
     assert re.search(r"### What (holds|holds in part|does not hold|depends on the conditions)", report)
     for name in ("pareto_ideal", "pareto_ideal_lambda1", "pareto_realistic", "realistic", "lambda1", "mismatch",
-                 "noise_paths", "margins", "bode", "nyquist", "limit_cycle"):
+                 "noise_paths", "margins", "bode", "nyquist", "limit_cycle", "fronts"):
         png = out / f"{name}.png"
         assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 10_000, name
         assert f"]({name}.png)" in report, name
@@ -297,3 +298,56 @@ def test_resume_refuses_the_other_version(quick_study):
     out, _ = quick_study
     done = run_cli("study", "--out", str(out), "--resume", "--quiet", timeout=300)
     assert done.returncode == 2 and "holds a quick study: --resume continues it only with --quick" in done.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick-study")
+def test_the_fronts_compare_at_equal_ripple_on_the_quick_studys_rows(quick_study):
+    """The fronts from the quick study's results.csv, recomputed here: the ISMC's levels are pareto_realistic's rows
+    (not flown twice), and every equal-ripple comparison's other side is, seed by seed, the log(ripple) interpolation
+    between the two levels of its family that bracket the level's ripple, or out of range when none do."""
+    from orchestrator.studies.findings import ATTITUDE, POSITION, ROTOR_RIPPLE, findings
+    from orchestrator.studies.fronts import OUT_OF_RANGE
+    from orchestrator.studies.study import FRONT_FAMILIES, load_study
+
+    out, _ = quick_study
+    f = findings(load_study(out))
+    fr = f.iso
+    assert fr is not None and set(fr.levels) == set(FRONT_FAMILIES)
+    rows = {}
+    for _, part in FRONT_FAMILIES.values():
+        for r in _csv(out / part / "results.csv"):
+            rows[(r["controller"], int(r["seed"]))] = r
+    assert {lv.label for lv in fr.levels["ISMC"]} == {r["controller"] for r in _csv(out / "pareto_realistic" / "results.csv")}
+    checked = 0
+    for c in fr.comparisons:
+        b_levels = fr.levels[c.b_family]
+        for seed, a_value in c.a.values[c.metric].items():
+            ripple = float(rows[(c.a.label, seed)][ROTOR_RIPPLE])
+            assert a_value == float(rows[(c.a.label, seed)][c.metric])
+            curve = [(float(rows[(lv.label, seed)][ROTOR_RIPPLE]), float(rows[(lv.label, seed)][c.metric]))
+                     for lv in b_levels]
+            expected = []
+            for (r0, v0), (r1, v1) in zip(curve, curve[1:]):
+                if min(r0, r1) <= ripple <= max(r0, r1):
+                    t = (math.log(ripple) - math.log(r0)) / (math.log(r1) - math.log(r0))
+                    expected.append(v0 + t * (v1 - v0))
+            if expected:
+                assert c.b_at_ripple[seed] == pytest.approx(min(expected), rel=1e-12)
+                checked += 1
+            else:
+                assert seed not in c.b_at_ripple
+        if c.comparison is None:
+            assert c.outcome == OUT_OF_RANGE and c.reached < c.seeds
+        else:
+            seeds = sorted(c.b_at_ripple)
+            d = [c.a.values[c.metric][s] - c.b_at_ripple[s] for s in seeds]
+            assert c.comparison.mean_difference == pytest.approx(float(np.mean(d)), rel=1e-9, abs=1e-15)
+            assert c.comparison.adjusted_p is not None and c.comparison.adjusted_p >= c.comparison.p
+    assert checked > 0 and {c.metric for c in fr.comparisons} == {POSITION, ATTITUDE}
+    report = (out / "report.md").read_text(encoding="utf-8")
+    for lv in fr.levels["LQG"]:  # the table's means are the rows' own
+        mean = 1e3 * float(np.mean(list(lv.values[POSITION].values())))
+        assert re.search(rf"\| LQG \| c = {lv.parameter:g} \| [^|]+\| {mean:.3g} ±", report), lv.label
+    summary = json.loads((out / "study.json").read_text())["summary"]
+    assert set(summary["fronts"]) == {"position", "attitude"}

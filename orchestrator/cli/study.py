@@ -24,7 +24,7 @@ EXAMPLES = """examples:
 outputs in --out: report.md (the summary and the conclusion, computed), margins.csv, realistic_summary.csv,
 paired.csv (every comparison with its raw and Holm p), the figures (noise_paths.png, pareto_ideal.png,
 pareto_ideal_lambda1.png, pareto_realistic.png, realistic.png, lambda1.png, mismatch.png, margins.png, bode.png,
-nyquist.png, limit_cycle.png), study.json (times, and the summary's data), and one folder per part with its
+nyquist.png, limit_cycle.png, fronts.png), study.json (times, and the summary's data), and one folder per part with its
 sweep.toml and results.csv.
 """
 

@@ -9,6 +9,7 @@ from typing import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from ..studies.findings import ATTITUDE, DEG, METRICS, POSITION, ROTOR_RIPPLE, TORQUE_RIPPLE, Findings
 from ..studies.statistics import Estimate
@@ -77,6 +78,51 @@ def pareto_realistic(f: Findings) -> Figure | None:
            ylabel="attitude RMSE [deg]", title="Realistic world (motors 20 ms, sensor noise): the width, 95 % CIs")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
+    return fig
+
+
+FAMILY_COLOURS = {"ISMC": COLOURS["sat"], "PID": "tab:gray", "STA": "tab:brown", "LQG": "tab:purple", "INDI": "k"}
+
+
+def fronts_figure(f: Findings) -> Figure | None:
+    """The iso-chattering fronts: position RMSE and clean attitude RMSE against the rotor-speed ripple (log axes),
+    one curve per family over its parameter with 95 % CIs, INDI a point; the levels Pareto-optimal among every
+    family filled, the others open."""
+    fr = f.iso
+    if fr is None:
+        return None
+    fig = Figure(figsize=(11.5, 5.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    for ax, metric in zip(axes, (POSITION, ATTITUDE)):
+        m = METRICS[metric]
+        joint = set(fr.joint.get(metric, []))
+        for family, levels in fr.levels.items():
+            pts = [(lv, lv.estimate(fr.ripple_metric), lv.estimate(metric)) for lv in levels]
+            pts = [(lv, x, y) for lv, x, y in pts if x is not None and y is not None]
+            if not pts:
+                continue
+            colour = FAMILY_COLOURS.get(family)
+            xs, ys = [_err(x, 1.0) for _, x, _ in pts], [_err(y, m.scale) for _, _, y in pts]
+            single = len(pts) == 1
+            ax.errorbar([x[0] for x in xs], [y[0] for y in ys], xerr=np.array([x[1:] for x in xs]).T,
+                        yerr=np.array([y[1:] for y in ys]).T, fmt="*" if single else "-", color=colour, capsize=2,
+                        lw=1.0, ms=12 if single else 0, label=f"{family}" + ("" if single else f" ({len(pts)} levels)"))
+            for (lv, _, _), x, y in zip(pts, xs, ys):
+                if not single:
+                    filled = (family, lv.label) in joint
+                    ax.plot([x[0]], [y[0]], "o", ms=5, color=colour, mfc=colour if filled else "white")
+                ax.annotate(lv.label.split(" ", 1)[-1] if not single else "", (x[0], y[0]), textcoords="offset points",
+                            xytext=(3, 3), fontsize=6, color=colour)
+        ax.set(xscale="log", yscale="log", xlabel="rotor-speed ripple (sqrt 2 x RMS above 10 Hz) [rad/s]",
+               ylabel=f"{m.label} [{m.unit}]")
+        plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.6, 1, 2 rather than 6 x 10^-1
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(plain)
+            axis.set_minor_formatter(plain)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Iso-chattering fronts, realistic world: means with 95 % CIs (filled: Pareto-optimal among all)",
+                 fontsize=10)
     return fig
 
 
@@ -214,13 +260,13 @@ def noise_figure(f: Findings) -> Figure | None:
 
 def study_figures(f: Findings, out_dir: Path) -> dict[str, Path]:
     """Every figure of the report, by name (pareto_ideal, pareto_ideal_lambda1, pareto_realistic, realistic,
-    lambda1, mismatch, noise_paths), written to out_dir."""
+    lambda1, mismatch, noise_paths, fronts), written to out_dir."""
     out_dir = Path(out_dir)
     made = {}
     for name, fig in (("pareto_ideal", pareto_ideal(f)), ("pareto_ideal_lambda1", pareto_ideal_lambda1(f)),
                       ("pareto_realistic", pareto_realistic(f)), ("realistic", realistic(f)),
                       ("lambda1", lambda1_figure(f)), ("mismatch", mismatch_figure(f)),
-                      ("noise_paths", noise_figure(f))):
+                      ("noise_paths", noise_figure(f)), ("fronts", fronts_figure(f))):
         if fig is not None:
             made[name] = save(fig, out_dir / f"{name}.png", tight=False)
     return made

@@ -26,7 +26,8 @@ from ..studies.feedforward import Prediction
 from ..studies.findings import (ATTITUDE, CHATTERING, COMMANDED, DEG, IDEAL_CHATTERING, METRICS, POSITION,
                                 ROTOR_RIPPLE, S_SPREAD, TORQUE_RIPPLE, TRACKING, ClaimSet, Effect, Findings,
                                 IdealComparison, IntegralShare, Lambda1Point, Metric, MotorCheck, NoisePaths, Versus,
-                                WidthFront)
+                                WidthFront, gain_on_s, lqg_crossover)
+from ..studies.fronts import OUT_OF_RANGE, EqualRipple, FrontLevel, Fronts
 from ..studies.linear import TABLE2, random_input_gain
 from ..studies.statistics import ALPHA, EQUIVALENCE_MARGIN, Comparison, Estimate
 from ..studies.study import (ABLATION, CG, CG_OFFSET_M, CONTROLLERS, NOMINAL, PID, SMOOTH, SPEC_OMEGA_F, STA,
@@ -606,6 +607,124 @@ def width_lines(f: Findings) -> list[str]:
     return lines
 
 
+# ---- the iso-chattering fronts -------------------------------------------------------------------------------------
+#: each family, as the report names it
+FAMILY_NAMES = {"ISMC": "the ISMC (sat)", "PID": "the PID", "STA": "the STA", "LQG": "the LQG", "INDI": "INDI"}
+FAMILY_OVER = {"ISMC": "over w", "PID": "over lambda", "STA": "over L", "LQG": "over its command tolerance c",
+               "INDI": "at its defaults"}
+
+
+def level_text(lv: FrontLevel) -> str:
+    """'w = 0.01', 'lambda = 105', 'L = 10', 'c = 2' or 'defaults'."""
+    symbol = {"ISMC": "w", "PID": "lambda", "STA": "L", "LQG": "c"}.get(lv.family)
+    return f"{symbol} = {lv.parameter:g}" if symbol else "defaults"
+
+
+def equal_ripple_cell(c: EqualRipple | None) -> str:
+    """A table cell for a level against a family at its ripple: '-12 % [-15, -9] (better)', '≈', '?' or 'out of
+    range (k of n seeds)'; '-' where not compared (the level's own family)."""
+    if c is None:
+        return "-"
+    if c.comparison is None:
+        return f"out of range ({c.reached} of {c.seeds} seeds)"
+    word = {"a better": "better", "b better": "worse", "equivalent": "≈", "undecided": "?"}[c.comparison.decision]
+    return f"{relative_ci(c.comparison)} ({word})"
+
+
+def iso_lines(fr: Fronts | None) -> list[str]:
+    """The fronts' table (every level's means with 95 % CIs, its gain on s, whether it is Pareto-optimal) and, per
+    tracking metric, every level against every other family at its ripple."""
+    if fr is None:
+        return ["The study has no fronts' parts."]
+    pos, att, rip = METRICS[POSITION], METRICS[ATTITUDE], METRICS[fr.ripple_metric]
+    lines = ["| family | level | rotor-speed ripple [rad/s] | position RMSE [mm] | attitude RMSE [deg] | gain on s [1/s] "
+             "| Pareto-optimal (position, attitude) | failed |", "|---|---|---|---|---|---|---|---|"]
+    for family, levels in fr.levels.items():
+        for lv in levels:
+            marks = ", ".join(("yes" if (family, lv.label) in fr.joint[m] else "in its family"
+                               if lv.label in fr.optimal[m][family] else "no") for m in fr.tracking)
+            gain = gain_on_s(lv)
+            crossover = lqg_crossover(lv)
+            gain_text = num(gain) if math.isfinite(gain) else (f"crossover {num(crossover)} rad/s"
+                                                               if math.isfinite(crossover) else "-")
+            lines.append(f"| {family} | {level_text(lv)} | {ci_cell(lv.estimate(fr.ripple_metric), rip)} | "
+                         f"{ci_cell(lv.estimate(POSITION), pos)} | {ci_cell(lv.estimate(ATTITUDE), att)} | {gain_text} | "
+                         f"{marks} | {lv.failed} of {lv.runs} |")
+    others = [f for f, levels in fr.levels.items() if len(levels) >= 2]
+    for m in fr.tracking:
+        lines += ["", f"{METRICS[m].label[0].upper()}{METRICS[m].label[1:]} at equal ripple: each level (rows) against each family at the "
+                  "level's own ripple, seed by seed; the difference is the level's minus the family's, in % of the "
+                  "smaller mean, with its 95 % CI and the rule's decision (Holm across this table and the next).", "",
+                  "| level | ripple [rad/s] | " + " | ".join(f"against {f}" for f in others) + " |",
+                  "|---|---|" + "---|" * len(others)]
+        for family, levels in fr.levels.items():
+            for lv in levels:
+                cells = [equal_ripple_cell(fr.against(lv.label, f, m)) if f != family else "-" for f in others]
+                lines.append(f"| {family} {level_text(lv)} | {num(lv.mean(fr.ripple_metric))} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def why_family(fr: Fronts, family: str, labels: Sequence[str]) -> str:
+    """Why a family's levels track as they do at their ripple, from the model and the levels' numbers."""
+    lvs = [lv for lv in fr.levels[family] if lv.label in labels]
+    gains = [g for g in (gain_on_s(lv) for lv in lvs) if math.isfinite(g)]
+    if family == "ISMC" and gains:
+        inside = [LAMBDA2 + LAMBDA1 / lv.parameter for lv in lvs]
+        return (f"the noise empties the boundary layer, so the ISMC's gain on s at the measured spread is "
+                f"{span(gains)} 1/s where the layer's slope would give {span(inside)}: a lower gain than its width "
+                "suggests, for the ripple it pays")
+    if family == "PID" and lvs:
+        return (f"the PID is linear: its gain on s is lambda ({span([lv.parameter for lv in lvs])} 1/s) at any noise, "
+                "its ripple growing with lambda through kD's differentiated noise")
+    if family == "STA" and gains:
+        return (f"the STA's gain on s at the measured spread, lambda2 + 1.5 sqrt(L) E|z|^1.5 / sqrt(sigma), is "
+                f"{span(gains)} 1/s at {names(level_text(lv) for lv in lvs)}; its integral term z carries the rest")
+    if family == "LQG":
+        cross = [c for c in (lqg_crossover(lv) for lv in lvs) if math.isfinite(c)]
+        return ("the LQG's Kalman filter weighs the attitude and the gyro by their noise and models the 20 ms motor "
+                f"(model §21), so it reaches a crossover of {span(cross) if cross else '-'} rad/s with less of the "
+                "noise at the rotors")
+    if family == "INDI":
+        return ("INDI cancels the drifts by the increment on the measured acceleration, with no integral and its "
+                "filter at 50 rad/s (model §22)")
+    return ""
+
+
+def iso_verdict(fr: Fronts | None) -> list[str]:
+    """One sentence per tracking metric: which family leads on which ripple range (its levels beaten by no other
+    family at their ripple and better than at least one), whom it beats, and why; or that none leads."""
+    if fr is None:
+        return []
+    out = []
+    for m in fr.tracking:
+        leads = sorted(fr.leads.get(m, []), key=lambda x: x.low)
+        label = METRICS[m].label
+        label = label[0].upper() + label[1:]
+        if not leads:
+            out.append(f"**{label} at equal ripple:** no controller leads: every comparison at equal "
+                       "ripple is equivalent, undecided or beyond the other family's range.")
+            continue
+        parts = []
+        for lead in leads:
+            where = (f"at {num(lead.low)} rad/s" if num(lead.low) == num(lead.high)
+                     else f"from {num(lead.low)} to {num(lead.high)} rad/s")
+            lvs = [fr.level(x) for x in lead.labels]
+            at = names(level_text(lv) for lv in lvs if lv is not None)
+            also = f", equivalent to {names(FAMILY_NAMES.get(f, f) for f in lead.equivalent)}" if lead.equivalent else ""
+            parts.append(f"{FAMILY_NAMES.get(lead.family, lead.family)} leads {where} of rotor-speed ripple ({at}: better than "
+                         f"{names(FAMILY_NAMES.get(f, f) for f in lead.beats)} at equal ripple{also}, beaten by none)"
+                         + (f": {why}" if (why := why_family(fr, lead.family, lead.labels)) else ""))
+        beaten = sorted({c.a.family for c in fr.comparisons if c.metric == m and c.outcome == "b better"})
+        out.append(f"**{label} at equal ripple:** " + "; ".join(parts) + ". "
+                   + (f"Beaten somewhere at their own ripple: {names(FAMILY_NAMES.get(f, f) for f in beaten)}."
+                      if beaten else "No level is beaten at its own ripple."))
+    compared = [c for c in fr.comparisons if c.comparison is not None]
+    out.append(f"{len(compared)} comparisons at equal ripple (Holm-corrected together, apart from the family of "
+               f"the other sections); {sum(1 for c in fr.comparisons if c.outcome == OUT_OF_RANGE)} more where the "
+               "other family cannot reach the level's ripple on every seed.")
+    return out
+
+
 def noise_lines(noise: NoisePaths | None) -> list[str]:
     """The noise paths: one row per sensor case (after the fix, and before it where flown), the model's prediction
     beside the measured roll-torque ripple, and the dominant path named from the numbers."""
@@ -982,6 +1101,10 @@ def summary_data(f: Findings, margins: Sequence[dict[str, Any]]) -> dict[str, An
             nominal[c] = {k: _est(f.pool.estimate(NOMINAL, c, m), METRICS[m].scale)
                           for k, m in (("position_mm", POSITION), ("attitude_deg", ATTITUDE), ("rotor_ripple", ROTOR_RIPPLE))}
     data["nominal"] = nominal
+    if f.iso is not None:
+        data["fronts"] = {key: [{"family": x.family, "low": x.low, "high": x.high, "beats": x.beats}
+                                for x in sorted(f.iso.leads.get(m, []), key=lambda x: x.low)]
+                          for key, m in (("position", POSITION), ("attitude", ATTITUDE))}
     return plain(data)
 
 
@@ -1058,6 +1181,17 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
         lines.append("* **Nominal flight** (position RMSE, attitude RMSE, rotor-speed ripple): " + "; ".join(
             f"{c} {_g(v['position_mm'])} mm, {_g(v['attitude_deg'])} deg, {_g(v['rotor_ripple'])} rad/s"
             for c, v in nominal.items()) + ".")
+    fronts = summary.get("fronts")
+    if fronts:
+        def leads(items: Sequence[Mapping[str, Any]]) -> str:
+            if not items:
+                return "no controller leads"
+            return "; ".join(f"{x['family']} leads " + (f"at {_g(x['low'])}" if _g(x['low']) == _g(x['high']) else
+                                                       f"from {_g(x['low'])} to {_g(x['high'])}")
+                             + f" rad/s (better than {names(x['beats'])})" for x in items)
+        lines.append("* **At equal rotor ripple** (the iso-chattering fronts, one family per attitude controller): "
+                     f"on the position RMSE {leads(fronts.get('position', []))}; on the attitude RMSE "
+                     f"{leads(fronts.get('attitude', []))}.")
     lines += ["", SUMMARY_END]
     return "\n".join(lines) + "\n"
 
@@ -1246,6 +1380,20 @@ def write_report(f: Findings, margins: Sequence[dict[str, Any]], out_dir: Path, 
               *_figure(figures, "mismatch", "Mismatches against nominal", out_dir),
               "## 9. The width under realistic conditions", "", *width_lines(f), "",
               *_figure(figures, "pareto_realistic", "sat over the width under the sensors and the motor lag", out_dir),
+              "## Iso-chattering fronts: every attitude controller at equal rotor ripple", "",
+              "Each attitude controller over the parameter that trades tracking for ripple, in the realistic world "
+              "without wind, on the seeds, stop time and nominal condition of section 9 (whose rows are the ISMC's "
+              "family): the PID over lambda (through the matched PID, lambda = 105 1/s, with the ISMC's derivative "
+              "filter), the STA over L, the LQG over its Bryson tolerance c on the command (each level designed by "
+              "`design_lqg` for `ssp/RealisticLqg.ssd`), INDI at its defaults as a point. A controller beats another "
+              "only at equal ripple: on each seed the other family's tracking at the level's rotor-speed ripple is "
+              "interpolated in log(ripple) between its two levels that bracket it (never extrapolated), and the "
+              "paired difference is judged by the study's rule. 'Pareto-optimal': no level of any family has both a "
+              "lower mean ripple and a lower mean error (in its family: none of its own family has). The gain on s "
+              "is at the measured spread of s (the random-input describing function; the PID's is lambda).", "",
+              *(f"* {t}" for t in iso_verdict(f.iso)), "",
+              *_figure(figures, "fronts", "Tracking against rotor ripple, every attitude controller", out_dir),
+              *iso_lines(f.iso), "",
               "## 10. The control period", "",
               "Every block's period (the attitude and gyro sampled at it; the position sensors stay at 100 Hz), with "
               "the linear loop's margins at that period (sat, w = 0.01, 20 ms motor).", "", *period_lines(f), "",
