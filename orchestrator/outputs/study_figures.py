@@ -116,9 +116,10 @@ def fronts_figure(f: Findings) -> Figure | None:
         ax.set(xscale="log", yscale="log", xlabel="rotor-speed ripple (sqrt 2 x RMS above 10 Hz) [rad/s]",
                ylabel=f"{m.label} [{m.unit}]")
         plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.6, 1, 2 rather than 6 x 10^-1
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_formatter(plain)
-            axis.set_minor_formatter(plain)
+        ax.xaxis.set_major_formatter(plain)
+        ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:g}"[0] in "25" else ""))
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)
         ax.grid(alpha=0.3, which="both")
     axes[0].legend(fontsize=7)
     fig.suptitle("Iso-chattering fronts, realistic world: means with 95 % CIs (filled: Pareto-optimal among all)",

@@ -681,13 +681,29 @@ def why_family(fr: Fronts, family: str, labels: Sequence[str]) -> str:
                 f"{span(gains)} 1/s at {names(level_text(lv) for lv in lvs)}; its integral term z carries the rest")
     if family == "LQG":
         cross = [c for c in (lqg_crossover(lv) for lv in lvs) if math.isfinite(c)]
-        return ("the LQG's Kalman filter weighs the attitude and the gyro by their noise and models the 20 ms motor "
-                f"(model §21), so it reaches a crossover of {span(cross) if cross else '-'} rad/s with less of the "
-                "noise at the rotors")
+        return ("the LQG's Kalman filter weighs the attitude and the gyro by their noise and its model holds the "
+                f"20 ms motor (model §21): at that ripple its loop crosses over at {span(cross) if cross else '-'} "
+                "rad/s, with the motor lag inside the design rather than outside it")
     if family == "INDI":
         return ("INDI cancels the drifts by the increment on the measured acceleration, with no integral and its "
                 "filter at 50 rad/s (model §22)")
     return ""
+
+
+def rivals_text(fr: Fronts, lead: Any, metric: str) -> str:
+    """What the families a lead beats do in its ripple range: 'the PID 18.8 mm at lambda = 105' (their levels whose
+    mean ripple lies in the range, else the one nearest its middle)."""
+    m = METRICS[metric]
+    middle = math.sqrt(lead.low * lead.high)
+    out = []
+    for family in lead.beats:
+        levels = fr.levels[family]
+        inside = [lv for lv in levels if lead.low <= lv.mean(fr.ripple_metric) <= lead.high]
+        if not inside:
+            inside = [min(levels, key=lambda lv: abs(math.log(lv.mean(fr.ripple_metric) / middle)))]
+        out.append(f"{FAMILY_NAMES.get(family, family)} {span([lv.mean(metric) for lv in inside], scale=m.scale)} "
+                   f"{m.unit} at {names(level_text(lv) for lv in inside)}")
+    return names(out)
 
 
 def iso_verdict(fr: Fronts | None) -> list[str]:
@@ -711,9 +727,21 @@ def iso_verdict(fr: Fronts | None) -> list[str]:
             lvs = [fr.level(x) for x in lead.labels]
             at = names(level_text(lv) for lv in lvs if lv is not None)
             also = f", equivalent to {names(FAMILY_NAMES.get(f, f) for f in lead.equivalent)}" if lead.equivalent else ""
-            parts.append(f"{FAMILY_NAMES.get(lead.family, lead.family)} leads {where} of rotor-speed ripple ({at}: better than "
+            own = span([lv.mean(m) for lv in lvs if lv is not None], scale=METRICS[m].scale)
+            parts.append(f"{FAMILY_NAMES.get(lead.family, lead.family)} leads {where} of rotor-speed ripple ({at}, "
+                         f"{own} {METRICS[m].unit}, against {rivals_text(fr, lead, m)}: better than "
                          f"{names(FAMILY_NAMES.get(f, f) for f in lead.beats)} at equal ripple{also}, beaten by none)"
                          + (f": {why}" if (why := why_family(fr, lead.family, lead.labels)) else ""))
+        leading = {x for lead in leads for x in lead.labels}
+        rest = [c for c in fr.comparisons if c.metric == m and c.a.label not in leading and c.comparison is not None]
+        if rest:
+            ripples = [c.a.mean(fr.ripple_metric) for c in rest]
+            counts = {d: sum(1 for c in rest if c.outcome == d) for d in ("equivalent", "undecided", "a better",
+                                                                         "b better")}
+            parts.append(f"the other levels ({num(min(ripples))} to {num(max(ripples))} rad/s) lead nowhere: of "
+                         f"their {len(rest)} comparisons {counts['equivalent']} are equivalent (within "
+                         f"{100 * EQUIVALENCE_MARGIN:g} %), {counts['undecided']} undecided, {counts['a better']} won "
+                         f"and {counts['b better']} lost")
         beaten = sorted({c.a.family for c in fr.comparisons if c.metric == m and c.outcome == "b better"})
         out.append(f"**{label} at equal ripple:** " + "; ".join(parts) + ". "
                    + (f"Beaten somewhere at their own ripple: {names(FAMILY_NAMES.get(f, f) for f in beaten)}."
