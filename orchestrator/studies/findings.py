@@ -426,7 +426,7 @@ def realistic_front(run: StudyRun, family: list[Comparison]) -> WidthFront:
     return WidthFront(points, best, against)
 
 
-# ---- the iso-chattering fronts (issue 27) --------------------------------------------------------------------------
+# ---- the iso-chattering fronts -----------------------------------------------------------------------------------
 #: what the fronts read of each run: tracking, the ripple, and the spread of s (the gain on s it implies)
 FRONT_METRICS = (POSITION, ATTITUDE, ROTOR_RIPPLE, S_SPREAD)
 #: E|z|^1.5 of a standard Gaussian z: the STA's random-input gain alpha E|s|^1.5 / sigma^2 = alpha E|z|^1.5 / sqrt(sigma)

@@ -1,4 +1,4 @@
-"""Iso-chattering Pareto fronts (issue 27): every attitude controller's tracking against its rotor ripple over the
+"""Iso-chattering Pareto fronts: every attitude controller's tracking against its rotor ripple over the
 parameter that trades one for the other, and comparisons between controllers only at equal ripple.
 
 A *family* is one controller over its parameter (the ISMC over w, the PID over lambda, the STA over L, the LQG over

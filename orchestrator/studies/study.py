@@ -393,7 +393,7 @@ def study_plan(quick: bool = False) -> StudyPlan:
 
 LAMBDA1_QUICK = (1.0, 4.0)
 
-# ---- the iso-chattering fronts (issue 27): one family per attitude controller ----------------------------------------
+# ---- the iso-chattering fronts: one family per attitude controller -------------------------------------------------
 #: the PID's lambda [1/s] besides the matched one (baselines.matched_lambda(), 105): rotor ripple 0.66 to 9.6 rad/s in
 #: trial flights, across the ISMC's 0.47 to 2.1
 FRONT_PID_LAMBDAS = (20.0, 35.0, 60.0, 180.0, 300.0)
