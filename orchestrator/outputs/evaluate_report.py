@@ -110,7 +110,8 @@ def scenario_figure(run: EvaluationRun, metric: str) -> Figure:
         ax.set_yscale("log")
     ax.set_xticks(x, run.scenarios, rotation=30, ha="right")
     ax.set_ylabel(f"{title} [{unit}]")
-    ax.set_title(f"{run.candidate} beside the built-in controllers: {title} (95 % CI over {run.seeds} seeds)")
+    beside = "the other built-in controllers" if run.builtin else "the built-in controllers"
+    ax.set_title(f"{run.candidate} beside {beside}: {title} (95 % CI over {run.seeds} seeds)")
     ax.legend(fontsize=8, ncol=3)
     ax.grid(axis="y", alpha=0.3)
     return fig
