@@ -38,12 +38,15 @@ def documented_commands() -> list:
         if page.name == "own-block.md":  # a tutorial run in its order by tests/test_own_block.py
             continue
         for number, block in enumerate(_blocks(page, "sh")):
+            folders: tuple[str, ...] = ()
             for line in block.splitlines():
                 line = line.strip()
                 command = tuple(shlex.split(line, comments=True))  # the same command, commented otherwise
-                if (line.startswith(("quadcosim ", "fmpy ")) or line == "quadcosim run") and command not in seen:
+                if line.startswith("mkdir -p "):  # folders the block's next lines write into, as a shell makes them
+                    folders += command[2:]
+                elif (line.startswith(("quadcosim ", "fmpy ")) or line == "quadcosim run") and command not in seen:
                     seen.add(command)
-                    commands.append(pytest.param(line, marks=pytest.mark.xdist_group(f"sh-{name}-{number}")))
+                    commands.append(pytest.param(line, folders, marks=pytest.mark.xdist_group(f"sh-{name}-{number}")))
     return commands
 
 
@@ -84,9 +87,11 @@ def test_the_examples_moved_to_the_guides_are_collected():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("command", documented_commands())
-def test_documented_command_runs(built, command):
+@pytest.mark.parametrize("command, folders", documented_commands())
+def test_documented_command_runs(built, command, folders):
     argv = shlex.split(command, comments=True)
+    for folder in folders:  # the block's `mkdir -p` lines before it
+        (REPO / folder).mkdir(parents=True, exist_ok=True)
     exe = Path(sys.executable).with_name(argv[0])
     if argv[1] == "animate" and not (REPO / argv[2] / "results.csv").exists():  # it animates an earlier run's
         subprocess.run([str(exe), "run", "ssp/Realistic.ssd", "--stop-time", "5", "--out", argv[2], "--no-plots",
