@@ -30,7 +30,9 @@ import cmath
 import logging
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import numpy as np
 
@@ -121,6 +123,39 @@ def default_amplitude(loop: AxisLoop, omega_rad_s: float, share: float | None = 
     return share * loop.width * loop.inertia_nominal * abs(complex(loop.lambda_eff, omega_rad_s))
 
 
+M = TypeVar("M")  # what one injection run measures
+
+
+def window_samples(omega_rad_s: float, period_s: float, periods: int = PERIODS) -> int:
+    """The samples of period_s in the measuring window at omega_rad_s: `periods` whole periods, more whole
+    periods where those last less than MIN_WINDOW_S."""
+    window = max(periods * 2.0 * math.pi / omega_rad_s, MIN_WINDOW_S)
+    window = math.ceil(window * omega_rad_s / (2.0 * math.pi)) * 2.0 * math.pi / omega_rad_s  # whole periods
+    return int(round(window / period_s))
+
+
+def secant_on_log_w(measure: Callable[[float], M], target: Callable[[M], float], start: float, top: float,
+                    tolerance: float, max_iterations: int) -> tuple[float, M, int] | None:
+    """Secant iterations on log w for target(measure(w)) = 0 from `start` (kept below 0.9 `top`), the first
+    slope -1 (|L| ~ 1/w near a rate feedback's crossover), a slope that is not negative replaced by -1.
+
+    Returns: (w, its measurement, the iterations), or None when `max_iterations` do not reach `tolerance`."""
+    w = min(start, 0.9 * top)
+    m = measure(w)
+    previous: tuple[float, float] | None = None
+    for i in range(1, max_iterations + 1):
+        g = target(m)
+        if abs(g) < tolerance:
+            return w, m, i
+        slope = -1.0 if previous is None else (g - previous[1]) / (math.log(w) - previous[0])
+        if not slope < 0.0:
+            slope = -1.0
+        previous = (math.log(w), g)
+        w = min(math.exp(math.log(w) - g / slope), 0.9 * top)
+        m = measure(w)
+    return None
+
+
 def _fourier(t: np.ndarray, y: np.ndarray, omega: float) -> complex:
     """The complex amplitude Y of y = Im(Y e^{jwt}) + c0 + c1 t (least squares; over whole periods, the
     single-frequency Fourier correlation)."""
@@ -209,9 +244,7 @@ def measure_loop_gain(loop: AxisLoop, omega_rad_s: float, amplitude_Nm: float | 
     Tc = loop.period_s
     if not 0.0 < omega_rad_s < math.pi / Tc:
         raise ValueError(f"the frequency must be in (0, pi/Tc) = (0, {math.pi / Tc:g}) rad/s (got {omega_rad_s})")
-    window = max(periods * 2.0 * math.pi / omega_rad_s, MIN_WINDOW_S)
-    window = math.ceil(window * omega_rad_s / (2.0 * math.pi)) * 2.0 * math.pi / omega_rad_s  # whole periods
-    count = int(round(window / Tc))
+    count = window_samples(omega_rad_s, Tc, periods)
     settle = SETTLE_S if settle_s is None else settle_s
 
     def attempt(d: float, settle: float) -> tuple[complex, float, float]:
@@ -278,20 +311,9 @@ def measured_crossover(loop: AxisLoop, start_rad_s: float | None = None, *, tole
         ValueError: as `measure_loop_gain`; RuntimeError if the iterations do not converge.
     """
     top = math.pi / loop.period_s if loop.discrete else math.inf
-    w = min(loop.pid.kD if start_rad_s is None else start_rad_s, 0.9 * top)
-    m = measure_loop_gain(loop, w, **options)
-    previous: tuple[float, float] | None = None
-    for i in range(1, max_iterations + 1):
-        g = math.log(abs(m.measured))
-        if abs(g) < tolerance:
-            return MeasuredCrossover(w, 180.0 + m.measured_phase_deg, m, i)
-        if previous is None:
-            slope = -1.0  # |L| ~ 1/w near the crossover of a rate feedback
-        else:
-            slope = (g - previous[1]) / (math.log(w) - previous[0])
-            if not slope < 0.0:
-                slope = -1.0
-        previous = (math.log(w), g)
-        w = min(math.exp(math.log(w) - g / slope), 0.9 * top)
-        m = measure_loop_gain(loop, w, **options)
+    found = secant_on_log_w(lambda w: measure_loop_gain(loop, w, **options), lambda m: math.log(abs(m.measured)),
+                            loop.pid.kD if start_rad_s is None else start_rad_s, top, tolerance, max_iterations)
+    if found is not None:
+        w, m, i = found
+        return MeasuredCrossover(w, 180.0 + m.measured_phase_deg, m, i)
     raise RuntimeError(f"no measured gain crossover found from {start_rad_s} rad/s in {max_iterations} injections")

@@ -28,7 +28,7 @@ from .. import project
 from ..engine.simulation import Simulation
 from ..engine.system import System
 from ..errors import InputError
-from .injection import _fourier
+from .injection import _fourier, secant_on_log_w, window_samples
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +42,6 @@ HOVER: dict[str, object] = {"Reference.R": 0.0, "Reference.H": 0.0, "Reference.v
                             **{f"PositionController.{k}_{a}": 0.0 for k in ("kP", "kD", "kI") for a in ("x", "y")},
                             "Plant.internal_step": 1e-4}
 SETTLE_S = 1.0
-PERIODS = 10
-MIN_WINDOW_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -65,12 +63,6 @@ class CosimLoopGain:
         return math.degrees(cmath.phase(self.measured))
 
 
-def _window(omega: float, period_s: float) -> int:
-    window = max(PERIODS * 2.0 * math.pi / omega, MIN_WINDOW_S)
-    window = math.ceil(window * omega / (2.0 * math.pi)) * 2.0 * math.pi / omega  # whole periods
-    return int(round(window / period_s))
-
-
 def cosim_loop_gain(system: System, omega_rad_s: float, amplitude_Nm: float, *, axis: str = "roll",
                     parameters: Mapping[str, object] | None = None, settle_s: float = SETTLE_S,
                     period_s: float = 1e-3, isolate: bool | tuple[str, ...] = False) -> CosimLoopGain:
@@ -88,7 +80,7 @@ def cosim_loop_gain(system: System, omega_rad_s: float, amplitude_Nm: float, *, 
         raise InputError(f"axis must be one of {', '.join(AXIS_CODE)} (got {axis!r})")
     if not 0.0 < omega_rad_s < math.pi / period_s:
         raise InputError(f"the frequency must be in (0, pi/Tc) = (0, {math.pi / period_s:g}) rad/s (got {omega_rad_s})")
-    count = _window(omega_rad_s, period_s)
+    count = window_samples(omega_rad_s, period_s)
     first = int(round(settle_s / period_s))
     torque = _TORQUE[axis]
     values = {**HOVER, **dict(parameters or {}), f"{INJECTION}.axis": AXIS_CODE[axis],
@@ -111,21 +103,11 @@ def cosim_loop_gain(system: System, omega_rad_s: float, amplitude_Nm: float, *, 
 
 def _secant(measure: Callable[[float], CosimLoopGain], target: Callable[[CosimLoopGain], float], start: float,
             top: float, tolerance: float, max_iterations: int, what: str) -> tuple[float, CosimLoopGain, int]:
-    """The frequency where target(measure(w)) = 0 (secant iterations on log w)."""
-    w = min(start, 0.9 * top)
-    m = measure(w)
-    previous: tuple[float, float] | None = None
-    for i in range(1, max_iterations + 1):
-        g = target(m)
-        if abs(g) < tolerance:
-            return w, m, i
-        slope = -1.0 if previous is None else (g - previous[1]) / (math.log(w) - previous[0])
-        if previous is not None and not slope < 0.0:
-            slope = -1.0
-        previous = (math.log(w), g)
-        w = min(math.exp(math.log(w) - g / slope), 0.9 * top)
-        m = measure(w)
-    raise RuntimeError(f"no {what} found from {start:g} rad/s in {max_iterations} co-simulated injections")
+    """The frequency where target(measure(w)) = 0 (injection.secant_on_log_w). Raises: RuntimeError if none."""
+    found = secant_on_log_w(measure, target, start, top, tolerance, max_iterations)
+    if found is None:
+        raise RuntimeError(f"no {what} found from {start:g} rad/s in {max_iterations} co-simulated injections")
+    return found
 
 
 @dataclass(frozen=True)
