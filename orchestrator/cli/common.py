@@ -91,6 +91,13 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     add_isolation_options(p)
 
 
+def add_executor_options(p: argparse.ArgumentParser) -> None:
+    """--scheduler, --workers and --serial: where the cases of a study or an evaluation run."""
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the cases on this existing Dask cluster")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--serial", action="store_true", help="every case in this process, one after the other")
+
+
 def add_isolation_options(p: argparse.ArgumentParser) -> None:
     """--isolate [COMPONENT] and --step-timeout S (run, sweep)."""
     p.add_argument("--isolate", action="append", nargs="?", const=ALL_COMPONENTS, metavar="COMPONENT",

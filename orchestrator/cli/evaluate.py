@@ -11,6 +11,7 @@ from pathlib import Path
 
 from .. import api
 from ..errors import InputError
+from .common import add_executor_options
 from .verbs import help_of
 
 EXAMPLES = """examples:
@@ -90,9 +91,7 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--seeds", type=int, default=10, metavar="N", help="paired seeds per scenario (default 10)")
     p.add_argument("--quick", action="store_true", help="fewer scenarios, 2 seeds and 2 s flights (CI)")
     p.add_argument("--out", metavar="DIR", help="the scorecard's folder")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the cases on this existing Dask cluster")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
-    p.add_argument("--serial", action="store_true", help="every case in this process, one after the other")
+    add_executor_options(p)
     p.add_argument("--baselines", metavar="DIR",
                    help="keep the built-in controllers' sweeps in DIR (not in --out) and reuse their finished runs")
     p.add_argument("--resume", action="store_true", help="keep the cases already in each controller's results.csv")

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from .. import api
-from .common import add_isolation_options, isolation_options
+from .common import add_executor_options, add_isolation_options, isolation_options
 from .verbs import help_of
 
 EXAMPLES = """examples:
@@ -72,9 +72,7 @@ def add_parsers(subparsers) -> None:
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="the same parts with 3 seeds, short flights and fewer levels")
     p.add_argument("--out", default="results/study", metavar="DIR", help="the study's folder (default results/study)")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the cases on this existing Dask cluster")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
-    p.add_argument("--serial", action="store_true", help="every case in this process, one after the other")
+    add_executor_options(p)
     p.add_argument("--resume", action="store_true", help="keep the cases already in each part's results.csv")
     p.add_argument("--report-only", action="store_true", help="write the report from the results in --out; run nothing")
     p.add_argument("--summary", action="store_true",
