@@ -302,30 +302,18 @@ def builtin_controller(label: str) -> tuple[Path, dict[str, object]]:
     """A built-in controller's FMU and the parameter values its wind system gives it (its parameter sets, then
     the levels that make it): what puts the same controller into another system, e.g. the injection loop.
 
-    Raises: InputError when its wind system has no AttitudeController or a parameter set cannot be read."""
-    from ..errors import ProblemList
-    from ..ssp.reader import read_ssv
+    Raises: SspError when its wind system cannot be read; InputError when it has no AttitudeController."""
+    from ..ssp.reader import read_system
 
     system_name, levels = BASELINES[label]
     source = project.system_path(system_name)
-    root = parse_xml(source).getroot()
-    ssd = f"{{{NS['ssd']}}}"
-    comp = next((c for c in root.iter(f"{ssd}Component") if c.get("name") == COMPONENT), None)
+    comp = read_system(source).components.get(COMPONENT)
     if comp is None:
         raise InputError(f"has no component {COMPONENT!r}", file=source)
-    values: dict[str, object] = {}
-    for binding in comp.iter(f"{ssd}ParameterBinding"):
-        ref = binding.get("source")
-        if not ref:
-            continue
-        problems = ProblemList()
-        for parameter in read_ssv(source.parent / ref, ref, problems):
-            values[parameter.name] = parameter.value
-        if problems:
-            raise InputError(f"cannot read {ref}: {problems.joined()}", file=source)
+    values: dict[str, object] = {p.name: p.value for p in comp.parameters}
     prefix = f"{COMPONENT}."
     values.update({k[len(prefix):]: v for k, v in levels.items() if k.startswith(prefix)})
-    return (source.parent / comp.get("source", "")).resolve(), values
+    return comp.fmu_path, values
 
 
 # ---- the scenarios ------------------------------------------------------------------------------------------
@@ -527,7 +515,7 @@ def run_evaluation(controller: str | Path, out: str | Path, *, mapping: Controll
         folder = (out if entry.wiring is not None else shared) / part.name
         folder.mkdir(parents=True, exist_ok=True)
         spec = folder / "sweep.toml"
-        iso = own_isolation if entry.wiring is not None else (isolate if isolate not in (None,) else False)
+        iso = own_isolation if entry.wiring is not None else (isolate if isolate is not None else False)
         iso_value = list(iso) if isinstance(iso, tuple) else (iso or None)  # a sweep file holds a list
         spec.write_text(part.toml(entry.system, folder, iso_value), encoding="utf-8")
         log.info("evaluate: %s (%d cases)", entry.label, part.cases)
