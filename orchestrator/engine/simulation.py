@@ -439,8 +439,7 @@ class Simulation:
         sinks: list[Observer] = []
         if output is not None:  # results.csv, or results.parquet with its provenance
             sinks.append(observer_for(Path(output), self.provenance if Path(output).suffix == ".parquet" else None))
-        memory = (MemoryObserver(None if keep is True else list(keep))
-                  if keep is True or not isinstance(keep, bool) else None)
+        memory = None if keep is False else MemoryObserver(None if keep is True else list(keep))
         if memory is not None:
             sinks.append(memory)
         if on_row is not None:
