@@ -1,7 +1,7 @@
-"""The step plan's every type in both step loops (engine/plan.py, stepper.c): Integer, Enumeration, Boolean and
-String values, FMI 2.0 and 3.0 FMUs mixed, give the same rows in the C loop as in the Python loop, row for row,
-and the values the test FMUs' schedule says; a fault in a typed call, a text that is not UTF-8 and a saved state
-are handled alike by both."""
+"""The step plan's every type in both step loops (engine/plan.py, stepper.c): Integer, Enumeration (FMI 3.0's as
+fmi3Int64), Boolean and String values, FMI 2.0 and 3.0 FMUs mixed, give the same rows in the C loop as in the
+Python loop, row for row, and the values the test FMUs' schedule says; a fault in a typed call, a text that is not
+UTF-8 and a saved state are handled alike by both."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ PERIOD = 0.01  # the Typed FMU's outputs change every 10 ms (k = floor(t / PERIO
 #: every typed output of A reaches B (Typed, FMI 2.0), F2 (Feedthrough, FMI 2.0) and F3 (Feedthrough, FMI 3.0)
 CONNECTIONS = [("A.label", "B.text"), ("A.count", "B.n"), ("A.odd", "B.flag"),
                ("A.label", "F3.String_input"), ("A.odd", "F3.Boolean_input"), ("A.count", "F3.Int32_input"),
-               ("A.mode", "F2.Enumeration_input"), ("A.label", "F2.String_input"),
+               ("A.mode", "F2.Enumeration_input"), ("A.mode", "F3.Enumeration_input"), ("A.label", "F2.String_input"),
                ("V.x0", "F2.Float64_continuous_input"), ("F2.Float64_continuous_output", "F3.Float64_continuous_input")]
 
 
@@ -79,7 +79,8 @@ def test_every_type_runs_in_the_c_loop_as_in_the_python_loop_row_for_row(typed_s
             assert np.array_equal(r[name], k), name
         for name in ("B.echo_flag", "F3.Boolean_output"):  # an fmi3Boolean both ways
             assert np.array_equal(r[name], k % 2 == 1), name
-        assert np.array_equal(r["F2.Enumeration_output"], k % 2 + 1)
+        for name in ("F2.Enumeration_output", "F3.Enumeration_output"):  # F3's travels as fmi3Int64
+            assert np.array_equal(r[name], k % 2 + 1), name
         assert np.array_equal(r["F3.Float64_continuous_output"], r["V.x0"])
     else:  # Jacobi: an input is the previous point's output
         assert list(r["B.echo"][2:]) == list(r["A.label"][1:-1])
