@@ -37,6 +37,19 @@ def test_the_cosimulation_benchmark_reports_every_figure(built, tmp_path):
         assert line in done.stdout
 
 
+def test_the_law_cost_benchmark_reports_every_law(tmp_path):
+    out = tmp_path / "laws.json"
+    done = subprocess.run([sys.executable, "benchmarks/law_costs.py", "--quick", "--json", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = json.loads(out.read_text())
+    costs = figures["us_per_call"]
+    assert {"attitude: ismc_step", "plant: advance (10 RK4 sub-steps)", "a plain tuple of 16 floats"} <= set(costs)
+    assert all(v > 0 for v in costs.values()) and figures["us_per_direct_loop_step"] > 0
+    # one estimate is part of the ISMC's step, which makes two
+    assert costs["of which one derivative estimate"] < costs["attitude: ismc_step"]
+
+
 @pytest.mark.slow
 def test_the_rl_benchmark_reports_every_figure(built, tmp_path):
     out = tmp_path / "rl.json"
