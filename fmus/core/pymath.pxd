@@ -52,6 +52,12 @@ cdef inline double expm1(double x) except? -1.0:
     return _checked(x, libm.expm1(x), True)
 
 
+cdef inline double log(double x) except? -1.0:
+    # math.log of a float: m_log's special values are libm's (log(0) = -inf, log(x < 0) = nan), then math_1's
+    # checks without overflow: ValueError for 0 and the negatives
+    return _checked(x, libm.log(x), False)
+
+
 cdef inline double erf(double x) noexcept:
     return libm.erf(x)  # math_1a: no check
 

@@ -19,6 +19,8 @@ import math
 import random
 from typing import NamedTuple
 
+from .normal import standard_normal
+
 #: groups of signals that share a sensor's parameters, and the signals of each
 GROUPS: dict[str, tuple[str, ...]] = {
     "position": ("x", "y", "z"),
@@ -105,7 +107,7 @@ class IndexedNormal:
         if k < self._k:
             self._restart()
         while self._k < k:
-            self._value = self._rng.normalvariate(0.0, 1.0)
+            self._value = standard_normal(self._rng)
             self._k += 1
         return self._value
 
@@ -113,7 +115,7 @@ class IndexedNormal:
 def normal_samples(seed: int, signal: str, kind: str, n: int) -> list[float]:
     """The first n values of a stream, drawn directly (a reference for the tests)."""
     rng = random.Random(f"quadcosim-sensor/{int(seed)}/{signal}/{kind}")
-    return [rng.normalvariate(0.0, 1.0) for _ in range(n)]
+    return [standard_normal(rng) for _ in range(n)]
 
 
 class SensorState(NamedTuple):

@@ -18,6 +18,8 @@ import math
 import random
 from typing import NamedTuple
 
+from .normal import standard_normal
+
 CONSTANT = 0
 STEP = 1
 SINUSOID = 2
@@ -85,10 +87,10 @@ class Gust:
 
     def _restart(self) -> None:
         self._rng = white_noise(self.seed, self.channel)
-        first = self.sigma * self._rng.normalvariate(0.0, 1.0)  # stationary start
+        first = self.sigma * standard_normal(self._rng)  # stationary start
         self._k = 0  # index of self._x0
         self._x0 = first
-        self._x1 = gust_next(first, self._rng.normalvariate(0.0, 1.0), self.a, self.sigma)
+        self._x1 = gust_next(first, standard_normal(self._rng), self.a, self.sigma)
 
     def state(self) -> dict:
         """What changes as the gust is sampled (the noise generator and the samples around the current
@@ -120,7 +122,7 @@ class Gust:
             self._restart()
         while self._k < k:
             self._k += 1
-            self._x0, self._x1 = self._x1, gust_next(self._x1, self._rng.normalvariate(0.0, 1.0), self.a, self.sigma)
+            self._x0, self._x1 = self._x1, gust_next(self._x1, standard_normal(self._rng), self.a, self.sigma)
         return self._x0
 
     def __call__(self, t: float) -> float:
@@ -137,11 +139,11 @@ def gust_samples(seed: int, channel: str, n: int, sigma: float, time_constant: f
     """x[0..n-1] of a channel's gust, computed directly from the recursion (a reference for the tests)."""
     a = gust_pole(time_constant, sample_period)
     rng = white_noise(seed, channel)
-    x = sigma * rng.normalvariate(0.0, 1.0)
+    x = sigma * standard_normal(rng)
     out = []
     for _ in range(n):
         out.append(x)
-        x = gust_next(x, rng.normalvariate(0.0, 1.0), a, sigma)
+        x = gust_next(x, standard_normal(rng), a, sigma)
     return out
 
 
