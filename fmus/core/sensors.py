@@ -103,7 +103,8 @@ class IndexedNormal:
         self._k = -1
         self._value = 0.0
 
-    def __call__(self, k: int) -> float:
+    def at(self, k: int) -> float:
+        """The k-th sample of the stream (k >= 0)."""
         if k < self._k:
             self._restart()
         while self._k < k:
@@ -151,14 +152,18 @@ def sensor_tick(x: SensorState, true_values: tuple[float, ...], p: SensorParamet
         if delay:
             past = (value,) * delay if first else history[i]  # before t0 + D: the value at t0
             history[i] = past[1:] + (value,)
-        if j % c.period == 0:
-            k = j // c.period
+        period = c.period
+        if j % period == 0:
+            k = j // period
             beta = bias[i]
             y = (past[0] if delay else value) + beta
-            if c.sigma != 0.0:
-                y += c.sigma * noise[i](k)
-            if c.walk_step != 0.0:
-                bias[i] = beta + c.walk_step * walk[i](k)
+            sigma, walk_step = c.sigma, c.walk_step
+            if sigma != 0.0:
+                stream = noise[i]
+                y += sigma * stream.at(k)
+            if walk_step != 0.0:
+                stream = walk[i]
+                bias[i] = beta + walk_step * stream.at(k)
             out[i] = y
     held = tuple(out)
     return held, SensorState(j + 1, tuple(history), tuple(bias), held)

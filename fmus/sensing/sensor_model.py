@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 from ..core.plant import euler_rates_from_body
 from ..core.parameters import QuadrotorParameters
 from ..core.sensors import (GROUPS, REALISTIC_SENSORS, ROTOR_GROUPS, ROTOR_SENSORS_OFF, ROTOR_SIGNALS, SIGNALS,
@@ -129,6 +131,7 @@ class SensorModel(SampledBlock):
     Omega4: float
     # ---- end of the generated annotations ----
     _TRUE_NAMES = tuple(f"{s}_true" for s in SIGNALS + ROTOR_SIGNALS)
+    _true_values = itemgetter(*_TRUE_NAMES)  # their values, from the instance's __dict__, in one C call
 
     def initial_state(self) -> SensorState:
         return initial_sensor_state(len(self._TRUE_NAMES))
@@ -141,7 +144,6 @@ class SensorModel(SampledBlock):
 
     def sample(self, state: SensorState):
         p, streams = self._config
-        d = self.__dict__
-        held, nxt = sensor_tick(state, tuple(d[n] for n in self._TRUE_NAMES), p, streams)
+        held, nxt = sensor_tick(state, self._true_values(self.__dict__), p, streams)
         phi, theta = held[6], held[7]
         return held[:12] + euler_rates_from_body(phi, theta, held[9], held[10], held[11]) + held[12:], nxt
