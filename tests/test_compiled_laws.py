@@ -8,8 +8,10 @@ Bit for bit means equal bytes of every float of every row (which implies == and 
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import random
 import subprocess
 import sys
 import zipfile
@@ -175,6 +177,52 @@ def test_a_state_saved_by_a_compiled_fmu_restores_into_its_pure_twin_and_back(fm
         for driven in (source, reference, target):
             driven.inst.terminate()
             driven.inst.free()
+
+
+def _normal_module(kind: str):
+    """fmus/core/normal.py as this checkout runs it (compiled, after `quadcosim build`) or as its .py."""
+    if kind == "compiled":
+        import fmus.core.normal
+
+        assert fmus.core.normal.__file__.endswith(SUFFIX)
+        return fmus.core.normal
+    spec = importlib.util.spec_from_file_location("normal_as_py", REPO / "fmus" / "core" / "normal.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("kind", ["compiled", "py"])
+def test_the_noise_draw_is_the_standard_librarys_normalvariate_bit_for_bit(built, kind):
+    """The sensors' and gusts' N(0, 1) draw: 100 000 values from each of several seeds, and the generator's state
+    after them, against random.Random.normalvariate(0.0, 1.0) of the running Python."""
+    standard_normal = _normal_module(kind).standard_normal
+    for seed in (1, 2024, "quadcosim-sensor/1/p/noise", "quadcosim-gust/7/Fx"):
+        ours, stdlib = random.Random(seed), random.Random(seed)
+        drawn = np.array([standard_normal(ours) for _ in range(100_000)])
+        expected = np.array([stdlib.normalvariate(0.0, 1.0) for _ in range(100_000)])
+        assert drawn.tobytes() == expected.tobytes(), seed
+        assert ours.getstate() == stdlib.getstate(), seed  # the same number of draws of random()
+        assert abs(drawn.mean()) < 0.02 and drawn.std() == pytest.approx(1.0, abs=0.01)
+
+    class Scripted:
+        """random() from a list, to reach the rejections and the errors (0.5 gives z = 0)."""
+
+        def __init__(self, values):
+            self.values = list(values)
+
+        def random(self):
+            return self.values.pop(0)
+
+    for values in ([0.5, 0.25], [0.999, 0.999, 0.4, 0.7], [1e-300, 0.5, 0.45, 0.2]):  # accepted, rejected first
+        ours, stdlib = Scripted(values), Scripted(values)
+        assert standard_normal(ours).hex() == random.Random.normalvariate(stdlib, 0.0, 1.0).hex()
+        assert ours.values == stdlib.values == []
+    for draw in (standard_normal, lambda rng: random.Random.normalvariate(rng, 0.0, 1.0)):
+        with pytest.raises(ZeroDivisionError, match="float division"):  # u2 = 0 (law_compiler.py: the message)
+            draw(Scripted([0.3, 1.0]))
+        with pytest.raises(ValueError, match="math domain error"):  # u2 < 0: log's domain
+            draw(Scripted([0.3, 2.0]))
 
 
 SPECIAL = """

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 from fmus.core import derivative_filter as dfilt
-from fmus.core import mixer, switching
+from fmus.core import mixer, realistic_loop, sensors, switching
 from fmus.core.allocation import ATTITUDE_PRIORITY, allocate
 from fmus.core.estimator import EstimatorState, blend, estimator_step
 from fmus.core.ismc import IsmcInputs, IsmcState, ismc_parameters, ismc_step
@@ -179,6 +179,20 @@ def test_switching_one_stream_off_leaves_the_others_unchanged():
                     true, 500)
     attitude_only = _measure(sensor_parameters(_groups(attitude=(0.002, 0.0, 0.0, 1e-3))), true, 500)
     assert np.array_equal(both[:, 6:9], attitude_only[:, 6:9])
+
+
+def test_the_realistic_loop_flies_as_with_the_standard_librarys_normalvariate(monkeypatch):
+    """fmus/core/normal.py's draws (compiled where `quadcosim build` ran) change no number: 30 s of the realistic
+    loop, every float of every sample, against the same loop drawing with random.Random.normalvariate."""
+    def run() -> list:
+        return [np.array(s.state + s.measured).tobytes() for s in
+                realistic_loop.run(realistic_loop.RealisticConfig(), 30.0)]
+
+    ours = run()
+    monkeypatch.setattr(sensors, "standard_normal", lambda rng: rng.normalvariate(0.0, 1.0))
+    stdlib = run()
+    assert len(ours) == 30001 and ours == stdlib
+    assert ours[-1] != ours[-2]  # a flight, not a rest
 
 
 # ---- estimator ---------------------------------------------------------------------------------------------
