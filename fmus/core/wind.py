@@ -125,7 +125,8 @@ class Gust:
             self._x0, self._x1 = self._x1, gust_next(self._x1, standard_normal(self._rng), self.a, self.sigma)
         return self._x0
 
-    def __call__(self, t: float) -> float:
+    def at(self, t: float) -> float:
+        """The gust at time t, between its samples at and after t."""
         if self.sigma == 0.0:
             return 0.0
         u = (t - self.t0) / self.Ts
@@ -133,6 +134,9 @@ class Gust:
         x0 = self.sample(k)
         frac = min(1.0, max(0.0, u - k))
         return x0 + (self._x1 - x0) * frac
+
+    def __call__(self, t: float) -> float:
+        return self.at(t)
 
 
 def gust_samples(seed: int, channel: str, n: int, sigma: float, time_constant: float, sample_period: float) -> list[float]:
@@ -177,6 +181,9 @@ def wind_gusts(p: WindParameters, t0: float = 0.0) -> tuple[Gust | None, ...]:
 
 def disturbance(t: float, p: WindParameters, gusts: tuple[Gust | None, ...]) -> tuple[float, ...]:
     """(Fx, Fy, Fz [N] earth frame, tau_x, tau_y, tau_z [N m] body frame) at time t."""
-    return tuple(profile_value(p.profile, t, c.level, p.t_step, p.frequency_hz, p.phase_rad)
-                 + (g(t) if g is not None else 0.0)
-                 for c, g in zip(p.channels, gusts))
+    profile, t_step, frequency_hz, phase_rad = p.profile, p.t_step, p.frequency_hz, p.phase_rad
+    values = []
+    for c, g in zip(p.channels, gusts):
+        values.append(profile_value(profile, t, c.level, t_step, frequency_hz, phase_rad)
+                      + (g.at(t) if g is not None else 0.0))
+    return tuple(values)
