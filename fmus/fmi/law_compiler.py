@@ -8,7 +8,11 @@ instruction_ratio.py's method): the laws of `fmus/core`, 679 k -> 264 k for the 
 bookkeeping (fmus/fmi/slave.py's get/set/doStep) and the blocks' modules stay interpreted: compiled as they are
 they made it 277 k, 13 k more, because CPython 3.11 specialises their many attribute accesses (`self.x`, the
 NamedTuples' fields) and Cython's generic attribute lookup does not; they would pay only once typed (a cdef
-class with a `__dict__`), which is left to do. A module joins by getting a `.pxd` beside its `.py`.
+class with a `__dict__`), which is left to do. A module joins by getting a `.pxd` beside its `.py`. Inside
+the laws, two classes are C classes, declared in their `.pxd` where the profile showed their attribute
+traffic: the sensors' noise streams (core/sensors.py's IndexedNormal) and the gusts (core/wind.py's Gust).
+Their N(0, 1) draws are core/normal.py's, compiled: the standard library's `random.Random.normalvariate`,
+Python code in Lib/random.py, would run interpreted (0.55 us a draw against 0.23).
 
 Why Cython and not mypyc (measured on the plant's ten RK4 sub-steps, `fmus.core.plant.advance`): both compile
 the unchanged source about 30 times faster once the math calls are typed, but a Cython module resolves its
