@@ -19,6 +19,8 @@ import math
 import random
 from typing import NamedTuple
 
+from .normal import standard_normal
+
 #: groups of signals that share a sensor's parameters, and the signals of each
 GROUPS: dict[str, tuple[str, ...]] = {
     "position": ("x", "y", "z"),
@@ -101,11 +103,12 @@ class IndexedNormal:
         self._k = -1
         self._value = 0.0
 
-    def __call__(self, k: int) -> float:
+    def at(self, k: int) -> float:
+        """The k-th sample of the stream (k >= 0)."""
         if k < self._k:
             self._restart()
         while self._k < k:
-            self._value = self._rng.normalvariate(0.0, 1.0)
+            self._value = standard_normal(self._rng)
             self._k += 1
         return self._value
 
@@ -113,7 +116,7 @@ class IndexedNormal:
 def normal_samples(seed: int, signal: str, kind: str, n: int) -> list[float]:
     """The first n values of a stream, drawn directly (a reference for the tests)."""
     rng = random.Random(f"quadcosim-sensor/{int(seed)}/{signal}/{kind}")
-    return [rng.normalvariate(0.0, 1.0) for _ in range(n)]
+    return [standard_normal(rng) for _ in range(n)]
 
 
 class SensorState(NamedTuple):
@@ -149,14 +152,18 @@ def sensor_tick(x: SensorState, true_values: tuple[float, ...], p: SensorParamet
         if delay:
             past = (value,) * delay if first else history[i]  # before t0 + D: the value at t0
             history[i] = past[1:] + (value,)
-        if j % c.period == 0:
-            k = j // c.period
+        period = c.period
+        if j % period == 0:
+            k = j // period
             beta = bias[i]
             y = (past[0] if delay else value) + beta
-            if c.sigma != 0.0:
-                y += c.sigma * noise[i](k)
-            if c.walk_step != 0.0:
-                bias[i] = beta + c.walk_step * walk[i](k)
+            sigma, walk_step = c.sigma, c.walk_step
+            if sigma != 0.0:
+                stream = noise[i]
+                y += sigma * stream.at(k)
+            if walk_step != 0.0:
+                stream = walk[i]
+                bias[i] = beta + walk_step * stream.at(k)
             out[i] = y
     held = tuple(out)
     return held, SensorState(j + 1, tuple(history), tuple(bias), held)
