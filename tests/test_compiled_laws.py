@@ -8,6 +8,7 @@ Bit for bit means equal bytes of every float of every row (which implies == and 
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import json
 import os
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
+from fmus.core.ismc import IsmcOutputs
 from fmus.fmi import compiled_modules
 from fmus.fmi.build import build_fmu
 from fmus.fmi.compiled_modules import SUFFIX
@@ -179,14 +181,13 @@ def test_a_state_saved_by_a_compiled_fmu_restores_into_its_pure_twin_and_back(fm
             driven.inst.free()
 
 
-def _normal_module(kind: str):
-    """fmus/core/normal.py as this checkout runs it (compiled, after `quadcosim build`) or as its .py."""
+def _module(relative: str, kind: str):
+    """fmus/<relative>.py as this checkout runs it (compiled, after `quadcosim build`) or as its .py."""
     if kind == "compiled":
-        import fmus.core.normal
-
-        assert fmus.core.normal.__file__.endswith(SUFFIX)
-        return fmus.core.normal
-    spec = importlib.util.spec_from_file_location("normal_as_py", REPO / "fmus" / "core" / "normal.py")
+        module = importlib.import_module("fmus." + relative.replace("/", "."))
+        assert module.__file__.endswith(SUFFIX)
+        return module
+    spec = importlib.util.spec_from_file_location(relative.replace("/", "_") + "_as_py", REPO / "fmus" / f"{relative}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -196,7 +197,7 @@ def _normal_module(kind: str):
 def test_the_noise_draw_is_the_standard_librarys_normalvariate_bit_for_bit(built, kind):
     """The sensors' and gusts' N(0, 1) draw: 100 000 values from each of several seeds, and the generator's state
     after them, against random.Random.normalvariate(0.0, 1.0) of the running Python."""
-    standard_normal = _normal_module(kind).standard_normal
+    standard_normal = _module("core/normal", kind).standard_normal
     for seed in (1, 2024, "quadcosim-sensor/1/p/noise", "quadcosim-gust/7/Fx"):
         ours, stdlib = random.Random(seed), random.Random(seed)
         drawn = np.array([standard_normal(ours) for _ in range(100_000)])
@@ -324,3 +325,21 @@ def test_an_fmu_runs_its_own_compiled_modules_in_a_host_whose_fmus_package_is_pu
     out = json.loads(done.stdout)
     assert out["host"] == "ismc.py" and out["loaded"] == ["ismc" + SUFFIX, "ismc.py"] and out["notices"] == []
     assert out["rows"][0] == out["rows"][1]
+
+
+@pytest.mark.parametrize("kind", ["compiled", "py"])
+def test_the_blocks_bulk_store_does_what_a_dictionary_update_does(built, kind):
+    """fmus/fmi/assign.py, the store on every block's step path (set_real, write): from a list, a tuple and a
+    NamedTuple, names as a tuple or a list, the same dictionary as dict.update(zip(...)), the same value objects;
+    values shorter than the names are refused."""
+    assign = _module("fmi/assign", kind).assign
+    names = tuple(f"v{i}" for i in range(9))
+    for values in ([0.5 * i for i in range(9)], tuple(-0.0 - i for i in range(9)),
+                   IsmcOutputs(*(float(i) ** 0.5 for i in range(9)))):
+        for keys in (names, list(names)):
+            ours, theirs = {"other": 1, "v3": None}, {"other": 1, "v3": None}
+            assign(ours, keys, values)
+            theirs.update(zip(keys, values))
+            assert list(ours) == list(theirs) and all(ours[k] is theirs[k] for k in theirs)
+    with pytest.raises(IndexError):
+        assign({}, names, [1.0] * 8)

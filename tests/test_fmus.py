@@ -237,10 +237,10 @@ def test_an_fmu_bundles_exactly_the_modules_it_imports(built, version):
     with zipfile.ZipFile(built / folder / "QuadrotorPlant.fmu") as zf:
         bundled = {n.split("/", 2)[2] for n in zf.namelist() if n.startswith(prefix) and not n.endswith("__init__.py")}
     sources = {"core/mixer.py", "core/parameters.py", "core/plant.py", "fmi/slave.py", "fmi/variables.py",
-               "fmi/compiled_modules.py", "plant/quadrotor_plant.py", f"fmi/fmi{version}.py"}
+               "fmi/assign.py", "fmi/compiled_modules.py", "plant/quadrotor_plant.py", f"fmi/fmi{version}.py"}
     # and the compiled modules of those that have a .pxd beside them (fmus/fmi/law_compiler.py)
     compiled = {s[: -len(".py")] + SUFFIX for s in sources if (REPO / "fmus" / s).with_suffix(".pxd").is_file()}
-    assert compiled == {"core/plant" + SUFFIX, "core/mixer" + SUFFIX}
+    assert compiled == {"core/plant" + SUFFIX, "core/mixer" + SUFFIX, "fmi/assign" + SUFFIX}
     assert bundled == sources | (compiled if compiled_modules.enabled() else set())
     assert "fmus.core.ismc" not in import_closure(BLOCKS["QuadrotorPlant"])
 

@@ -7,8 +7,12 @@ What is compiled, on measurement (executed instructions per 1 ms step of the def
 instruction_ratio.py's method): the laws of `fmus/core`, 679 k -> 264 k for the whole master. The blocks'
 bookkeeping (fmus/fmi/slave.py's get/set/doStep) and the blocks' modules stay interpreted: compiled as they are
 they made it 277 k, 13 k more, because CPython 3.11 specialises their many attribute accesses (`self.x`, the
-NamedTuples' fields) and Cython's generic attribute lookup does not; they would pay only once typed (a cdef
-class with a `__dict__`), which is left to do. A module joins by getting a `.pxd` beside its `.py`. Inside
+NamedTuples' fields) and Cython's generic attribute lookup does not; typed as extension types (a slave.pxd
+with C fields for the flags and the clock) they made it 9.5 % more again, the blocks' own methods losing
+those specialisations on subclasses of an extension type (docs/performance.md). What pays is the one loop of
+the bookkeeping that is not attribute access: the bulk store of the inputs set and the outputs written,
+fmus/fmi/assign.py, 10-11 % fewer instructions per step of the default and the realistic loop. A module joins
+by getting a `.pxd` beside its `.py`. Inside
 the laws, two classes are C classes, declared in their `.pxd` where the profile showed their attribute
 traffic: the sensors' noise streams (core/sensors.py's IndexedNormal) and the gusts (core/wind.py's Gust).
 Their N(0, 1) draws are core/normal.py's, compiled: the standard library's `random.Random.normalvariate`,

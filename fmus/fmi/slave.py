@@ -30,6 +30,7 @@ from typing import Any, ClassVar, NamedTuple
 
 from enum import IntEnum
 
+from .assign import assign
 from .compiled_modules import pending_notice
 from .variables import Variable
 
@@ -327,7 +328,7 @@ class Block:
                 self._set(self._real_names, vrs, values, float, "Real")
                 return
             names = self._real_setters[key] = tuple(inputs[vr] for vr in key)
-        self.__dict__.update(zip(names, values))  # one C-level loop
+        assign(self.__dict__, names, values)
         if self.FEEDTHROUGH:
             self._outputs_valid = False
 
@@ -342,7 +343,7 @@ class Block:
 
     def write(self, names: tuple[str, ...], values: tuple) -> None:
         """Copy a tuple of output values to the output attributes `names` (same order)."""
-        self.__dict__.update(zip(names, values))
+        assign(self.__dict__, names, values)
 
     # ---- FMU state --------------------------------------------------------------------------------
     def state_values(self) -> dict[str, Any]:

@@ -223,7 +223,7 @@ class QuadrotorPlant(Block):
     def compute_outputs(self) -> None:
         c = self._config.model
         x = self._state
-        self.__dict__.update(zip(_OUTPUT_NAMES, x[:9] + euler_rates(x, c) + body_rates(x, c) + self._rotor))
+        self.write(_OUTPUT_NAMES, x[:9] + euler_rates(x, c) + body_rates(x, c) + self._rotor)
 
     def advance(self, current_time: float, step_size: float) -> None:
         physical, model, internal_step, input_mode, (cg_x, cg_y) = self._config
