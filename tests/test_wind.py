@@ -33,19 +33,19 @@ def test_gust_is_reproducible_per_seed_and_channel_and_interpolates_between_samp
     assert a != gust_samples(4, "Fx", 50, 1.0, 1.0, 0.05)
     assert a != gust_samples(3, "Fy", 50, 1.0, 1.0, 0.05)  # independent streams per channel
     g = Gust(3, "Fx", 1.0, 1.0, 0.05)
-    assert [g(k * 0.05) for k in range(50)] == pytest.approx(a, abs=1e-12)
-    assert g(0.125) == pytest.approx(0.5 * (a[2] + a[3]), abs=1e-12)  # linear between samples
-    assert g(0.0) == a[0]  # going back in time restarts the stream: the same values
+    assert [g.at(k * 0.05) for k in range(50)] == pytest.approx(a, abs=1e-12)
+    assert g.at(0.125) == pytest.approx(0.5 * (a[2] + a[3]), abs=1e-12)  # linear between samples
+    assert g.at(0.0) == a[0]  # going back in time restarts the stream: the same values
 
 
 def test_gust_and_its_saved_state_are_those_of_the_standard_librarys_normalvariate(monkeypatch):
     """fmus/core/normal.py's draws change neither the gust nor its generator's state (FMU state)."""
     ours = Gust(3, "Fx", 0.3, 0.05, 0.01)
-    values = [ours(k * 2.5e-3) for k in range(40_000)]
+    values = [ours.at(k * 2.5e-3) for k in range(40_000)]
     samples = gust_samples(7, "Fy", 50_000, 0.3, 0.05, 0.01)
     monkeypatch.setattr(wind, "standard_normal", lambda rng: rng.normalvariate(0.0, 1.0))
     stdlib = Gust(3, "Fx", 0.3, 0.05, 0.01)
-    assert np.array(values).tobytes() == np.array([stdlib(k * 2.5e-3) for k in range(40_000)]).tobytes()
+    assert np.array(values).tobytes() == np.array([stdlib.at(k * 2.5e-3) for k in range(40_000)]).tobytes()
     assert ours.state() == stdlib.state() and ours.state()["k"] == 9999
     assert np.array(samples).tobytes() == np.array(gust_samples(7, "Fy", 50_000, 0.3, 0.05, 0.01)).tobytes()
 

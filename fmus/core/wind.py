@@ -135,9 +135,6 @@ class Gust:
         frac = min(1.0, max(0.0, u - k))
         return x0 + (self._x1 - x0) * frac
 
-    def __call__(self, t: float) -> float:
-        return self.at(t)
-
 
 def gust_samples(seed: int, channel: str, n: int, sigma: float, time_constant: float, sample_period: float) -> list[float]:
     """x[0..n-1] of a channel's gust, computed directly from the recursion (a reference for the tests)."""
